@@ -1,0 +1,43 @@
+cmake_minimum_required(VERSION 3.22)
+project(qm LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo)
+endif()
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+
+# Python used by tests and tools: the project-local venv when ./qm configured us, else the system's.
+set(QM_PYTHON "/usr/bin/python3" CACHE FILEPATH "Python interpreter for tests and tools")
+
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LCM REQUIRED IMPORTED_TARGET lcm)
+find_program(LCM_GEN lcm-gen REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(mujoco 2.2 REQUIRED)
+find_package(urdfdom REQUIRED)
+find_package(tomlplusplus REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(GTest REQUIRED)
+find_package(Threads REQUIRED)
+
+enable_testing()
+include(GoogleTest)
+
+# Paths the binaries and tests need, fixed at configure time so nothing depends on the cwd.
+set(QM_SOURCE_DIR ${CMAKE_SOURCE_DIR})
+set(QM_PYTHONPATH "${CMAKE_BINARY_DIR}/python:${CMAKE_SOURCE_DIR}/tools/log:${CMAKE_SOURCE_DIR}/tests")
+
+include(cmake/qm_test.cmake)
+
+add_subdirectory(lcmtypes)
+add_subdirectory(common)
+foreach(dir robots sim_mujoco hal stand_controller tools/supervisor tests)
+  if(EXISTS ${CMAKE_SOURCE_DIR}/${dir}/CMakeLists.txt)
+    add_subdirectory(${dir})
+  endif()
+endforeach()

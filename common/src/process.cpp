@@ -1,0 +1,89 @@
+#include "qm/common/process.hpp"
+
+#include <csignal>
+#include <stdexcept>
+#include <sys/select.h>
+#include <unistd.h>
+
+#include "qm/common/channels.hpp"
+#include "qm/common/clock.hpp"
+
+namespace qm {
+
+namespace {
+std::atomic<bool> g_stop{false};
+extern "C" void on_stop_signal(int) { g_stop.store(true); }
+}  // namespace
+
+void install_stop_signals() {
+  struct sigaction sa {};
+  sa.sa_handler = on_stop_signal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+}
+
+bool stop_requested() { return g_stop.load(std::memory_order_relaxed); }
+void request_stop() { g_stop.store(true); }
+
+std::unique_ptr<lcm::LCM> open_lcm(const std::string& url) {
+  auto lcm = std::make_unique<lcm::LCM>(url);
+  if (!lcm->good()) {
+    const char* env = getenv("LCM_DEFAULT_URL");
+    std::string shown = !url.empty() ? url : (env ? env : "<LCM default>");
+    throw std::runtime_error("cannot open LCM at " + shown);
+  }
+  return lcm;
+}
+
+bool handle_lcm_for(lcm::LCM& lcm, int timeout_ms) {
+  return lcm.handleTimeout(timeout_ms) > 0;
+}
+
+HeartbeatPublisher::HeartbeatPublisher(lcm::LCM& lcm, std::string process_name, int64_t period_ms)
+    : lcm_(lcm), period_ns_(period_ms * 1000000) {
+  msg_.process = std::move(process_name);
+  msg_.pid = getpid();
+  msg_.state = qm::heartbeat_t::STATE_STARTING;
+  msg_.status = "starting";
+  msg_.ticks = msg_.overruns = msg_.timeouts = 0;
+  msg_.num_counters = 0;
+  msg_.loop_time_p50_us = msg_.loop_time_p99_us = msg_.loop_time_max_us = 0;
+  msg_.latency_p50_us = msg_.latency_p99_us = msg_.latency_max_us = 0;
+}
+
+void HeartbeatPublisher::set_state(int8_t state, const std::string& status) {
+  bool changed = state != msg_.state || status != msg_.status;
+  msg_.state = state;
+  msg_.status = status;
+  if (changed) publish_now();
+}
+
+int HeartbeatPublisher::add_counter(const std::string& name) {
+  msg_.counter_name.push_back(name);
+  msg_.counter_value.push_back(0);
+  msg_.num_counters = int32_t(msg_.counter_name.size());
+  return msg_.num_counters - 1;
+}
+
+void HeartbeatPublisher::maybe_publish() {
+  if (monotonic_ns() - last_publish_ns_ >= period_ns_) publish_now();
+}
+
+void HeartbeatPublisher::publish_now() {
+  Percentiles loop = loop_.summarize();
+  Percentiles lat = latency_.summarize();
+  msg_.loop_time_p50_us = loop.p50;
+  msg_.loop_time_p99_us = loop.p99;
+  msg_.loop_time_max_us = loop.max;
+  msg_.latency_p50_us = lat.p50;
+  msg_.latency_p99_us = lat.p99;
+  msg_.latency_max_us = lat.max;
+  loop_.clear();
+  latency_.clear();
+  msg_.utime = wall_clock_us();
+  lcm_.publish(channel::kHeartbeat, &msg_);
+  last_publish_ns_ = monotonic_ns();
+}
+
+}  // namespace qm
