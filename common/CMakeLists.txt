@@ -1,5 +1,5 @@
 # qm_common: config, joint order, statistics (no LCM). qm_process: LCM process plumbing.
-add_library(qm_common src/config.cpp)
+add_library(qm_common src/config.cpp src/robot_config.cpp)
 target_include_directories(qm_common PUBLIC include)
 target_link_libraries(qm_common PUBLIC tomlplusplus::tomlplusplus)
 

@@ -2,7 +2,8 @@
 
 #include <csignal>
 #include <stdexcept>
-#include <sys/select.h>
+#include <algorithm>
+#include <poll.h>
 #include <unistd.h>
 
 #include "qm/common/channels.hpp"
@@ -38,6 +39,14 @@ std::unique_ptr<lcm::LCM> open_lcm(const std::string& url) {
 
 bool handle_lcm_for(lcm::LCM& lcm, int timeout_ms) {
   return lcm.handleTimeout(timeout_ms) > 0;
+}
+
+bool handle_lcm_until_ns(lcm::LCM& lcm, int64_t deadline_ns) {
+  int64_t left = std::max<int64_t>(0, deadline_ns - monotonic_ns());
+  pollfd fd{lcm.getFileno(), POLLIN, 0};
+  timespec ts{time_t(left / 1000000000), long(left % 1000000000)};
+  if (ppoll(&fd, 1, &ts, nullptr) > 0 && (fd.revents & POLLIN)) return lcm.handle() == 0;
+  return false;
 }
 
 HeartbeatPublisher::HeartbeatPublisher(lcm::LCM& lcm, std::string process_name, int64_t period_ms)

@@ -23,6 +23,9 @@ std::unique_ptr<lcm::LCM> open_lcm(const std::string& url = "");
 
 // Waits up to timeout_ms for one LCM message and dispatches it. Returns true if one arrived.
 bool handle_lcm_for(lcm::LCM& lcm, int timeout_ms);
+// Waits until the CLOCK_MONOTONIC time deadline_ns (nanosecond resolution, unlike LCM's
+// millisecond timeouts) for one message and dispatches it. A past deadline polls once.
+bool handle_lcm_until_ns(lcm::LCM& lcm, int64_t deadline_ns);
 
 class HeartbeatPublisher {
  public:

@@ -1,0 +1,48 @@
+#include "qm/hal/hal_config.hpp"
+
+#include "qm/common/robot_config.hpp"
+
+namespace qm::hal {
+
+LoopMode parse_loop_mode(const std::string& text) {
+  if (text == "lockstep") return LoopMode::kLockstep;
+  if (text == "realtime") return LoopMode::kRealtime;
+  throw ConfigError("loop mode '" + text + "' is neither 'lockstep' nor 'realtime'");
+}
+
+HalConfig load_hal_config(const Config& c) {
+  HalConfig h;
+  try {
+    h.mode = parse_loop_mode(c.get_string("hal.mode", "lockstep"));
+  } catch (const ConfigError& e) {
+    c.fail("hal.mode", e.what());
+  }
+  h.control_period = c.get_double("hal.control_period", 0.001);
+  if (!(h.control_period > 0 && h.control_period <= 0.01)) c.fail("hal.control_period", "must be in (0, 0.01] s");
+  h.lockstep_timeout_ms = int(c.get_int("lockstep.timeout_ms", 100));
+  if (h.lockstep_timeout_ms <= 0) c.fail("lockstep.timeout_ms", "must be positive");
+  h.startup_timeout_s = c.get_double("lockstep.startup_timeout_s", 30.0);
+  if (!(h.startup_timeout_s > 0)) c.fail("lockstep.startup_timeout_s", "must be positive");
+  h.watchdog_ms = int(c.get_int("watchdog.stale_ms", 20));
+  if (h.watchdog_ms <= 0) c.fail("watchdog.stale_ms", "must be positive");
+
+  auto kd = c.get_doubles("damping.kd", kNumJoints);
+  for (int i = 0; i < kNumJoints; ++i) {
+    if (kd[i] < 0) c.fail("damping.kd", "gains must not be negative");
+    h.sim.default_damping[i] = kd[i];
+  }
+  h.sim.control_period = h.control_period;
+
+  sim::SimConfig& s = h.sim.sim;
+  s.scene_path = resolve_path(c.get_string("sim.scene"), c.origin());
+  s.physics_timestep = c.get_double("sim.physics_timestep", 0.001);
+  s.floor_friction = c.get_double("sim.floor_friction", 1.0);
+  std::string robot_path = resolve_path(c.get_string("sim.robot_config"), c.origin());
+  NominalPose pose = load_nominal_pose(Config::load(robot_path));
+  s.base_position = pose.base_position;
+  s.base_orientation_wxyz = pose.base_orientation_wxyz;
+  s.joint_positions = pose.joint_positions;
+  return h;
+}
+
+}  // namespace qm::hal

@@ -1,0 +1,333 @@
+// qm_hal: the hardware abstraction process. Publishes ROBOT_STATE (and, simulated, SIM_TRUTH)
+// every control tick, applies the JOINT_CMD answering it, and keeps the robot safe when
+// commands stop. Loop modes (DESIGN.md): lockstep waits for the command answering seq k before
+// the physics advances; realtime ticks on absolute monotonic time and applies the latest one.
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <lcm/lcm-cpp.hpp>
+#include <qm/disturbance_t.hpp>
+#include <qm/joint_command_t.hpp>
+#include <qm/robot_state_t.hpp>
+#include <qm/sim_truth_t.hpp>
+
+#include "qm/common/channels.hpp"
+#include "qm/common/clock.hpp"
+#include "qm/common/process.hpp"
+#include "qm/hal/command_arbiter.hpp"
+#include "qm/hal/hal_config.hpp"
+#include "qm/hal/sim_backend.hpp"
+
+namespace qm::hal {
+namespace {
+
+JointCommand from_message(const qm::joint_command_t& m) {
+  JointCommand c;
+  switch (m.mode) {
+    case qm::joint_command_t::MODE_TORQUE: c.mode = CommandMode::kTorque; break;
+    case qm::joint_command_t::MODE_OFF: c.mode = CommandMode::kOff; break;
+    default: c.mode = CommandMode::kDamping; break;
+  }
+  for (int i = 0; i < kNumJoints; ++i) {
+    c.tau_ff[i] = m.tau_ff[i];
+    c.q_des[i] = m.q_des[i];
+    c.qd_des[i] = m.qd_des[i];
+    c.kp[i] = m.kp[i];
+    c.kd[i] = m.kd[i];
+  }
+  return c;
+}
+
+void to_message(const RobotSample& s, int64_t seq, uint32_t clamped, HalState state,
+                qm::robot_state_t& m) {
+  m.seq = seq;
+  m.utime = std::llround(s.time * 1e6);
+  for (int i = 0; i < kNumJoints; ++i) {
+    m.q[i] = s.q[i];
+    m.qd[i] = s.qd[i];
+    m.tau[i] = s.tau[i];
+  }
+  for (int i = 0; i < 4; ++i) m.imu_orientation_wxyz[i] = s.imu_orientation_wxyz[i];
+  for (int i = 0; i < 3; ++i) {
+    m.imu_angular_velocity[i] = s.imu_angular_velocity[i];
+    m.imu_linear_acceleration[i] = s.imu_linear_acceleration[i];
+    m.wrist_force[i] = s.wrist_force[i];
+    m.wrist_torque[i] = s.wrist_torque[i];
+  }
+  m.clamped_mask = int32_t(clamped);
+  m.hal_state = int8_t(state);
+}
+
+void to_message(const sim::TruthSample& t, int64_t seq, qm::sim_truth_t& m) {
+  m.seq = seq;
+  m.utime = std::llround(t.time * 1e6);
+  for (int i = 0; i < 3; ++i) {
+    m.base_position[i] = t.base_position[i];
+    m.base_linear_velocity[i] = t.base_linear_velocity[i];
+    m.base_angular_velocity[i] = t.base_angular_velocity[i];
+    m.ee_position[i] = t.ee_position[i];
+    m.disturbance_force[i] = t.disturbance_force[i];
+    m.disturbance_torque[i] = t.disturbance_torque[i];
+  }
+  for (int i = 0; i < 4; ++i) {
+    m.base_orientation_wxyz[i] = t.base_orientation_wxyz[i];
+    m.ee_orientation_wxyz[i] = t.ee_orientation_wxyz[i];
+  }
+  for (int f = 0; f < kNumFeet; ++f) {
+    for (int i = 0; i < 3; ++i) {
+      m.foot_position[f][i] = t.foot_position[f][i];
+      m.foot_velocity[f][i] = t.foot_velocity[f][i];
+      m.foot_force[f][i] = t.foot_force[f][i];
+    }
+    m.foot_contact[f] = t.foot_contact[f] ? 1 : 0;
+  }
+  for (int i = 0; i < kNumJoints; ++i) m.joint_torque[i] = t.joint_torque[i];
+  for (std::size_t i = 0; i < t.qpos.size() && i < 25; ++i) m.qpos[i] = t.qpos[i];
+  for (std::size_t i = 0; i < t.qvel.size() && i < 24; ++i) m.qvel[i] = t.qvel[i];
+}
+
+class HalProcess {
+ public:
+  HalProcess(const HalConfig& config, std::unique_ptr<HardwareBackend> backend, lcm::LCM& lcm,
+             const std::string& name, double duration_s)
+      : config_(config),
+        backend_(std::move(backend)),
+        lcm_(lcm),
+        heartbeat_(lcm, name),
+        arbiter_(std::max<int64_t>(1, std::llround(config.watchdog_ms * 1e-3 / config.control_period))),
+        duration_ticks_(duration_s > 0 ? std::llround(duration_s / config.control_period) : -1),
+        latency_run_(1 << 17) {
+    c_clamped_ = heartbeat_.add_counter("clamped_ticks");
+    c_rejected_ = heartbeat_.add_counter("rejected_commands");
+    c_watchdog_ = heartbeat_.add_counter("watchdog_trips");
+    c_dist_ok_ = heartbeat_.add_counter("disturbances");
+    c_dist_bad_ = heartbeat_.add_counter("rejected_disturbances");
+    lcm_.subscribe(channel::kJointCommand, &HalProcess::on_command, this);
+    if (backend_->simulation()) lcm_.subscribe(channel::kDisturbance, &HalProcess::on_disturbance, this);
+  }
+
+  int run() {
+    backend_->activate();
+    seq_ = 0;
+    publish_state(0);
+    if (!wait_for_first_command()) return stop(3);
+    const int64_t period_ns = std::llround(config_.control_period * 1e9);
+    int64_t deadline = monotonic_ns() + period_ns;
+    heartbeat_.set_state(qm::heartbeat_t::STATE_RUNNING, "ok");
+    while (!stop_requested()) {
+      if (config_.mode == LoopMode::kLockstep) {
+        wait_lockstep();
+      } else {
+        wait_realtime(deadline);
+      }
+      if (stop_requested()) break;
+      const int64_t work_start = monotonic_ns();
+      CommandArbiter::Selection sel = arbiter_.select(seq_);
+      if (sel.tripped_now) {
+        heartbeat_.increment_counter(c_watchdog_);
+        report("watchdog: no fresh JOINT_CMD for " + std::to_string(config_.watchdog_ms) +
+               " ms, damping until restart", qm::heartbeat_t::STATE_DEGRADED);
+      }
+      hal_state_ = sel.state;
+      WriteResult w = backend_->write(*sel.command);
+      if (!w.ok) {
+        report("backend write failed: " + w.error, qm::heartbeat_t::STATE_FAULT);
+        return stop(4);
+      }
+      clamped_ = w.clamped_mask;
+      if (clamped_) heartbeat_.increment_counter(c_clamped_);
+      ++seq_;
+      publish_state(seq_);
+      heartbeat_.add_tick();
+      const int64_t work_end = monotonic_ns();
+      heartbeat_.record_loop_time_us((work_end - work_start) * 1e-3);
+      if (config_.mode == LoopMode::kRealtime) {
+        deadline += period_ns;
+        if (work_end > deadline) heartbeat_.add_overrun();
+      }
+      heartbeat_.maybe_publish();
+      if (duration_ticks_ >= 0 && seq_ >= duration_ticks_) break;
+    }
+    return stop(0);
+  }
+
+ private:
+  void report(const std::string& what, int8_t state) {
+    std::fprintf(stderr, "qm_hal: %s\n", what.c_str());
+    heartbeat_.set_state(state, what);
+  }
+
+  void publish_state(int64_t seq) {
+    RobotSample sample;
+    if (!backend_->read(sample)) {
+      report("backend read failed", qm::heartbeat_t::STATE_FAULT);
+      request_stop();
+      return;
+    }
+    to_message(sample, seq, clamped_, hal_state_, state_msg_);
+    state_published_ns_ = monotonic_ns();
+    lcm_.publish(channel::kRobotState, &state_msg_);
+    if (SimulationAccess* s = backend_->simulation()) {
+      s->read_truth(truth_);
+      to_message(truth_, seq, truth_msg_);
+      lcm_.publish(channel::kSimTruth, &truth_msg_);
+    }
+  }
+
+  // The controller may subscribe after our first state went out: repeat state 0 until it answers.
+  bool wait_for_first_command() {
+    heartbeat_.set_state(qm::heartbeat_t::STATE_STARTING, "waiting for the first JOINT_CMD");
+    const int64_t give_up = monotonic_ns() + std::llround(config_.startup_timeout_s * 1e9);
+    int64_t next_repeat = monotonic_ns() + 20000000;
+    while (!arbiter_.answered(0)) {
+      if (stop_requested()) return false;
+      if (monotonic_ns() > give_up) {
+        report("no JOINT_CMD answered ROBOT_STATE seq 0 within " +
+               std::to_string(config_.startup_timeout_s) + " s", qm::heartbeat_t::STATE_FAULT);
+        return false;
+      }
+      handle_lcm_for(lcm_, 5);
+      if (monotonic_ns() >= next_repeat) {
+        lcm_.publish(channel::kRobotState, &state_msg_);
+        next_repeat += 20000000;
+      }
+      heartbeat_.maybe_publish();
+    }
+    return true;
+  }
+
+  void wait_lockstep() {
+    const int64_t give_up = monotonic_ns() + int64_t(config_.lockstep_timeout_ms) * 1000000;
+    while (!arbiter_.answered(seq_) && !stop_requested()) {
+      int64_t left_ms = (give_up - monotonic_ns()) / 1000000;
+      if (left_ms < 0) {
+        heartbeat_.add_timeout();
+        return;
+      }
+      handle_lcm_for(lcm_, int(std::min<int64_t>(left_ms + 1, 20)));
+      heartbeat_.maybe_publish();
+    }
+  }
+
+  void wait_realtime(int64_t deadline) {
+    while (!stop_requested() && monotonic_ns() < deadline) {
+      if (arbiter_.answered(seq_)) {
+        sleep_until_monotonic_ns(deadline);  // answered: nothing else to wait for this tick
+        break;
+      }
+      handle_lcm_until_ns(lcm_, deadline);
+    }
+    // Whatever arrived meanwhile (late answers, disturbances) is taken now, without blocking.
+    while (handle_lcm_until_ns(lcm_, 0)) {
+    }
+  }
+
+  void on_command(const lcm::ReceiveBuffer*, const std::string&, const qm::joint_command_t* m) {
+    CommandArbiter::Offer o = arbiter_.offer(m->seq, from_message(*m), seq_);
+    if (o == CommandArbiter::Offer::kAccepted) {
+      if (m->seq == seq_) {
+        double lat_us = (monotonic_ns() - state_published_ns_) * 1e-3;
+        heartbeat_.record_latency_us(lat_us);
+        latency_run_.add(lat_us);
+      }
+      return;
+    }
+    heartbeat_.increment_counter(c_rejected_);
+    const char* why = o == CommandArbiter::Offer::kNotFinite ? "non-finite values"
+                      : o == CommandArbiter::Offer::kDuplicate ? "seq already answered"
+                                                               : "seq from the future";
+    if (heartbeat_.counter(c_rejected_) <= 10) {
+      std::fprintf(stderr, "qm_hal: rejected JOINT_CMD seq %lld from '%s': %s\n",
+                   (long long)m->seq, m->source.c_str(), why);
+    }
+  }
+
+  void on_disturbance(const lcm::ReceiveBuffer*, const std::string&, const qm::disturbance_t* m) {
+    sim::Disturbance d;
+    d.id = m->id;
+    d.body = m->body;
+    d.site = m->site;
+    for (int i = 0; i < 3; ++i) {
+      d.force[i] = m->force[i];
+      d.torque[i] = m->torque[i];
+    }
+    d.body_frame = m->frame == qm::disturbance_t::FRAME_BODY;
+    d.start = m->start_time;
+    d.duration = m->duration;
+    try {
+      backend_->simulation()->add_disturbance(d);
+      heartbeat_.increment_counter(c_dist_ok_);
+    } catch (const sim::SimError& e) {
+      heartbeat_.increment_counter(c_dist_bad_);
+      std::fprintf(stderr, "qm_hal: rejected DISTURBANCE: %s\n", e.what());
+    }
+  }
+
+  int stop(int code) {
+    heartbeat_.set_state(qm::heartbeat_t::STATE_STOPPING, code == 0 ? "stopping" : "stopping after an error");
+    backend_->deactivate();
+    Percentiles lat = latency_run_.summarize();
+    std::fprintf(stderr,
+                 "qm_hal: %lld ticks, %lld lockstep timeouts, %lld overruns, %lld clamped ticks, "
+                 "%lld rejected commands, watchdog %s; state-to-command latency [us] "
+                 "p50 %.1f p99 %.1f max %.1f (n=%zu)\n",
+                 (long long)heartbeat_.ticks(), (long long)heartbeat_.timeouts(),
+                 (long long)heartbeat_.overruns(), (long long)heartbeat_.counter(c_clamped_),
+                 (long long)heartbeat_.counter(c_rejected_),
+                 arbiter_.watchdog_tripped() ? "TRIPPED" : "ok", lat.p50, lat.p99, lat.max, lat.count);
+    return code;
+  }
+
+  HalConfig config_;
+  std::unique_ptr<HardwareBackend> backend_;
+  lcm::LCM& lcm_;
+  HeartbeatPublisher heartbeat_;
+  CommandArbiter arbiter_;
+  int64_t duration_ticks_;
+  int64_t seq_ = 0;
+  uint32_t clamped_ = 0;
+  HalState hal_state_ = HalState::kDamping;
+  int64_t state_published_ns_ = 0;
+  qm::robot_state_t state_msg_{};
+  qm::sim_truth_t truth_msg_{};
+  sim::TruthSample truth_;
+  WindowStats latency_run_;
+  int c_clamped_, c_rejected_, c_watchdog_, c_dist_ok_, c_dist_bad_;
+};
+
+}  // namespace
+}  // namespace qm::hal
+
+int main(int argc, char** argv) {
+  using namespace qm::hal;
+  CLI::App app{"qm_hal: hardware abstraction layer (ROBOT_STATE out, JOINT_CMD in, 1 kHz)"};
+  std::string backend_name = "sim", config_path, mode, name = "hal", scene;
+  double duration = 0, friction = -1;
+  app.add_option("--backend", backend_name, "robot backend: sim")->check(CLI::IsMember({"sim"}));
+  app.add_option("--config", config_path, "HAL configuration (e.g. config/hal_sim.toml)")->required();
+  app.add_option("--mode", mode, "loop mode, overrides the config: lockstep | realtime");
+  app.add_option("--duration", duration, "stop after this much robot time [s] (0: run until stopped)");
+  app.add_option("--name", name, "process name in heartbeats");
+  app.add_option("--friction", friction, "floor sliding friction, overrides the config");
+  app.add_option("--scene", scene, "MJCF scene, overrides the config");
+  CLI11_PARSE(app, argc, argv);
+
+  qm::install_stop_signals();
+  try {
+    qm::Config cfg = qm::Config::load(config_path);
+    HalConfig hal = load_hal_config(cfg);
+    if (!mode.empty()) hal.mode = parse_loop_mode(mode);
+    if (friction > 0) hal.sim.sim.floor_friction = friction;
+    if (!scene.empty()) hal.sim.sim.scene_path = scene;
+    auto backend = std::make_unique<SimBackend>(hal.sim);
+    auto lcm = qm::open_lcm();
+    HalProcess process(hal, std::move(backend), *lcm, name, duration);
+    return process.run();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "qm_hal: %s\n", e.what());
+    return 2;
+  }
+}

@@ -1,0 +1,49 @@
+#include "qm/hal/sim_backend.hpp"
+
+#include <cmath>
+
+#include "qm/hal/joint_control.hpp"
+
+namespace qm::hal {
+
+SimBackend::SimBackend(const SimBackendConfig& config) : config_(config), sim_(config.sim) {
+  double ratio = config.control_period / sim_.timestep();
+  substeps_ = int(std::lround(ratio));
+  if (substeps_ < 1 || std::abs(ratio - substeps_) > 1e-9) {
+    throw sim::SimError("control period " + std::to_string(config.control_period) +
+                        " s is not a whole multiple of the physics timestep " +
+                        std::to_string(sim_.timestep()) + " s");
+  }
+}
+
+void SimBackend::activate() { sim_.reset(); }
+
+bool SimBackend::read(RobotSample& out) {
+  sim_.read_sensors(sensors_);
+  out.time = sensors_.time;
+  out.q = sensors_.q;
+  out.qd = sensors_.qd;
+  out.tau = sensors_.tau;
+  out.imu_orientation_wxyz = sensors_.imu_orientation_wxyz;
+  out.imu_angular_velocity = sensors_.imu_angular_velocity;
+  out.imu_linear_acceleration = sensors_.imu_linear_acceleration;
+  out.wrist_force = sensors_.wrist_force;
+  out.wrist_torque = sensors_.wrist_torque;
+  return true;
+}
+
+WriteResult SimBackend::write(const JointCommand& command) {
+  WriteResult result;
+  for (int s = 0; s < substeps_; ++s) {
+    sim_.read_sensors(sensors_);  // the inner loop sees the state of each physics step
+    TorqueResult t = compute_joint_torques(command, sensors_.q, sensors_.qd, sim_.effort_limits(),
+                                           config_.default_damping);
+    result.clamped_mask |= t.clamped_mask;
+    sim_.set_joint_torques(t.tau);
+    sim_.step();
+  }
+  sim_.forward();
+  return result;
+}
+
+}  // namespace qm::hal
