@@ -1,0 +1,120 @@
+"""The first closed loop under the supervisor: qm_hal (sim) + qm_stand over real LCM, asserted
+from the log the supervisor recorded."""
+
+import os
+import signal
+import tomllib
+
+import pytest
+
+from stack import (SOURCE_DIR, Log, Run, derive_launch, kill, latest_heartbeat, non_finite_fields,
+                   run_stack, wait_for)
+
+NOMINAL = tomllib.loads((SOURCE_DIR / "config" / "robot.toml").read_text())["nominal"]
+
+
+def counter(heartbeat, name):
+    return heartbeat.counter_value[heartbeat.counter_name.index(name)]
+
+
+def test_stands_for_5_simulated_seconds_in_lockstep(tmp_path):
+    run = run_stack("sim_stand_lockstep", tmp_path, port=7811, sim_duration=5)
+    assert run.returncode == 0, run.stderr[-3000:]
+    log = Log(run.log_path)
+    assert not log.reader.truncated, log.reader.warning
+
+    truth = log.channel("SIM_TRUTH")
+    assert len(truth) >= 5000
+    z0 = NOMINAL["base_position"][2]
+    worst = max(abs(t.base_position[2] - z0) for t in truth)
+    assert worst < 0.02, "trunk left the 2 cm band around its nominal height: %.4f m" % worst
+
+    states = log.channel("ROBOT_STATE")
+    state_seqs = sorted({s.seq for s in states})
+    assert state_seqs == list(range(0, 5001)), "HAL ticks missing from the log"
+    cmd_seqs = [c.seq for c in log.channel("JOINT_CMD")]
+    assert len(cmd_seqs) == len(set(cmd_seqs)), "a state was answered twice"
+    # The answer to the very last state may come after the HAL stopped; every other one is there.
+    assert set(range(0, 5000)) <= set(cmd_seqs)
+
+    hal = log.heartbeats("hal")[-1]
+    assert hal.timeouts == 0, "lockstep timeouts: %d" % hal.timeouts
+    assert hal.ticks == 5000
+    assert counter(hal, "watchdog_trips") == 0
+    assert counter(hal, "rejected_commands") == 0
+
+    for channel, msgs in log.messages.items():
+        for m in msgs:
+            assert m is not None, "undecodable message on " + channel
+            bad = non_finite_fields(m)
+            assert not bad, "%s: non-finite %s" % (channel, bad[:5])
+
+
+def test_two_lockstep_runs_give_identical_robot_states(tmp_path):
+    payloads = []
+    for i in range(2):
+        d = tmp_path / ("run%d" % i)
+        d.mkdir()
+        run = run_stack("sim_stand_lockstep", d, port=7812 + i, sim_duration=2)
+        assert run.returncode == 0, run.stderr[-3000:]
+        log = Log(run.log_path)
+        by_seq = {}
+        for raw, msg in zip(log.raw["ROBOT_STATE"], log.channel("ROBOT_STATE")):
+            # The HAL repeats state 0 until the controller answers: the same bytes each time.
+            assert by_seq.setdefault(msg.seq, raw) == raw
+        payloads.append([by_seq[k] for k in sorted(by_seq)])
+    assert len(payloads[0]) == 2001
+    assert payloads[0] == payloads[1]
+
+
+def test_realtime_loop_stands_and_reports_its_timing(tmp_path):
+    run = run_stack("sim_stand_realtime", tmp_path, port=7814, sim_duration=2)
+    assert run.returncode == 0, run.stderr[-3000:]
+    log = Log(run.log_path)
+    truth = log.channel("SIM_TRUTH")
+    z0 = NOMINAL["base_position"][2]
+    assert max(abs(t.base_position[2] - z0) for t in truth) < 0.02
+    hal = log.heartbeats("hal")[-1]
+    assert hal.ticks == 2000
+    # Realtime counts late ticks instead of waiting; the figures are reported, not asserted.
+    assert hal.overruns >= 0 and hal.latency_p50_us >= 0
+    assert "overruns" in run.stderr and "latency" in run.stderr
+
+
+def test_stale_commands_put_the_hal_in_damping(tmp_path):
+    launch = derive_launch("sim_stand_realtime", tmp_path, {"hal": ["--duration", "60"]})
+    run = Run(launch, tmp_path / "run.lcmlog", port=7815)
+    stand = wait_for(lambda: latest_heartbeat(run.log_path, "stand"), 60, "the stand controller")
+    wait_for(lambda: (latest_heartbeat(run.log_path, "hal") or stand).ticks > 300, 60, "300 HAL ticks")
+    kill(stand.pid, signal.SIGSTOP)  # the controller goes silent, without dying
+    try:
+        hal = wait_for(lambda: (lambda h: h if h and counter(h, "watchdog_trips") else None)(
+            latest_heartbeat(run.log_path, "hal")), 30, "the watchdog to trip")
+    finally:
+        kill(stand.pid, signal.SIGCONT)
+    assert "watchdog" in hal.status
+    run.proc.send_signal(signal.SIGINT)
+    run.wait()
+    assert run.returncode == 0, run.stderr[-3000:]
+    log = Log(run.log_path)
+    states = log.channel("ROBOT_STATE")
+    assert states[-1].hal_state == states[-1].HAL_DAMPING, "damping is latched until restart"
+
+
+def test_a_killed_process_stops_the_run_and_is_named(tmp_path):
+    launch = derive_launch("sim_stand_lockstep", tmp_path, {"hal": ["--duration", "600"]})
+    run = Run(launch, tmp_path / "run.lcmlog", port=7816)
+    stand = wait_for(lambda: latest_heartbeat(run.log_path, "stand"), 60, "the stand controller")
+    hal = wait_for(lambda: (lambda h: h if h and h.ticks > 500 else None)(
+        latest_heartbeat(run.log_path, "hal")), 60, "500 HAL ticks")
+    kill(stand.pid)
+    run.wait()
+    assert run.returncode != 0
+    assert "'stand'" in run.stderr.splitlines()[-1] or any(
+        "FAILED" in l and "'stand'" in l for l in run.stderr.splitlines()), run.stderr[-2000:]
+    with pytest.raises(ProcessLookupError):
+        os.kill(hal.pid, 0)  # the supervisor stopped the rest
+    log = Log(run.log_path)
+    assert not log.reader.truncated, log.reader.warning
+    assert len(log.channel("ROBOT_STATE")) > 500
+    assert all(m is not None for msgs in log.messages.values() for m in msgs)
