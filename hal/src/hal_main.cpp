@@ -92,8 +92,9 @@ void to_message(const sim::TruthSample& t, int64_t seq, qm::sim_truth_t& m) {
 class HalProcess {
  public:
   HalProcess(const HalConfig& config, std::unique_ptr<HardwareBackend> backend, lcm::LCM& lcm,
-             const std::string& name, double duration_s)
+             const std::string& name, double duration_s, std::string stats_path)
       : config_(config),
+        stats_path_(std::move(stats_path)),
         backend_(std::move(backend)),
         lcm_(lcm),
         heartbeat_(lcm, name),
@@ -115,7 +116,8 @@ class HalProcess {
     publish_state(0);
     if (!wait_for_first_command()) return stop(3);
     const int64_t period_ns = std::llround(config_.control_period * 1e9);
-    int64_t deadline = monotonic_ns() + period_ns;
+    loop_start_ns_ = monotonic_ns();
+    int64_t deadline = loop_start_ns_ + period_ns;
     heartbeat_.set_state(qm::heartbeat_t::STATE_RUNNING, "ok");
     while (!stop_requested()) {
       if (config_.mode == LoopMode::kLockstep) {
@@ -278,10 +280,33 @@ class HalProcess {
                  (long long)heartbeat_.overruns(), (long long)heartbeat_.counter(c_clamped_),
                  (long long)heartbeat_.counter(c_rejected_),
                  arbiter_.watchdog_tripped() ? "TRIPPED" : "ok", lat.p50, lat.p99, lat.max, lat.count);
+    if (!stats_path_.empty()) write_stats(lat);
     return code;
   }
 
+  // Run-wide figures for benchmarks, as one JSON object.
+  void write_stats(const Percentiles& lat) {
+    FILE* f = std::fopen(stats_path_.c_str(), "w");
+    if (!f) {
+      std::fprintf(stderr, "qm_hal: cannot write stats to %s\n", stats_path_.c_str());
+      return;
+    }
+    std::fprintf(f,
+                 "{\"mode\": \"%s\", \"ticks\": %lld, \"timeouts\": %lld, \"overruns\": %lld, "
+                 "\"clamped_ticks\": %lld, \"rejected_commands\": %lld, \"watchdog_tripped\": %s, "
+                 "\"wall_time_s\": %.6f, \"latency_us\": {\"p50\": %.3f, \"p99\": %.3f, "
+                 "\"max\": %.3f, \"count\": %zu}}\n",
+                 config_.mode == LoopMode::kLockstep ? "lockstep" : "realtime",
+                 (long long)heartbeat_.ticks(), (long long)heartbeat_.timeouts(),
+                 (long long)heartbeat_.overruns(), (long long)heartbeat_.counter(c_clamped_),
+                 (long long)heartbeat_.counter(c_rejected_), arbiter_.watchdog_tripped() ? "true" : "false",
+                 (monotonic_ns() - loop_start_ns_) * 1e-9, lat.p50, lat.p99, lat.max, lat.count);
+    std::fclose(f);
+  }
+
   HalConfig config_;
+  std::string stats_path_;
+  int64_t loop_start_ns_ = 0;
   std::unique_ptr<HardwareBackend> backend_;
   lcm::LCM& lcm_;
   HeartbeatPublisher heartbeat_;
@@ -304,7 +329,7 @@ class HalProcess {
 int main(int argc, char** argv) {
   using namespace qm::hal;
   CLI::App app{"qm_hal: hardware abstraction layer (ROBOT_STATE out, JOINT_CMD in, 1 kHz)"};
-  std::string backend_name = "sim", config_path, mode, name = "hal", scene;
+  std::string backend_name = "sim", config_path, mode, name = "hal", scene, stats;
   double duration = 0, friction = -1;
   app.add_option("--backend", backend_name, "robot backend: sim")->check(CLI::IsMember({"sim"}));
   app.add_option("--config", config_path, "HAL configuration (e.g. config/hal_sim.toml)")->required();
@@ -313,6 +338,7 @@ int main(int argc, char** argv) {
   app.add_option("--name", name, "process name in heartbeats");
   app.add_option("--friction", friction, "floor sliding friction, overrides the config");
   app.add_option("--scene", scene, "MJCF scene, overrides the config");
+  app.add_option("--stats", stats, "write run-wide loop figures (ticks, overruns, latency) as JSON here at exit");
   CLI11_PARSE(app, argc, argv);
 
   qm::install_stop_signals();
@@ -324,7 +350,7 @@ int main(int argc, char** argv) {
     if (!scene.empty()) hal.sim.sim.scene_path = scene;
     auto backend = std::make_unique<SimBackend>(hal.sim);
     auto lcm = qm::open_lcm();
-    HalProcess process(hal, std::move(backend), *lcm, name, duration);
+    HalProcess process(hal, std::move(backend), *lcm, name, duration, stats);
     return process.run();
   } catch (const std::exception& e) {
     std::fprintf(stderr, "qm_hal: %s\n", e.what());

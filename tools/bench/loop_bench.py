@@ -1,0 +1,101 @@
+#!/usr/bin/env python3
+"""Loop benchmarks of the running stack (HAL + stand controller over LCM, under the supervisor):
+
+  lockstep  throughput in ticks per second over --lockstep-seconds of simulated time, i.e. the
+            real-time factor of lockstep runs (1000 ticks/s = real time)
+  realtime  over --realtime-seconds: overrun count and the state-to-command latency
+            distribution (median, p99, max) measured by the HAL
+
+Usage: ./qm bench [--lockstep-seconds 20] [--realtime-seconds 10] [--repeat 3] [--json FILE]
+Figures are medians over the repeats; the machine is shared, so read them as such.
+"""
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import tomllib
+from pathlib import Path
+
+SOURCE = Path(__file__).resolve().parents[2]
+
+
+def toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    return "[" + ", ".join(toml_value(x) for x in v) + "]"
+
+
+def run(build, launch_name, hal_args, port, tmp):
+    launch = tomllib.loads((SOURCE / "config" / "launch" / (launch_name + ".toml")).read_text())
+    for p in launch["process"]:
+        if p["name"] == "hal":
+            p["args"] = list(p["args"]) + hal_args
+    lines = ["[run]"] + ["%s = %s" % kv for kv in ((k, toml_value(v)) for k, v in launch["run"].items())]
+    for p in launch["process"]:
+        lines += ["[[process]]"] + ["%s = %s" % (k, toml_value(v)) for k, v in p.items()]
+    path = Path(tmp) / (launch_name + ".toml")
+    path.write_text("\n".join(lines) + "\n")
+    cmd = [str(Path(build) / "bin" / "qm_supervisor"), str(path), "--quiet",
+           "--log", str(Path(tmp) / "bench.lcmlog"),
+           "--lcm-url", "udpm://239.255.76.67:%d?ttl=0" % port]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    if r.returncode != 0:
+        sys.exit("benchmark run failed (%d):\n%s" % (r.returncode, r.stderr[-3000:]))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--build-dir", default=str(SOURCE / "build"))
+    ap.add_argument("--lockstep-seconds", type=float, default=20.0)
+    ap.add_argument("--realtime-seconds", type=float, default=10.0)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--json", help="also write the figures here")
+    args = ap.parse_args()
+
+    lock, rt = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(args.repeat):
+            stats = Path(tmp) / "lock.json"
+            run(args.build_dir, "sim_stand_lockstep",
+                ["--duration", str(args.lockstep_seconds), "--stats", str(stats)], 7901, tmp)
+            lock.append(json.loads(stats.read_text()))
+            stats = Path(tmp) / "rt.json"
+            run(args.build_dir, "sim_stand_realtime",
+                ["--duration", str(args.realtime_seconds), "--stats", str(stats)], 7902, tmp)
+            rt.append(json.loads(stats.read_text()))
+
+    rates = [s["ticks"] / s["wall_time_s"] for s in lock]
+    med = statistics.median
+    out = {
+        "lockstep": {"sim_seconds": args.lockstep_seconds, "repeats": args.repeat,
+                     "ticks_per_s_median": med(rates), "ticks_per_s_min": min(rates),
+                     "ticks_per_s_max": max(rates), "real_time_factor_median": med(rates) / 1000.0,
+                     "timeouts": [s["timeouts"] for s in lock]},
+        "realtime": {"seconds": args.realtime_seconds, "repeats": args.repeat,
+                     "overruns": [s["overruns"] for s in rt],
+                     "latency_us_p50_median": med(s["latency_us"]["p50"] for s in rt),
+                     "latency_us_p99_median": med(s["latency_us"]["p99"] for s in rt),
+                     "latency_us_max_max": max(s["latency_us"]["max"] for s in rt),
+                     "watchdog_tripped": [s["watchdog_tripped"] for s in rt]},
+    }
+    L, R = out["lockstep"], out["realtime"]
+    print("HAL (sim) + stand controller over LCM, %d repeats" % args.repeat)
+    print("  lockstep, %.0f s simulated: %.0f ticks/s median (min %.0f, max %.0f) -> real-time factor %.2f; timeouts %s"
+          % (args.lockstep_seconds, L["ticks_per_s_median"], L["ticks_per_s_min"], L["ticks_per_s_max"],
+             L["real_time_factor_median"], L["timeouts"]))
+    print("  realtime, %.0f s at 1 kHz: overruns %s; state-to-command latency p50 %.1f us, p99 %.1f us (medians), max %.1f us"
+          % (args.realtime_seconds, R["overruns"], R["latency_us_p50_median"], R["latency_us_p99_median"],
+             R["latency_us_max_max"]))
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
