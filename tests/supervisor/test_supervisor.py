@@ -1,0 +1,259 @@
+"""Integration tests of qm_supervisor over real LCM UDP multicast, with qm_test_heartbeat_process
+as the supervised processes. Each test uses its own LCM port."""
+
+import os
+import signal
+import subprocess
+
+import pytest
+
+from lcmlog import Decoder, LogReader
+from supervisor_harness import (FIXTURE, SUPERVISOR, TIMEOUT_S, SupervisorRun, fixture, next_url,
+                                pid_running, wait_gone, wait_until, write_launch)
+
+
+@pytest.fixture
+def url():
+    return next_url(7700)
+
+
+@pytest.fixture
+def run_dir(tmp_path):
+    return tmp_path
+
+
+@pytest.fixture
+def runs():
+    started = []
+    yield started
+    for r in started:
+        r.kill_if_running()
+
+
+def start(runs, launch, *args, **kw):
+    r = SupervisorRun(launch, *args, **kw)
+    runs.append(r)
+    return r
+
+
+def read_log(path):
+    reader = LogReader(path)
+    events = list(reader)
+    return events, reader
+
+
+def traffic_seqs(events, channel="TRAFFIC"):
+    dec = Decoder()
+    return [dec.decode(e.data).seq for e in events if e.channel == channel]
+
+
+def heartbeat_names(events):
+    dec = Decoder()
+    return {dec.decode(e.data).process for e in events if e.channel == "HEARTBEAT"}
+
+
+def assert_failed(run, rc, text):
+    assert rc == 1, run.stderr_text()
+    last = run.last_err_line()
+    assert last.startswith("qm run: FAILED: "), run.stderr_text()
+    assert text in last, run.stderr_text()
+
+
+def test_help():
+    out = subprocess.run([str(SUPERVISOR), "--help"], capture_output=True, text=True, timeout=TIMEOUT_S)
+    assert out.returncode == 0
+    for opt in ("--duration", "--log", "--lcm-url", "--heartbeat-timeout-ms", "--quiet"):
+        assert opt in out.stdout
+
+
+def test_killed_process_stops_the_others(run_dir, url, runs):
+    log = run_dir / "run.lcmlog"
+    launch = write_launch(run_dir / "kill.toml",
+                          [fixture("victim", "--traffic-count", 10000000), fixture("bystander")], url)
+    r = start(runs, launch, "--log", log)
+    victim, bystander = r.pid_of("victim"), r.pid_of("bystander")
+    r.wait_up("victim", "bystander")
+    # Once the (periodically flushed) log shows the victim's traffic, kill it.
+    wait_until(lambda: len(traffic_seqs(read_log(log)[0])) >= 50, what="victim traffic in the log")
+    os.kill(victim, signal.SIGKILL)
+    rc = r.wait()
+    assert_failed(r, rc, "process 'victim' was killed by signal 9")
+    assert wait_gone(bystander), "bystander still running"
+    assert not pid_running(victim)
+    events, reader = read_log(log)
+    assert not reader.truncated, reader.warning
+    assert reader.skipped_bytes == 0
+    seqs = traffic_seqs(events)
+    assert len(seqs) >= 50
+    assert seqs == list(range(len(seqs))), "gaps or reordering in the logged traffic"
+    assert heartbeat_names(events) == {"victim", "bystander"}
+    assert "after SIGINT" in r.stderr_text()  # the bystander was asked to stop first
+
+
+def test_missed_heartbeat_is_named(run_dir, url, runs):
+    launch = write_launch(run_dir / "hb.toml",
+                          [fixture("silent", "--stop-heartbeat-after-ms", 300), fixture("other")], url,
+                          heartbeat_timeout_ms=500)
+    r = start(runs, launch, "--log", run_dir / "run.lcmlog")
+    pids = [r.pid_of("silent"), r.pid_of("other")]
+    rc = r.wait()
+    assert_failed(r, rc, "process 'silent' missed heartbeat for 500 ms")
+    assert all(wait_gone(p) for p in pids)
+
+
+def test_heartbeat_timeout_option_overrides(run_dir, url, runs):
+    launch = write_launch(run_dir / "hb.toml", [fixture("silent", "--stop-heartbeat-after-ms", 300)], url,
+                          heartbeat_timeout_ms=100000)
+    r = start(runs, launch, "--log", run_dir / "run.lcmlog", "--heartbeat-timeout-ms", 700)
+    assert_failed(r, r.wait(), "process 'silent' missed heartbeat for 700 ms")
+
+
+def test_no_heartbeat_at_startup_is_named(run_dir, url, runs):
+    launch = write_launch(run_dir / "start.toml", [fixture("mute", "--stop-heartbeat-after-ms", 0)], url,
+                          startup_timeout_ms=1000)
+    r = start(runs, launch, "--log", run_dir / "run.lcmlog")
+    pid = r.pid_of("mute")
+    assert_failed(r, r.wait(), "process 'mute' sent no heartbeat within 1000 ms")
+    assert wait_gone(pid)
+
+
+def test_fault_is_named(run_dir, url, runs):
+    launch = write_launch(run_dir / "fault.toml",
+                          [fixture("ctl", "--fault-after-ms", 300, "--fault-status", "motor 3 overheated"),
+                           fixture("hal")], url)
+    r = start(runs, launch, "--log", run_dir / "run.lcmlog")
+    pids = [r.pid_of("ctl"), r.pid_of("hal")]
+    assert_failed(r, r.wait(), "process 'ctl' reported FAULT: motor 3 overheated")
+    assert all(wait_gone(p) for p in pids)
+
+
+def test_exit_code_is_named(run_dir, url, runs):
+    launch = write_launch(run_dir / "exit.toml",
+                          [fixture("est", "--exit-after-ms", 300, "--exit-code", 3), fixture("hal")], url)
+    r = start(runs, launch, "--log", run_dir / "run.lcmlog")
+    hal = r.pid_of("hal")
+    assert_failed(r, r.wait(), "process 'est' exited with code 3")
+    assert wait_gone(hal)
+
+
+def test_crash_is_named(run_dir, url, runs):
+    launch = write_launch(run_dir / "crash.toml", [fixture("ctl", "--crash-after-ms", 300), fixture("hal")], url)
+    r = start(runs, launch, "--log", run_dir / "run.lcmlog")
+    hal = r.pid_of("hal")
+    assert_failed(r, r.wait(), "process 'ctl' was killed by signal 6")
+    assert wait_gone(hal)
+
+
+def test_duration_ends_cleanly(run_dir, url, runs):
+    log = run_dir / "run.lcmlog"
+    launch = write_launch(run_dir / "dur.toml",
+                          [fixture("a"), fixture("b", "--ignore-sigint"),
+                           {"name": "shell", "exec": "sh", "args": ["-c", "echo hello from ${LAUNCH_DIR}; exec sleep 1000"],
+                            "heartbeat": False}], url)
+    r = start(runs, launch, "--log", log, "--duration", 1.5)
+    pids = [r.pid_of(n) for n in ("a", "b", "shell")]
+    rc = r.wait()
+    assert rc == 0, r.stderr_text()
+    assert "FAILED" not in r.stderr_text()
+    assert "duration of 1.50 s elapsed" in r.stderr_text()
+    r.wait_line(r"^\[shell\] hello from %s$" % str(run_dir), stream="out")
+    r.wait_line(r"^\[a\] running pid=", stream="out")
+    assert all(wait_gone(p) for p in pids)
+    # b ignores SIGINT: it needed SIGTERM.
+    r.wait_line(r"process\s+b\s+exited with code 0 after SIGTERM")
+    events, reader = read_log(log)
+    assert not reader.truncated
+    assert heartbeat_names(events) == {"a", "b"}
+    r.wait_line(r"^\s+HEARTBEAT\s+%d\b" % sum(e.channel == "HEARTBEAT" for e in events))
+    r.wait_line(r"log:\s+%s$" % str(log))
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_to_supervisor_ends_cleanly(run_dir, url, runs, sig):
+    log = run_dir / "run.lcmlog"
+    launch = write_launch(run_dir / "sig.toml",
+                          [fixture("a", "--traffic-count", 10000000), fixture("b", "--ignore-sigint")], url)
+    r = start(runs, launch, "--log", log)
+    pids = [r.pid_of("a"), r.pid_of("b")]
+    r.wait_up("a", "b")
+    r.signal(sig)
+    rc = r.wait()
+    assert rc == 0, r.stderr_text()
+    assert "received %s" % sig.name in r.stderr_text()
+    assert all(wait_gone(p) for p in pids), "orphans left behind"
+    events, reader = read_log(log)
+    assert not reader.truncated, reader.warning
+    assert reader.skipped_bytes == 0
+    seqs = traffic_seqs(events)
+    assert seqs == list(range(len(seqs)))
+    assert heartbeat_names(events) == {"a", "b"}
+
+
+def test_supervisor_killed_leaves_no_orphans(run_dir, url, runs):
+    launch = write_launch(run_dir / "orphan.toml", [fixture("a"), fixture("b", "--ignore-sigint", "--ignore-sigterm")], url)
+    r = start(runs, launch, "--log", run_dir / "run.lcmlog")
+    pids = [r.pid_of("a"), r.pid_of("b")]
+    r.wait_up("a", "b")
+    r.proc.kill()
+    r.wait()
+    assert all(wait_gone(p) for p in pids), "children survived their supervisor"
+
+
+def test_finish_process_ends_run_and_logger_misses_nothing(run_dir, url, runs):
+    n = 5000
+    log = run_dir / "run.lcmlog"
+    launch = write_launch(run_dir / "finish.toml",
+                          [dict(fixture("hal", "--traffic-count", n, "--traffic-hz", 1000, "--exit-after-traffic"),
+                                on_exit="finish"),
+                           fixture("ctl")], url)
+    r = start(runs, launch, "--log", log)
+    ctl = r.pid_of("ctl")
+    rc = r.wait(TIMEOUT_S + n / 1000.0)
+    assert rc == 0, r.stderr_text()
+    assert "process 'hal' finished" in r.stderr_text()
+    assert wait_gone(ctl)
+    events, reader = read_log(log)
+    assert not reader.truncated
+    assert traffic_seqs(events) == list(range(n)), "the logger lost or reordered messages"
+    r.wait_line(r"^\s+TRAFFIC\s+%d\b" % n)
+
+
+def test_finish_process_nonzero_exit_fails(run_dir, url, runs):
+    launch = write_launch(run_dir / "finish.toml",
+                          [dict(fixture("hal", "--exit-after-ms", 300, "--exit-code", 4), on_exit="finish"),
+                           fixture("ctl")], url)
+    r = start(runs, launch, "--log", run_dir / "run.lcmlog")
+    assert_failed(r, r.wait(), "process 'hal' exited with code 4")
+
+
+def test_bad_launch_file_exits_2_before_starting(run_dir, url):
+    bad = run_dir / "bad.toml"
+    bad.write_text('[[process]]\nname = "hal"\nexec = "qm_test_heartbeat_process"\nargz = ["x"]\n')
+    log = run_dir / "never.lcmlog"
+    out = subprocess.run([str(SUPERVISOR), str(bad), "--log", str(log)], capture_output=True, text=True,
+                         timeout=TIMEOUT_S)
+    assert out.returncode == 2
+    assert str(bad) in out.stderr and "'hal'" in out.stderr and "unknown key 'argz'" in out.stderr
+    assert not log.exists()
+
+
+def test_missing_executable_exits_2(run_dir, url):
+    launch = write_launch(run_dir / "missing.toml",
+                          [fixture("a"), {"name": "ghost", "exec": "qm_no_such_binary_xyz", "args": []}], url)
+    log = run_dir / "never.lcmlog"
+    out = subprocess.run([str(SUPERVISOR), str(launch), "--log", str(log)], capture_output=True, text=True,
+                         timeout=TIMEOUT_S)
+    assert out.returncode == 2
+    assert "'ghost'" in out.stderr and "qm_no_such_binary_xyz" in out.stderr
+    assert "started" not in out.stderr
+    assert not log.exists()
+
+
+def test_default_log_path(run_dir, url, runs):
+    launch = write_launch(run_dir / "mystem.toml", [fixture("a")], url)
+    r = start(runs, launch, "--duration", 0.5, "--quiet", cwd=run_dir)
+    assert r.wait() == 0, r.stderr_text()
+    logs = list((run_dir / "logs").glob("mystem-*.lcmlog"))
+    assert len(logs) == 1
+    assert len(logs[0].stem) == len("mystem-YYYYmmdd-HHMMSS")
+    assert not r.out  # --quiet: no forwarded stdout

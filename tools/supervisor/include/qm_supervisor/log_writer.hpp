@@ -1,0 +1,101 @@
+// The run's LCM logger: one LCM instance subscribed to ".*" in a dedicated thread, writing every
+// message to a standard LCM event log (lcm_eventlog_*, readable by lcm-logplayer) through a large
+// stdio buffer, counting messages per channel, and handing HEARTBEAT messages to a callback.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <string_view>
+#include <thread>
+#include <vector>
+
+#include <qm/heartbeat_t.hpp>
+
+typedef struct _lcm_t lcm_t;
+typedef struct _lcm_eventlog_t lcm_eventlog_t;
+
+namespace qm::supervisor {
+
+// Appends recv_buf_size=<bytes> to a udpm:// URL that does not set it; other URLs unchanged.
+std::string with_recv_buf_size(const std::string& url, int bytes);
+// "udpm://239.255.76.67:7700?ttl=0" -> 7700; the LCM default 7667 if none; -1 if not udpm.
+int udpm_port(const std::string& url);
+
+// Writes events to an LCM event log file with a large buffer; counts per channel.
+class LogWriter {
+ public:
+  // Throws std::runtime_error if the file cannot be created.
+  explicit LogWriter(const std::string& path, size_t buffer_bytes = 4 << 20);
+  ~LogWriter();
+  void write(const char* channel, const void* data, uint32_t size, int64_t timestamp_us);
+  void flush();
+  void close();
+  uint64_t total() const { return total_; }
+  const std::map<std::string, uint64_t, std::less<>>& counts() const { return counts_; }
+  const std::string& path() const { return path_; }
+  bool write_failed() const { return write_failed_; }
+
+ private:
+  std::string path_;
+  lcm_eventlog_t* log_ = nullptr;
+  std::vector<char> buffer_;
+  std::map<std::string, uint64_t, std::less<>> counts_;
+  uint64_t total_ = 0;
+  bool write_failed_ = false;
+};
+
+struct LoggerStats {
+  std::map<std::string, uint64_t, std::less<>> counts;
+  uint64_t total = 0;
+  int recv_buf_requested = 0;
+  int recv_buf_actual = -1;     // SO_RCVBUF of LCM's receive socket as the kernel reports it; -1 unknown
+  int64_t kernel_drops = -1;    // drops of that socket in /proc/net/udp; -1 unknown
+  bool write_failed = false;
+};
+
+class LcmLogger {
+ public:
+  using HeartbeatCallback = std::function<void(const qm::heartbeat_t&, int64_t recv_utime)>;
+  // url: the LCM URL (recv_buf_size is added if missing). Throws std::runtime_error if LCM or the
+  // log file cannot be set up.
+  LcmLogger(const std::string& url, const std::string& log_path, int recv_buf_bytes,
+            HeartbeatCallback on_heartbeat);
+  ~LcmLogger();
+  // Starts the thread; returns once the subscription is in place.
+  void start();
+  // Handles what is already received (until the network is quiet for quiet_ms, bounded), stops
+  // the thread, flushes and closes the log.
+  void stop(int quiet_ms = 50);
+  LoggerStats stats() const;  // valid after stop()
+  const std::string& url() const { return url_; }
+
+ private:
+  static void on_message(const void* rbuf, const char* channel, void* self);
+  void run();
+  void probe_socket();
+
+  std::string url_;
+  int port_ = -1;
+  LogWriter writer_;
+  HeartbeatCallback on_heartbeat_;
+  lcm_t* lcm_ = nullptr;
+  std::thread thread_;
+  std::atomic<bool> stop_{false};
+  int quiet_ms_ = 50;
+  int recv_buf_requested_ = 0;
+  int recv_fd_ = -1;
+  unsigned long recv_inode_ = 0;
+  int recv_buf_actual_ = -1;
+  int64_t kernel_drops_ = -1;
+  bool stopped_ = false;
+};
+
+// Drops counted by the kernel for the UDP socket with this inode (/proc/net/udp); -1 if unknown.
+int64_t udp_socket_drops(unsigned long inode);
+
+}  // namespace qm::supervisor

@@ -1,0 +1,33 @@
+// `qm run`: starts the logger and the processes of a launch file, watches exits and heartbeats,
+// stops everything cleanly, prints a summary. See config/launch/README.md.
+#pragma once
+
+#include <string>
+
+#include "qm_supervisor/launch.hpp"
+#include "qm_supervisor/process.hpp"
+
+namespace qm::supervisor {
+
+constexpr const char* kDefaultLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
+
+struct RunOptions {
+  double duration_s = 0;            // > 0: stop cleanly after this much wall-clock time
+  std::string log_path;             // "" -> logs/<stem>-<YYYYmmdd-HHMMSS>.lcmlog
+  std::string lcm_url;              // "" -> launch file's, else $LCM_DEFAULT_URL, else kDefaultLcmUrl
+  int heartbeat_timeout_ms = 0;     // > 0 overrides the launch file
+  bool quiet = false;               // no child stdout, no progress lines (stderr, failures, summary stay)
+  int recv_buf_bytes = 8 << 20;     // requested kernel receive buffer of the logger
+  StopTimeouts stop;
+  std::vector<std::string> exec_search_dirs;  // before $PATH; "" entries ignored
+};
+
+enum ExitCode { kExitOk = 0, kExitFailed = 1, kExitConfig = 2 };
+
+// The default log path for a launch file at the current local time.
+std::string default_log_path(const std::string& launch_path);
+
+// Runs the launch file to its end. Returns an ExitCode.
+int run(const LaunchConfig& cfg, const RunOptions& opts);
+
+}  // namespace qm::supervisor

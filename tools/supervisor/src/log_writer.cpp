@@ -1,0 +1,209 @@
+#include "qm_supervisor/log_writer.hpp"
+
+#include <arpa/inet.h>
+#include <dirent.h>
+#include <lcm/eventlog.h>
+#include <lcm/lcm.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+namespace qm::supervisor {
+
+std::string with_recv_buf_size(const std::string& url, int bytes) {
+  if (url.rfind("udpm://", 0) != 0 || bytes <= 0) return url;
+  if (url.find("recv_buf_size=") != std::string::npos) return url;
+  return url + (url.find('?') == std::string::npos ? "?" : "&") + "recv_buf_size=" + std::to_string(bytes);
+}
+
+int udpm_port(const std::string& url) {
+  if (url.rfind("udpm://", 0) != 0) return -1;
+  std::string net = url.substr(7, url.find('?') == std::string::npos ? std::string::npos : url.find('?') - 7);
+  auto colon = net.find(':');
+  if (colon == std::string::npos) return 7667;
+  try {
+    return std::stoi(net.substr(colon + 1));
+  } catch (...) {
+    return -1;
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+LogWriter::LogWriter(const std::string& path, size_t buffer_bytes) : path_(path) {
+  log_ = lcm_eventlog_create(path.c_str(), "w");
+  if (!log_) throw std::runtime_error("cannot create log file '" + path + "': " + std::strerror(errno));
+  buffer_.resize(buffer_bytes);
+  // Before any I/O on the stream: a large fully-buffered stdio buffer.
+  setvbuf(log_->f, buffer_.data(), _IOFBF, buffer_.size());
+}
+
+LogWriter::~LogWriter() { close(); }
+
+void LogWriter::write(const char* channel, const void* data, uint32_t size, int64_t timestamp_us) {
+  if (!log_) return;
+  lcm_eventlog_event_t ev;
+  ev.eventnum = 0;  // assigned by lcm_eventlog_write_event
+  ev.timestamp = timestamp_us;
+  ev.channellen = static_cast<int32_t>(std::strlen(channel));
+  ev.datalen = static_cast<int32_t>(size);
+  ev.channel = const_cast<char*>(channel);
+  ev.data = const_cast<void*>(data);
+  if (lcm_eventlog_write_event(log_, &ev) != 0) write_failed_ = true;
+  ++total_;
+  auto it = counts_.find(std::string_view(channel, static_cast<size_t>(ev.channellen)));
+  if (it == counts_.end()) counts_.emplace(channel, 1);
+  else ++it->second;
+}
+
+void LogWriter::flush() {
+  if (log_ && fflush(log_->f) != 0) write_failed_ = true;
+}
+
+void LogWriter::close() {
+  if (!log_) return;
+  flush();
+  if (ferror(log_->f)) write_failed_ = true;
+  lcm_eventlog_destroy(log_);  // fclose
+  log_ = nullptr;
+}
+
+// ---------------------------------------------------------------------------------------------
+int64_t udp_socket_drops(unsigned long inode) {
+  for (const char* file : {"/proc/net/udp", "/proc/net/udp6"}) {
+    std::ifstream in(file);
+    std::string line;
+    std::getline(in, line);  // header
+    while (std::getline(in, line)) {
+      // sl local rem st tx:rx tr:tm retrnsmt uid timeout inode ref pointer drops
+      std::istringstream ls(line);
+      std::vector<std::string> f;
+      std::string w;
+      while (ls >> w) f.push_back(w);
+      if (f.size() < 13) continue;
+      if (std::stoul(f[9]) == inode) return std::stoll(f[12]);
+    }
+  }
+  return -1;
+}
+
+LcmLogger::LcmLogger(const std::string& url, const std::string& log_path, int recv_buf_bytes,
+                     HeartbeatCallback on_heartbeat)
+    : url_(with_recv_buf_size(url, recv_buf_bytes)),
+      port_(udpm_port(url)),
+      writer_(log_path),
+      on_heartbeat_(std::move(on_heartbeat)),
+      recv_buf_requested_(url_ == url ? 0 : recv_buf_bytes) {
+  lcm_ = lcm_create(url_.c_str());
+  if (!lcm_) throw std::runtime_error("cannot create an LCM instance for '" + url_ + "'");
+  lcm_subscription_t* sub = lcm_subscribe(
+      lcm_, ".*",
+      [](const lcm_recv_buf_t* rbuf, const char* channel, void* user) { on_message(rbuf, channel, user); },
+      this);
+  if (!sub) {
+    lcm_destroy(lcm_);
+    lcm_ = nullptr;
+    throw std::runtime_error("cannot subscribe to all LCM channels on '" + url_ + "'");
+  }
+  // No per-subscription queue limit: the default (30) silently drops messages whenever the
+  // logger thread falls behind a burst. Writes are buffered, so the queue stays short anyway.
+  lcm_subscription_set_queue_capacity(sub, 0);
+  probe_socket();
+}
+
+LcmLogger::~LcmLogger() {
+  stop();
+  if (lcm_) lcm_destroy(lcm_);
+}
+
+// Finds LCM's UDP receive socket (bound to the multicast port) among our fds to report the
+// receive buffer the kernel granted and, at the end, the drops it counted.
+void LcmLogger::probe_socket() {
+  if (port_ <= 0) return;
+  DIR* d = opendir("/proc/self/fd");
+  if (!d) return;
+  while (dirent* e = readdir(d)) {
+    if (e->d_name[0] == '.') continue;
+    int fd = std::atoi(e->d_name);
+    struct stat st {};
+    if (fstat(fd, &st) != 0 || !S_ISSOCK(st.st_mode)) continue;
+    int type = 0;
+    socklen_t len = sizeof type;
+    if (getsockopt(fd, SOL_SOCKET, SO_TYPE, &type, &len) != 0 || type != SOCK_DGRAM) continue;
+    sockaddr_in addr {};
+    socklen_t alen = sizeof addr;
+    if (getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &alen) != 0 || addr.sin_family != AF_INET) continue;
+    if (ntohs(addr.sin_port) != port_) continue;
+    int rcvbuf = 0;
+    len = sizeof rcvbuf;
+    if (getsockopt(fd, SOL_SOCKET, SO_RCVBUF, &rcvbuf, &len) == 0) recv_buf_actual_ = rcvbuf;
+    recv_fd_ = fd;
+    recv_inode_ = st.st_ino;
+    break;
+  }
+  closedir(d);
+}
+
+void LcmLogger::on_message(const void* rbuf_v, const char* channel, void* self_v) {
+  auto* self = static_cast<LcmLogger*>(self_v);
+  const auto* rbuf = static_cast<const lcm_recv_buf_t*>(rbuf_v);
+  self->writer_.write(channel, rbuf->data, rbuf->data_size, rbuf->recv_utime);
+  if (self->on_heartbeat_ && std::strcmp(channel, "HEARTBEAT") == 0) {
+    qm::heartbeat_t hb;
+    if (hb.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) >= 0)
+      self->on_heartbeat_(hb, rbuf->recv_utime);
+  }
+}
+
+void LcmLogger::start() {
+  if (thread_.joinable()) return;
+  thread_ = std::thread([this] { run(); });
+}
+
+void LcmLogger::run() {
+  using clock = std::chrono::steady_clock;
+  auto last_flush = clock::now();
+  while (!stop_.load(std::memory_order_acquire)) {
+    if (lcm_handle_timeout(lcm_, 50) < 0) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    auto now = clock::now();
+    // Keep the file close to live (others may read it during the run) without a write per message.
+    if (now - last_flush > std::chrono::milliseconds(250)) {
+      writer_.flush();
+      last_flush = now;
+    }
+  }
+  // Drain: everything that already reached us, until the network is quiet (bounded).
+  auto deadline = clock::now() + std::chrono::seconds(2);
+  while (clock::now() < deadline && lcm_handle_timeout(lcm_, quiet_ms_) > 0) {
+  }
+}
+
+void LcmLogger::stop(int quiet_ms) {
+  if (stopped_) return;
+  stopped_ = true;
+  quiet_ms_ = quiet_ms;
+  stop_.store(true, std::memory_order_release);
+  if (thread_.joinable()) thread_.join();
+  if (recv_inode_) kernel_drops_ = udp_socket_drops(recv_inode_);
+  writer_.close();
+}
+
+LoggerStats LcmLogger::stats() const {
+  LoggerStats s;
+  s.counts = writer_.counts();
+  s.total = writer_.total();
+  s.recv_buf_requested = recv_buf_requested_;
+  s.recv_buf_actual = recv_buf_actual_;
+  s.kernel_drops = kernel_drops_;
+  s.write_failed = writer_.write_failed();
+  return s;
+}
+
+}  // namespace qm::supervisor
