@@ -143,3 +143,26 @@ std::vector<std::string> Config::get_strings(std::string_view key) const {
 }
 
 }  // namespace qm
+
+namespace qm {
+
+std::vector<Config> Config::get_tables(std::string_view key) const {
+  std::vector<Config> out;
+  const toml::node* n = find(impl_->table, key);
+  if (!n) return out;
+  const toml::array* a = n->as_array();
+  if (!a) fail(key, "expected an array of tables ([[" + std::string(key) + "]])");
+  for (std::size_t i = 0; i < a->size(); ++i) {
+    const toml::table* t = a->get(i)->as_table();
+    if (!t) fail(std::string(key) + "[" + std::to_string(i) + "]", "expected a table");
+    Config c;
+    auto impl = std::make_shared<Impl>();
+    impl->table = *t;
+    c.impl_ = impl;
+    c.origin_ = origin_ + " [[" + std::string(key) + "]] #" + std::to_string(i + 1);
+    out.push_back(std::move(c));
+  }
+  return out;
+}
+
+}  // namespace qm

@@ -49,5 +49,14 @@ TEST(Config, SyntaxErrorAndMissingFileAreConfigErrors) {
             std::string::npos);
 }
 
+TEST(Config, ArraysOfTablesKeepTheirIndexInErrors) {
+  Config c = Config::parse("[[d]]\nx = 1\n[[d]]\nx = 'no'\n", "s.toml");
+  std::vector<Config> d = c.get_tables("d");
+  ASSERT_EQ(d.size(), 2u);
+  EXPECT_DOUBLE_EQ(d[0].get_double("x"), 1.0);
+  EXPECT_EQ(error_of([&] { d[1].get_double("x"); }), "s.toml [[d]] #2: x: expected a number");
+  EXPECT_TRUE(c.get_tables("none").empty());
+}
+
 }  // namespace
 }  // namespace qm

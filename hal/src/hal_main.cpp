@@ -20,6 +20,7 @@
 #include "qm/hal/command_arbiter.hpp"
 #include "qm/hal/hal_config.hpp"
 #include "qm/hal/sim_backend.hpp"
+#include "qm/sim/disturbance_schedule.hpp"
 
 namespace qm::hal {
 namespace {
@@ -329,7 +330,7 @@ class HalProcess {
 int main(int argc, char** argv) {
   using namespace qm::hal;
   CLI::App app{"qm_hal: hardware abstraction layer (ROBOT_STATE out, JOINT_CMD in, 1 kHz)"};
-  std::string backend_name = "sim", config_path, mode, name = "hal", scene, stats;
+  std::string backend_name = "sim", config_path, mode, name = "hal", scene, stats, disturbances;
   double duration = 0, friction = -1;
   app.add_option("--backend", backend_name, "robot backend: sim")->check(CLI::IsMember({"sim"}));
   app.add_option("--config", config_path, "HAL configuration (e.g. config/hal_sim.toml)")->required();
@@ -338,6 +339,8 @@ int main(int argc, char** argv) {
   app.add_option("--name", name, "process name in heartbeats");
   app.add_option("--friction", friction, "floor sliding friction, overrides the config");
   app.add_option("--scene", scene, "MJCF scene, overrides the config");
+  app.add_option("--disturbances", disturbances,
+                 "scenario file whose [[disturbance]] tables are applied at their simulated start time");
   app.add_option("--stats", stats, "write run-wide loop figures (ticks, overruns, latency) as JSON here at exit");
   CLI11_PARSE(app, argc, argv);
 
@@ -348,6 +351,9 @@ int main(int argc, char** argv) {
     if (!mode.empty()) hal.mode = parse_loop_mode(mode);
     if (friction > 0) hal.sim.sim.floor_friction = friction;
     if (!scene.empty()) hal.sim.sim.scene_path = scene;
+    if (!disturbances.empty()) {
+      hal.sim.scheduled_disturbances = qm::sim::load_disturbances(qm::Config::load(disturbances));
+    }
     auto backend = std::make_unique<SimBackend>(hal.sim);
     auto lcm = qm::open_lcm();
     HalProcess process(hal, std::move(backend), *lcm, name, duration, stats);

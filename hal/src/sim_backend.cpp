@@ -14,9 +14,14 @@ SimBackend::SimBackend(const SimBackendConfig& config) : config_(config), sim_(c
                         " s is not a whole multiple of the physics timestep " +
                         std::to_string(sim_.timestep()) + " s");
   }
+  for (const sim::Disturbance& d : config.scheduled_disturbances) sim_.add_disturbance(d);
+  sim_.reset();
 }
 
-void SimBackend::activate() { sim_.reset(); }
+void SimBackend::activate() {
+  sim_.reset();
+  for (const sim::Disturbance& d : config_.scheduled_disturbances) sim_.add_disturbance(d);
+}
 
 bool SimBackend::read(RobotSample& out) {
   sim_.read_sensors(sensors_);

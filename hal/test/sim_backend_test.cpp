@@ -133,6 +133,27 @@ TEST(SimBackend, DisturbanceActsOnlyInItsWindowAtTheGivenPoint) {
   EXPECT_EQ(fx, (std::vector<double>{0, 50, 50, 50, 0, 0, 0, 0}));
 }
 
+TEST(SimBackend, ScheduledDisturbancesSurviveActivationAndAreCheckedAtConstruction) {
+  SimBackendConfig c = default_config();
+  sim::Disturbance d;
+  d.body = "base";
+  d.force = {0, 0, 10};
+  d.start = 0.0;
+  d.duration = 1.0;
+  c.scheduled_disturbances = {d};
+  SimBackend b(c);
+  b.activate();
+  EXPECT_EQ(b.physics().num_disturbances(), 1u);
+  RobotSample s;
+  b.read(s);
+  b.write(hold_pose(c));
+  sim::TruthSample t;
+  b.read_truth(t);
+  EXPECT_EQ(t.disturbance_force[2], 10.0);
+  c.scheduled_disturbances[0].body = "nonexistent";
+  EXPECT_THROW(SimBackend bad(c), sim::SimError);
+}
+
 TEST(SimBackend, UnknownBodyOrSiteIsRejectedWithItsName) {
   SimBackend b(default_config());
   sim::Disturbance d;

@@ -5,10 +5,12 @@ import os
 import signal
 import tomllib
 
+import subprocess
+
 import pytest
 
-from stack import (SOURCE_DIR, Log, Run, derive_launch, kill, latest_heartbeat, non_finite_fields,
-                   run_stack, wait_for)
+from stack import (BUILD_DIR, SOURCE_DIR, Log, Run, derive_launch, kill, latest_heartbeat,
+                   lcm_url, non_finite_fields, run_stack, wait_for)
 
 NOMINAL = tomllib.loads((SOURCE_DIR / "config" / "robot.toml").read_text())["nominal"]
 
@@ -97,6 +99,7 @@ def test_stale_commands_put_the_hal_in_damping(tmp_path):
     run.wait()
     assert run.returncode == 0, run.stderr[-3000:]
     log = Log(run.log_path)
+    assert not log.reader.truncated, "Ctrl-C left a truncated log: %s" % log.reader.warning
     states = log.channel("ROBOT_STATE")
     assert states[-1].hal_state == states[-1].HAL_DAMPING, "damping is latched until restart"
 
@@ -118,3 +121,39 @@ def test_a_killed_process_stops_the_run_and_is_named(tmp_path):
     assert not log.reader.truncated, log.reader.warning
     assert len(log.channel("ROBOT_STATE")) > 500
     assert all(m is not None for msgs in log.messages.values() for m in msgs)
+
+
+def test_scheduled_disturbance_acts_exactly_in_its_window(tmp_path):
+    scenario = tmp_path / "push.toml"
+    scenario.write_text('[[disturbance]]\nbody = "base"\nforce = [30.0, 0.0, 0.0]\n'
+                        'start = 2.0\nduration = 0.5\n')
+    run = run_stack("sim_stand_lockstep", tmp_path, port=7817, sim_duration=3,
+                    extra_args={"hal": ["--disturbances", str(scenario)]})
+    assert run.returncode == 0, run.stderr[-3000:]
+    pushed = [t.utime for t in Log(run.log_path).channel("SIM_TRUTH") if t.disturbance_force[0] != 0]
+    # SIM_TRUTH at utime t reports the wrench acting on the step that ends at t.
+    assert pushed == list(range(2001000, 2501000, 1000))
+
+
+def test_lcm_disturbance_acts_and_an_unknown_body_is_refused_without_a_crash(tmp_path):
+    launch = derive_launch("sim_stand_lockstep", tmp_path, {"hal": ["--duration", "15"]})
+    run = Run(launch, tmp_path / "run.lcmlog", port=7818)
+    wait_for(lambda: latest_heartbeat(run.log_path, "hal"), 60, "the HAL")
+    env = dict(os.environ, LCM_DEFAULT_URL=lcm_url(7818))
+    disturb = str(BUILD_DIR / "bin" / "qm_disturb")
+    subprocess.run([disturb, "--body", "no_such_body", "--force", "10,0,0", "--start", "0", "--id", "7"],
+                   env=env, check=True, timeout=30)
+    # Started in the past: acts from its arrival until the run ends.
+    subprocess.run([disturb, "--body", "base", "--force", "30,0,0", "--start", "0", "--duration", "100",
+                    "--id", "8"], env=env, check=True, timeout=30)
+    run.wait()
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert "unknown body 'no_such_body'" in run.stderr
+    log = Log(run.log_path)
+    hal = log.heartbeats("hal")[-1]
+    assert counter(hal, "rejected_disturbances") >= 1
+    assert counter(hal, "disturbances") >= 1
+    assert hal.ticks == 15000, "the HAL kept running after the bad disturbance"
+    forces = [t.disturbance_force[0] for t in log.channel("SIM_TRUTH")]
+    assert forces[-1] == 30.0
+    assert set(forces) == {0.0, 30.0}

@@ -36,6 +36,8 @@ class Config {
   // An array of numbers of exactly `size` elements (size 0: any length).
   std::vector<double> get_doubles(std::string_view key, std::size_t size = 0) const;
   std::vector<std::string> get_strings(std::string_view key) const;
+  // An array of tables ([[key]]), each as a Config whose origin names its index; empty if absent.
+  std::vector<Config> get_tables(std::string_view key) const;
 
   template <std::size_t N>
   std::array<double, N> get_array(std::string_view key) const {

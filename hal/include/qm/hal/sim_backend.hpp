@@ -2,6 +2,7 @@
 // The simulated robot behind the HAL: MuJoCo physics stepped inside write(), the joint control
 // law evaluated at every physics step like a motor driver's inner loop.
 #include <memory>
+#include <vector>
 
 #include "qm/hal/hardware_interface.hpp"
 #include "qm/sim/mujoco_sim.hpp"
@@ -20,11 +21,14 @@ struct SimBackendConfig {
   sim::SimConfig sim;
   double control_period = 0.001;  // [s]; a whole multiple of the physics timestep
   JointArray default_damping{};   // [N m s/rad] for damping mode
+  // Applied from activate() on, at their simulated start times (a scenario's [[disturbance]]).
+  std::vector<sim::Disturbance> scheduled_disturbances;
 };
 
 class SimBackend final : public HardwareBackend, public SimulationAccess {
  public:
-  explicit SimBackend(const SimBackendConfig& config);  // throws sim::SimError
+  // Throws sim::SimError: a bad model, or a scheduled disturbance on an unknown body or site.
+  explicit SimBackend(const SimBackendConfig& config);
 
   std::string name() const override { return "sim"; }
   double control_period() const override { return config_.control_period; }
