@@ -3,6 +3,10 @@
 #include <csignal>
 #include <stdexcept>
 #include <algorithm>
+#include <cerrno>
+#include <cstring>
+#include <sched.h>
+#include <sys/mman.h>
 #include <poll.h>
 #include <unistd.h>
 
@@ -26,6 +30,17 @@ void install_stop_signals() {
 
 bool stop_requested() { return g_stop.load(std::memory_order_relaxed); }
 void request_stop() { g_stop.store(true); }
+
+std::string set_realtime_priority(int priority) {
+  if (priority < 1 || priority > 99) return "realtime priority must be in 1..99";
+  if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0) return std::string("mlockall: ") + std::strerror(errno);
+  sched_param p{};
+  p.sched_priority = priority;
+  if (sched_setscheduler(0, SCHED_FIFO, &p) != 0) {
+    return std::string("sched_setscheduler(SCHED_FIFO): ") + std::strerror(errno);
+  }
+  return "";
+}
 
 std::unique_ptr<lcm::LCM> open_lcm(const std::string& url) {
   auto lcm = std::make_unique<lcm::LCM>(url);

@@ -342,7 +342,13 @@ int main(int argc, char** argv) {
   app.add_option("--disturbances", disturbances,
                  "scenario file whose [[disturbance]] tables are applied at their simulated start time");
   app.add_option("--stats", stats, "write run-wide loop figures (ticks, overruns, latency) as JSON here at exit");
+  int rt_priority = 0;
+  app.add_option("--rt-priority", rt_priority, "run at SCHED_FIFO priority 1..99 with locked memory (0: normal)");
   CLI11_PARSE(app, argc, argv);
+  if (rt_priority > 0) {
+    std::string why = qm::set_realtime_priority(rt_priority);
+    if (!why.empty()) std::fprintf(stderr, "%s: warning: staying at normal priority: %s\n", "qm_hal", why.c_str());
+  }
 
   qm::install_stop_signals();
   try {

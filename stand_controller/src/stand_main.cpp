@@ -80,7 +80,13 @@ int main(int argc, char** argv) {
   app.add_option("--config", config_path, "gains (config/stand.toml)")->required();
   app.add_option("--robot", robot_path, "nominal pose (config/robot.toml)")->required();
   app.add_option("--name", name, "process name in heartbeats");
+  int rt_priority = 0;
+  app.add_option("--rt-priority", rt_priority, "run at SCHED_FIFO priority 1..99 with locked memory (0: normal)");
   CLI11_PARSE(app, argc, argv);
+  if (rt_priority > 0) {
+    std::string why = qm::set_realtime_priority(rt_priority);
+    if (!why.empty()) std::fprintf(stderr, "%s: warning: staying at normal priority: %s\n", "qm_stand", why.c_str());
+  }
   qm::install_stop_signals();
   try {
     auto config = qm::stand::load_stand_config(qm::Config::load(config_path), qm::Config::load(robot_path));

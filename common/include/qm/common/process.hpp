@@ -18,6 +18,11 @@ void install_stop_signals();
 bool stop_requested();
 void request_stop();
 
+// Locks memory and switches the calling process to SCHED_FIFO at `priority` (1..99), as a 1 kHz
+// loop on a real robot runs. Returns an empty string on success, else why not (e.g. no
+// CAP_SYS_NICE); callers warn and go on at normal priority.
+std::string set_realtime_priority(int priority);
+
 // Opens LCM on LCM_DEFAULT_URL (or the given URL) and throws with the URL on failure.
 std::unique_ptr<lcm::LCM> open_lcm(const std::string& url = "");
 
