@@ -1,0 +1,74 @@
+#pragma once
+// The 12 admittance coordinates of ALGORITHM.md, each an independent set-valued admittance:
+//   index 0..5   trunk x, y, z [m], roll, pitch, yaw [rad] (world frame, ZYX Euler)
+//   index 6..11  arm joints 1..6 [rad]
+// Generalized forces are [N] for x, y, z and [N m] for the rest. Bounds (the set F):
+//   arm joint i:  [-tau_max_i, tau_max_i]
+//   trunk x, y:   [-mu fz, mu fz], fz the z-component of the stance force on the trunk
+//   trunk z, roll, pitch, yaw: constant, from configuration
+#include <array>
+#include <cstdint>
+#include <string>
+
+#include "qm/admittance/set_valued_admittance.hpp"
+#include "qm/common/config.hpp"
+
+namespace qm::admittance {
+
+inline constexpr int kNumCoordinates = 12;
+inline constexpr int kFirstArmCoordinate = 6;
+using Vector12 = std::array<double, kNumCoordinates>;
+
+// Where the trunk's tau_f comes from (ALGORITHM.md: "base: not measurable, use 0 unless an
+// estimate exists"). tau_d includes gravity, so with kZero the trunk proxy is pushed by the
+// robot's weight; kStance uses the stance wrench of the WBC's latest solution, the force the
+// ground is asked to carry (falling back to kGravity before the first one); kGravity uses the
+// model's generalized gravity, i.e. assumes the ground carries exactly the weight.
+enum class TrunkForceEstimate { kZero, kGravity, kStance };
+
+struct AdmittanceConfig {
+  double period = 0.001;                     // T [s]
+  std::array<Gains, kNumCoordinates> gains;  // per coordinate
+  std::array<double, 6> arm_torque_limit{};  // tau_max per arm joint [N m]
+  double mu = 0.1;                           // friction coefficient the controller assumes
+  std::array<double, 4> trunk_lo{}, trunk_hi{};  // z [N], roll, pitch, yaw [N m]
+  TrunkForceEstimate trunk_force = TrunkForceEstimate::kStance;
+  std::array<double, 6> ee_stiffness{}, ee_damping{};  // K_d, D_d per Cartesian direction
+};
+
+// Reads config/admittance.toml; refuses lo > hi, T <= 0, negative masses or gains, naming the
+// value.
+AdmittanceConfig load_admittance_config(const Config& c);
+
+struct BankInputs {
+  Vector12 q{}, qd{};           // measured coordinates and velocities
+  Vector12 tau_d{}, tau_f{};    // commanded and measured / estimated generalized forces
+  Vector12 q0{}, dq0{}, ddq0{}; // reference trajectory
+  double fz = 0;                // stance force z [N] for the trunk x/y bounds
+};
+
+struct BankOutputs {
+  Vector12 p{}, u{}, u_dot{}, tau{}, integral{};
+  Vector12 lo{}, hi{};
+  std::array<int8_t, kNumCoordinates> saturated{};
+  enum class Status : int8_t { kOk = 0, kHeld = 1, kReset = 2 } status = Status::kOk;
+};
+
+struct BankState {
+  bool initialized = false;
+  std::array<State, kNumCoordinates> coordinate;
+  BankOutputs last;  // repeated when an input is not finite
+};
+
+// The bounds of F for a stance force fz (negative fz counts as 0: no contact, no friction).
+void bounds(const AdmittanceConfig& c, double fz, Vector12& lo, Vector12& hi);
+
+// Re-initializes to p = q, u = qd, a = 0 (start, or a mode change).
+void reset(BankState& s, const Vector12& q, const Vector12& qd);
+
+// One tick of all 12 coordinates: (state, inputs) -> (state, outputs). Initializes on the first
+// call. A non-finite input leaves the state untouched and repeats the last valid output with
+// status kHeld.
+BankOutputs step(const AdmittanceConfig& c, BankState& s, const BankInputs& in);
+
+}  // namespace qm::admittance

@@ -1,0 +1,120 @@
+#include "qm/admittance/admittance_bank.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace qm::admittance {
+
+namespace {
+
+Gains read_gains(const Config& c, const std::string& group, int i) {
+  auto at = [&](const char* name) { return c.get_doubles("gains." + group + "." + name, 6)[i]; };
+  Gains g{at("Mo"), at("Do"), at("Ko"), at("Ms"), at("Ks"), at("Ds"), at("Ls")};
+  return g;
+}
+
+void check_gains(const Config& c, const std::string& group, const Gains& g) {
+  const std::pair<const char*, double> named[] = {{"Mo", g.Mo}, {"Do", g.Do}, {"Ko", g.Ko}, {"Ms", g.Ms},
+                                                  {"Ks", g.Ks}, {"Ds", g.Ds}, {"Ls", g.Ls}};
+  for (const auto& [name, v] : named) {
+    if (v < 0) c.fail("gains." + group + "." + name, "must not be negative, got " + std::to_string(v));
+  }
+  // The implicit step divides by Mo + T Do + T^2 Ko and by S = Ks + Ds/T + T Ls + Ms/T^2.
+  if (g.Mo <= 0) c.fail("gains." + group + ".Mo", "the proxy mass must be positive");
+  if (g.Ms + g.Ks + g.Ds + g.Ls <= 0) c.fail("gains." + group, "the tracking gains are all zero");
+}
+
+bool finite(const Vector12& v) {
+  return std::all_of(v.begin(), v.end(), [](double x) { return std::isfinite(x); });
+}
+
+}  // namespace
+
+AdmittanceConfig load_admittance_config(const Config& c) {
+  AdmittanceConfig a;
+  a.period = c.get_double("admittance.period", 0.001);
+  if (!(a.period > 0)) c.fail("admittance.period", "must be positive");
+  a.mu = c.get_double("admittance.mu");
+  if (a.mu < 0) c.fail("admittance.mu", "must not be negative");
+  std::string est = c.get_string("admittance.trunk_force_estimate", "stance");
+  if (est == "zero") a.trunk_force = TrunkForceEstimate::kZero;
+  else if (est == "gravity") a.trunk_force = TrunkForceEstimate::kGravity;
+  else if (est == "stance") a.trunk_force = TrunkForceEstimate::kStance;
+  else c.fail("admittance.trunk_force_estimate", "must be \"stance\", \"gravity\" or \"zero\", got \"" + est + "\"");
+
+  for (int i = 0; i < 6; ++i) {
+    a.gains[i] = read_gains(c, "trunk", i);
+    a.gains[kFirstArmCoordinate + i] = read_gains(c, "arm", i);
+  }
+  for (int i = 0; i < 6; ++i) {
+    check_gains(c, "trunk", a.gains[i]);
+    check_gains(c, "arm", a.gains[kFirstArmCoordinate + i]);
+  }
+  a.arm_torque_limit = c.get_array<6>("bounds.arm_torque_limit");
+  for (double t : a.arm_torque_limit) {
+    if (!(t >= 0)) c.fail("bounds.arm_torque_limit", "limits must not be negative");
+  }
+  auto z = c.get_array<2>("bounds.trunk_z");
+  auto r = c.get_array<2>("bounds.trunk_rotation");
+  if (z[0] > z[1]) c.fail("bounds.trunk_z", "lower bound above upper bound");
+  if (r[0] > r[1]) c.fail("bounds.trunk_rotation", "lower bound above upper bound");
+  a.trunk_lo = {z[0], r[0], r[0], r[0]};
+  a.trunk_hi = {z[1], r[1], r[1], r[1]};
+  a.ee_stiffness = c.get_array<6>("impedance.stiffness");
+  a.ee_damping = c.get_array<6>("impedance.damping");
+  for (int i = 0; i < 6; ++i) {
+    if (a.ee_stiffness[i] < 0) c.fail("impedance.stiffness", "must not be negative");
+    if (a.ee_damping[i] < 0) c.fail("impedance.damping", "must not be negative");
+  }
+  return a;
+}
+
+void bounds(const AdmittanceConfig& c, double fz, Vector12& lo, Vector12& hi) {
+  const double f = c.mu * std::max(fz, 0.0);
+  lo[0] = lo[1] = -f;
+  hi[0] = hi[1] = f;
+  for (int i = 0; i < 4; ++i) {
+    lo[2 + i] = c.trunk_lo[i];
+    hi[2 + i] = c.trunk_hi[i];
+  }
+  for (int i = 0; i < 6; ++i) {
+    lo[kFirstArmCoordinate + i] = -c.arm_torque_limit[i];
+    hi[kFirstArmCoordinate + i] = c.arm_torque_limit[i];
+  }
+}
+
+void reset(BankState& s, const Vector12& q, const Vector12& qd) {
+  for (int i = 0; i < kNumCoordinates; ++i) s.coordinate[i] = initial_state(q[i], qd[i]);
+  s.initialized = true;
+}
+
+BankOutputs step(const AdmittanceConfig& c, BankState& s, const BankInputs& in) {
+  const bool ok = finite(in.q) && finite(in.qd) && finite(in.tau_d) && finite(in.tau_f) &&
+                  finite(in.q0) && finite(in.dq0) && finite(in.ddq0) && std::isfinite(in.fz);
+  if (!ok) {
+    BankOutputs held = s.last;
+    held.status = BankOutputs::Status::kHeld;
+    return held;
+  }
+  BankOutputs out;
+  out.status = BankOutputs::Status::kOk;
+  if (!s.initialized) {
+    reset(s, in.q, in.qd);
+    out.status = BankOutputs::Status::kReset;
+  }
+  bounds(c, in.fz, out.lo, out.hi);
+  for (int i = 0; i < kNumCoordinates; ++i) {
+    Inputs x{in.q[i], in.qd[i], in.tau_d[i], in.tau_f[i], out.lo[i], out.hi[i], in.q0[i], in.dq0[i], in.ddq0[i]};
+    Outputs o = admittance::step(s.coordinate[i], x, c.gains[i], c.period);
+    out.p[i] = o.p;
+    out.u[i] = o.u;
+    out.u_dot[i] = o.u_dot;
+    out.tau[i] = o.tau;
+    out.saturated[i] = o.saturated;
+    out.integral[i] = s.coordinate[i].a;
+  }
+  s.last = out;
+  return out;
+}
+
+}  // namespace qm::admittance

@@ -1,0 +1,100 @@
+#include "qm/admittance/admittance_bank.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <iterator>
+#include <gtest/gtest.h>
+
+namespace qm::admittance {
+namespace {
+
+const std::string kConfig = std::string(QM_SOURCE_DIR) + "/config/admittance.toml";
+
+AdmittanceConfig shipped() { return load_admittance_config(Config::load(kConfig)); }
+
+std::string refusal(const std::string& from, const std::string& to) {
+  Config original = Config::load(kConfig);
+  std::ifstream f(kConfig);
+  std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  auto at = text.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  text.replace(at, from.size(), to);
+  try {
+    load_admittance_config(Config::parse(text, "admittance.toml"));
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(AdmittanceBank, ShippedConfigLoads) {
+  AdmittanceConfig c = shipped();
+  EXPECT_DOUBLE_EQ(c.period, 0.001);
+  EXPECT_DOUBLE_EQ(c.mu, 0.1);
+  EXPECT_DOUBLE_EQ(c.gains[0].Do, 700);
+  EXPECT_DOUBLE_EQ(c.gains[kFirstArmCoordinate + 1].Ko, 300);
+  EXPECT_DOUBLE_EQ(c.arm_torque_limit[1], 20);
+  EXPECT_DOUBLE_EQ(c.ee_stiffness[0], 2000);
+}
+
+TEST(AdmittanceBank, BadConfigurationIsRefusedNamingTheValue) {
+  EXPECT_EQ(refusal("trunk_z = [0.0, 800.0]", "trunk_z = [900.0, 800.0]"),
+            "admittance.toml: bounds.trunk_z: lower bound above upper bound");
+  EXPECT_EQ(refusal("period = 0.001", "period = 0.0"), "admittance.toml: admittance.period: must be positive");
+  EXPECT_EQ(refusal("Mo = [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]\nDo = [200.0",
+                    "Mo = [10.0, -1.0, 10.0, 10.0, 10.0, 10.0]\nDo = [200.0"),
+            "admittance.toml: gains.arm.Mo: must not be negative, got -1.000000");
+  EXPECT_EQ(refusal("Ks = [20000.0, 20000.0, 20000.0, 20000.0, 20000.0, 20000.0]\nDs = [10.0",
+                    "Ks = [20000.0, 20000.0, 20000.0, 20000.0, -5.0, 20000.0]\nDs = [10.0"),
+            "admittance.toml: gains.arm.Ks: must not be negative, got -5.000000");
+  EXPECT_EQ(refusal("arm_torque_limit = [20.0,", "arm_torque_limit = [-20.0,"),
+            "admittance.toml: bounds.arm_torque_limit: limits must not be negative");
+  EXPECT_NE(refusal("trunk_force_estimate = \"stance\"", "trunk_force_estimate = \"guess\"").find("guess"),
+            std::string::npos);
+}
+
+TEST(AdmittanceBank, BoundsFollowTheStanceForce) {
+  AdmittanceConfig c = shipped();
+  Vector12 lo, hi;
+  bounds(c, 268.5, lo, hi);
+  EXPECT_DOUBLE_EQ(hi[0], 26.85);
+  EXPECT_DOUBLE_EQ(lo[1], -26.85);
+  EXPECT_DOUBLE_EQ(hi[2], 800.0);
+  EXPECT_DOUBLE_EQ(lo[3], -100.0);
+  EXPECT_DOUBLE_EQ(hi[kFirstArmCoordinate + 2], 20.0);
+  bounds(c, -10.0, lo, hi);  // a foot pulling on the ground gives no friction, not a negative one
+  EXPECT_DOUBLE_EQ(hi[0], 0.0);
+  EXPECT_DOUBLE_EQ(lo[0], 0.0);
+}
+
+TEST(AdmittanceBank, InitializesAtTheMeasuredStateAndHoldsOnNonFiniteInput) {
+  AdmittanceConfig c = shipped();
+  BankState s;
+  BankInputs in;
+  for (int i = 0; i < kNumCoordinates; ++i) {
+    in.q[i] = in.q0[i] = 0.1 * i;
+    in.qd[i] = 0;
+  }
+  in.fz = 268;
+  BankOutputs first = step(c, s, in);
+  EXPECT_EQ(first.status, BankOutputs::Status::kReset);
+  for (int i = 0; i < kNumCoordinates; ++i) EXPECT_NEAR(first.p[i], in.q[i], 1e-12);
+  in.tau_d[7] = 5.0;
+  BankOutputs second = step(c, s, in);
+  EXPECT_EQ(second.status, BankOutputs::Status::kOk);
+  BankState before = s;
+  BankInputs bad = in;
+  bad.qd[3] = std::nan("");
+  BankOutputs held = step(c, s, bad);
+  EXPECT_EQ(held.status, BankOutputs::Status::kHeld);
+  EXPECT_EQ(held.tau, second.tau);
+  EXPECT_EQ(held.p, second.p);
+  EXPECT_EQ(s.coordinate[7].p, before.coordinate[7].p);  // the state did not move
+  bad = in;
+  bad.fz = INFINITY;
+  EXPECT_EQ(step(c, s, bad).status, BankOutputs::Status::kHeld);
+  EXPECT_EQ(step(c, s, in).status, BankOutputs::Status::kOk);
+}
+
+}  // namespace
+}  // namespace qm::admittance
