@@ -1,8 +1,14 @@
-# qm_hal_lib: backend interface, joint control law, command arbiter, sim backend (no LCM).
+# qm_can: CAN wire protocols (pure codecs), the bus layout config, the CanBus interface with its
+# SocketCAN and userspace implementations (no LCM, no physics). Shared by the HAL and the virtual robot.
+add_library(qm_can src/can/protocol.cpp src/can/can_bus.cpp src/can/layout.cpp)
+target_include_directories(qm_can PUBLIC include)
+target_link_libraries(qm_can PUBLIC qm_common)
+
+# qm_hal_lib: backend interface, joint control law, command arbiter, sim and CAN backends (no LCM).
 add_library(qm_hal_lib src/joint_control.cpp src/command_arbiter.cpp src/sim_backend.cpp
-                       src/hal_config.cpp)
+                       src/hal_config.cpp src/can_backend.cpp)
 target_include_directories(qm_hal_lib PUBLIC include)
-target_link_libraries(qm_hal_lib PUBLIC qm_common qm_sim)
+target_link_libraries(qm_hal_lib PUBLIC qm_common qm_sim qm_can)
 
 add_executable(qm_hal src/hal_main.cpp)
 target_link_libraries(qm_hal PRIVATE qm_hal_lib qm_process CLI11::CLI11)
@@ -10,3 +16,5 @@ target_link_libraries(qm_hal PRIVATE qm_hal_lib qm_process CLI11::CLI11)
 qm_add_gtest(hal_test SOURCES test/joint_control_test.cpp test/command_arbiter_test.cpp
                               test/sim_backend_test.cpp
              LIBS qm_hal_lib)
+
+qm_add_gtest(can_protocol_test SOURCES test/can_protocol_test.cpp test/can_bus_test.cpp LIBS qm_can)

@@ -10,7 +10,7 @@ LoopMode parse_loop_mode(const std::string& text) {
   throw ConfigError("loop mode '" + text + "' is neither 'lockstep' nor 'realtime'");
 }
 
-HalConfig load_hal_config(const Config& c) {
+HalConfig load_hal_loop_config(const Config& c) {
   HalConfig h;
   try {
     h.mode = parse_loop_mode(c.get_string("hal.mode", "lockstep"));
@@ -32,7 +32,11 @@ HalConfig load_hal_config(const Config& c) {
     h.sim.default_damping[i] = kd[i];
   }
   h.sim.control_period = h.control_period;
+  return h;
+}
 
+HalConfig load_hal_config(const Config& c) {
+  HalConfig h = load_hal_loop_config(c);
   sim::SimConfig& s = h.sim.sim;
   s.scene_path = resolve_path(c.get_string("sim.scene"), c.origin());
   s.physics_timestep = c.get_double("sim.physics_timestep", 0.001);
@@ -43,6 +47,21 @@ HalConfig load_hal_config(const Config& c) {
   s.base_orientation_wxyz = pose.base_orientation_wxyz;
   s.joint_positions = pose.joint_positions;
   return h;
+}
+
+CanBackendConfig load_can_backend_config(const Config& c, const HalConfig& h) {
+  CanBackendConfig b;
+  std::string layout_path = resolve_path(c.get_string("can.layout"), c.origin());
+  b.layout = can::load_can_layout(Config::load(layout_path));
+  b.control_period = h.control_period;
+  b.lockstep = h.mode == LoopMode::kLockstep;
+  b.default_damping = h.sim.default_damping;
+  auto e = c.get_doubles("can.effort_limits", kNumJoints);
+  for (int i = 0; i < kNumJoints; ++i) {
+    if (!(e[i] > 0)) c.fail("can.effort_limits", "limits must be positive");
+    b.effort_limits[i] = e[i];
+  }
+  return b;
 }
 
 }  // namespace qm::hal

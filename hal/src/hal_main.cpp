@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 #include <lcm/lcm-cpp.hpp>
@@ -17,6 +18,7 @@
 #include "qm/common/channels.hpp"
 #include "qm/common/clock.hpp"
 #include "qm/common/process.hpp"
+#include "qm/hal/can_backend.hpp"
 #include "qm/hal/command_arbiter.hpp"
 #include "qm/hal/hal_config.hpp"
 #include "qm/hal/sim_backend.hpp"
@@ -107,6 +109,8 @@ class HalProcess {
     c_watchdog_ = heartbeat_.add_counter("watchdog_trips");
     c_dist_ok_ = heartbeat_.add_counter("disturbances");
     c_dist_bad_ = heartbeat_.add_counter("rejected_disturbances");
+    c_faults_ = heartbeat_.add_counter("backend_faults");
+    for (auto& [counter_name, value] : backend_->counters()) backend_counters_.push_back(heartbeat_.add_counter(counter_name));
     lcm_.subscribe(channel::kJointCommand, &HalProcess::on_command, this);
     if (backend_->simulation()) lcm_.subscribe(channel::kDisturbance, &HalProcess::on_disturbance, this);
   }
@@ -140,6 +144,15 @@ class HalProcess {
         report("backend write failed: " + w.error, qm::heartbeat_t::STATE_FAULT);
         return stop(4);
       }
+      if (!w.fault.empty()) {
+        hal_state_ = HalState::kDamping;  // the backend latched its safe state
+        if (w.fault != fault_) {
+          fault_ = w.fault;
+          heartbeat_.increment_counter(c_faults_);
+          report(fault_, qm::heartbeat_t::STATE_DEGRADED);
+        }
+      }
+      update_backend_counters();
       clamped_ = w.clamped_mask;
       if (clamped_) heartbeat_.increment_counter(c_clamped_);
       ++seq_;
@@ -161,6 +174,14 @@ class HalProcess {
   void report(const std::string& what, int8_t state) {
     std::fprintf(stderr, "qm_hal: %s\n", what.c_str());
     heartbeat_.set_state(state, what);
+  }
+
+  void update_backend_counters() {
+    if (backend_counters_.empty()) return;
+    auto values = backend_->counters();
+    for (std::size_t i = 0; i < values.size() && i < backend_counters_.size(); ++i) {
+      heartbeat_.set_counter(backend_counters_[i], values[i].second);
+    }
   }
 
   void publish_state(int64_t seq) {
@@ -270,8 +291,11 @@ class HalProcess {
   }
 
   int stop(int code) {
-    heartbeat_.set_state(qm::heartbeat_t::STATE_STOPPING, code == 0 ? "stopping" : "stopping after an error");
+    heartbeat_.set_state(qm::heartbeat_t::STATE_STOPPING,
+                         code != 0 ? "stopping after an error" : fault_.empty() ? "stopping" : "stopping: " + fault_);
     backend_->deactivate();
+    update_backend_counters();
+    heartbeat_.publish_now();
     Percentiles lat = latency_run_.summarize();
     std::fprintf(stderr,
                  "qm_hal: %lld ticks, %lld lockstep timeouts, %lld overruns, %lld clamped ticks, "
@@ -287,6 +311,7 @@ class HalProcess {
 
   // Run-wide figures for benchmarks, as one JSON object.
   void write_stats(const Percentiles& lat) {
+    const std::string backend_json = backend_->stats_json();
     FILE* f = std::fopen(stats_path_.c_str(), "w");
     if (!f) {
       std::fprintf(stderr, "qm_hal: cannot write stats to %s\n", stats_path_.c_str());
@@ -296,12 +321,13 @@ class HalProcess {
                  "{\"mode\": \"%s\", \"ticks\": %lld, \"timeouts\": %lld, \"overruns\": %lld, "
                  "\"clamped_ticks\": %lld, \"rejected_commands\": %lld, \"watchdog_tripped\": %s, "
                  "\"wall_time_s\": %.6f, \"latency_us\": {\"p50\": %.3f, \"p99\": %.3f, "
-                 "\"max\": %.3f, \"count\": %zu}}\n",
+                 "\"max\": %.3f, \"count\": %zu}%s%s}\n",
                  config_.mode == LoopMode::kLockstep ? "lockstep" : "realtime",
                  (long long)heartbeat_.ticks(), (long long)heartbeat_.timeouts(),
                  (long long)heartbeat_.overruns(), (long long)heartbeat_.counter(c_clamped_),
                  (long long)heartbeat_.counter(c_rejected_), arbiter_.watchdog_tripped() ? "true" : "false",
-                 (monotonic_ns() - loop_start_ns_) * 1e-9, lat.p50, lat.p99, lat.max, lat.count);
+                 (monotonic_ns() - loop_start_ns_) * 1e-9, lat.p50, lat.p99, lat.max, lat.count,
+                 backend_json.empty() ? "" : ", \"backend\": ", backend_json.c_str());
     std::fclose(f);
   }
 
@@ -321,7 +347,9 @@ class HalProcess {
   qm::sim_truth_t truth_msg_{};
   sim::TruthSample truth_;
   WindowStats latency_run_;
-  int c_clamped_, c_rejected_, c_watchdog_, c_dist_ok_, c_dist_bad_;
+  int c_clamped_, c_rejected_, c_watchdog_, c_dist_ok_, c_dist_bad_, c_faults_;
+  std::vector<int> backend_counters_;
+  std::string fault_;
 };
 
 }  // namespace
@@ -332,8 +360,9 @@ int main(int argc, char** argv) {
   CLI::App app{"qm_hal: hardware abstraction layer (ROBOT_STATE out, JOINT_CMD in, 1 kHz)"};
   std::string backend_name = "sim", config_path, mode, name = "hal", scene, stats, disturbances;
   double duration = 0, friction = -1;
-  app.add_option("--backend", backend_name, "robot backend: sim")->check(CLI::IsMember({"sim"}));
-  app.add_option("--config", config_path, "HAL configuration (e.g. config/hal_sim.toml)")->required();
+  app.add_option("--backend", backend_name, "robot backend: sim (MuJoCo) | can (SocketCAN buses)")
+      ->check(CLI::IsMember({"sim", "can"}));
+  app.add_option("--config", config_path, "HAL configuration (config/hal_sim.toml, config/hal_can.toml)")->required();
   app.add_option("--mode", mode, "loop mode, overrides the config: lockstep | realtime");
   app.add_option("--duration", duration, "stop after this much robot time [s] (0: run until stopped)");
   app.add_option("--name", name, "process name in heartbeats");
@@ -353,14 +382,27 @@ int main(int argc, char** argv) {
   qm::install_stop_signals();
   try {
     qm::Config cfg = qm::Config::load(config_path);
-    HalConfig hal = load_hal_config(cfg);
-    if (!mode.empty()) hal.mode = parse_loop_mode(mode);
-    if (friction > 0) hal.sim.sim.floor_friction = friction;
-    if (!scene.empty()) hal.sim.sim.scene_path = scene;
-    if (!disturbances.empty()) {
-      hal.sim.scheduled_disturbances = qm::sim::load_disturbances(qm::Config::load(disturbances));
+    std::unique_ptr<HardwareBackend> backend;
+    HalConfig hal;
+    if (backend_name == "can") {
+      // The physics lives in the virtual robot (or the real one): simulation options belong there.
+      if (friction > 0 || !scene.empty() || !disturbances.empty()) {
+        throw std::runtime_error("--friction, --scene and --disturbances are options of the simulated robot; "
+                                 "with --backend can give them to qm_virtual_robot");
+      }
+      hal = load_hal_loop_config(cfg);
+      if (!mode.empty()) hal.mode = parse_loop_mode(mode);
+      backend = std::make_unique<CanBackend>(load_can_backend_config(cfg, hal));
+    } else {
+      hal = load_hal_config(cfg);
+      if (!mode.empty()) hal.mode = parse_loop_mode(mode);
+      if (friction > 0) hal.sim.sim.floor_friction = friction;
+      if (!scene.empty()) hal.sim.sim.scene_path = scene;
+      if (!disturbances.empty()) {
+        hal.sim.scheduled_disturbances = qm::sim::load_disturbances(qm::Config::load(disturbances));
+      }
+      backend = std::make_unique<SimBackend>(hal.sim);
     }
-    auto backend = std::make_unique<SimBackend>(hal.sim);
     auto lcm = qm::open_lcm();
     HalProcess process(hal, std::move(backend), *lcm, name, duration, stats);
     return process.run();

@@ -3,6 +3,7 @@
 #include <string>
 
 #include "qm/common/config.hpp"
+#include "qm/hal/can_backend.hpp"
 #include "qm/hal/sim_backend.hpp"
 
 namespace qm::hal {
@@ -20,5 +21,9 @@ struct HalConfig {
 
 LoopMode parse_loop_mode(const std::string& text);  // throws ConfigError
 HalConfig load_hal_config(const Config& config);    // throws ConfigError / sim::SimError
+// Only the loop, watchdog and damping settings (no [sim]): what every backend shares.
+HalConfig load_hal_loop_config(const Config& config);
+// config/hal_can.toml's [can]: the bus layout file and the effort limits, with the loop settings.
+CanBackendConfig load_can_backend_config(const Config& config, const HalConfig& loop);
 
 }  // namespace qm::hal

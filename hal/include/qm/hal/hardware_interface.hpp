@@ -10,6 +10,8 @@
 #include <array>
 #include <cstdint>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "qm/common/joint_order.hpp"
 
@@ -37,7 +39,11 @@ struct JointCommand {
 struct WriteResult {
   uint32_t clamped_mask = 0;  // bit i: joint i's torque hit its effort limit
   bool ok = true;
-  std::string error;          // why not ok (a device fault, a bus down)
+  std::string error;          // why not ok: the backend cannot go on (the HAL stops)
+  // Non-empty: the backend latched its safe state (damping on what still answers) because of
+  // this fault (a device that stopped answering, a bus down); the HAL keeps running, publishes
+  // HAL_DAMPING and names the fault in its heartbeat.
+  std::string fault;
 };
 
 class SimulationAccess;  // disturbances and ground truth, only where the robot is simulated
@@ -53,6 +59,12 @@ class HardwareBackend {
   virtual bool read(RobotSample& out) = 0;           // false: no valid sample (fault)
   virtual WriteResult write(const JointCommand& command) = 0;
   virtual void deactivate() = 0;
+
+  // Named counters for the heartbeat (malformed frames, missed replies...): the same names on
+  // every call, values since activate().
+  virtual std::vector<std::pair<std::string, int64_t>> counters() const { return {}; }
+  // Run-wide figures of the backend as one JSON object ("" if none), for --stats.
+  virtual std::string stats_json() { return ""; }
 
   // Non-null for a simulated robot.
   virtual SimulationAccess* simulation() { return nullptr; }
