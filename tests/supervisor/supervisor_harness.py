@@ -23,11 +23,15 @@ def toml_str(s):
     return json.dumps(str(s))  # a JSON string of printable text is a valid TOML basic string
 
 
-def write_launch(path, processes, url, heartbeat_timeout_ms=2000, startup_timeout_ms=20000):
+def write_launch(path, processes, url, heartbeat_timeout_ms=2000, startup_timeout_ms=20000,
+                 ordered_start=None):
     """processes: list of dicts with name, exec, args, and optional heartbeat / on_exit."""
     lines = ["[run]", 'description = "test"', "lcm_url = %s" % toml_str(url),
              "heartbeat_timeout_ms = %d" % heartbeat_timeout_ms,
-             "startup_timeout_ms = %d" % startup_timeout_ms, ""]
+             "startup_timeout_ms = %d" % startup_timeout_ms]
+    if ordered_start is not None:
+        lines.append("ordered_start = %s" % ("true" if ordered_start else "false"))
+    lines.append("")
     for p in processes:
         lines.append("[[process]]")
         lines.append("name = %s" % toml_str(p["name"]))

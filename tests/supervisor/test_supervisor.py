@@ -257,3 +257,18 @@ def test_default_log_path(run_dir, url, runs):
     assert len(logs) == 1
     assert len(logs[0].stem) == len("mystem-YYYYmmdd-HHMMSS")
     assert not r.out  # --quiet: no forwarded stdout
+
+
+@pytest.mark.parametrize("ordered", [True, False])
+def test_ordered_start_waits_for_the_previous_heartbeat(run_dir, url, runs, ordered):
+    # 'slow' needs half a second before its first heartbeat; with ordered_start 'next' must not
+    # start before it, without it both start at once.
+    slow = {"name": "slow", "exec": "sh",
+            "args": ["-c", "sleep 0.5; exec %s --name slow" % FIXTURE], "heartbeat": True}
+    launch = write_launch(run_dir / "ordered.toml", [slow, fixture("next")], url, ordered_start=ordered)
+    r = start(runs, launch, "--log", run_dir / "run.lcmlog", "--duration", 2.0)
+    assert r.wait() == 0, r.stderr_text()
+    lines = r.stderr_text().splitlines()
+    up = next(i for i, l in enumerate(lines) if "'slow' is up" in l)
+    started = next(i for i, l in enumerate(lines) if "started 'next'" in l)
+    assert (started > up) == ordered, "\n".join(lines)

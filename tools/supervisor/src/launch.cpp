@@ -146,7 +146,8 @@ LaunchConfig parse_launch(const std::string& toml_text, const std::string& sourc
   if (const toml::node* run = root.get("run")) {
     if (!run->is_table()) c.fail("top level", "'run' must be a table ([run])" + where(*run));
     const toml::table& t = *run->as_table();
-    c.only_keys(t, "[run]", {"description", "lcm_url", "heartbeat_timeout_ms", "startup_timeout_ms"});
+    c.only_keys(t, "[run]", {"description", "lcm_url", "heartbeat_timeout_ms", "startup_timeout_ms",
+                                "ordered_start"});
     if (auto s = c.opt_string(t, "description", "[run]")) cfg.description = *s;
     if (auto s = c.opt_string(t, "lcm_url", "[run]")) {
       if (s->empty()) c.fail("[run]", "key 'lcm_url' must not be empty");
@@ -154,6 +155,7 @@ LaunchConfig parse_launch(const std::string& toml_text, const std::string& sourc
     }
     if (auto v = c.opt_positive_int(t, "heartbeat_timeout_ms", "[run]")) cfg.heartbeat_timeout_ms = *v;
     if (auto v = c.opt_positive_int(t, "startup_timeout_ms", "[run]")) cfg.startup_timeout_ms = *v;
+    if (auto b = c.opt_bool(t, "ordered_start", "[run]")) cfg.ordered_start = *b;
   }
 
   const toml::node* procs = root.get("process");

@@ -243,24 +243,35 @@ int run(const LaunchConfig& cfg, const RunOptions& opts) {
   std::optional<std::string> failure;   // set: the run failed, with this reason
   std::optional<std::string> clean_end;  // set: the run ends cleanly, with this reason
   std::vector<std::pair<std::string, std::string>> env = {{"LCM_DEFAULT_URL", url}};
-  for (auto& p : procs) {
-    SpawnOptions so;
-    so.name = p.spec->name;
-    so.path = p.path;
-    so.args = p.spec->args;
-    so.env = env;
-    try {
-      p.child = Child::spawn(so);
-    } catch (const std::exception& e) {
-      failure = "process '" + p.spec->name + "' could not be started: " + e.what();
-      break;
+  // With ordered_start, a process starts once the one before it sent its first heartbeat (a
+  // process subscribes before it heartbeats, so e.g. the HAL listed last cannot step before its
+  // consumers listen). Otherwise all start at once.
+  std::size_t next_to_start = 0;
+  auto start_due = [&] {
+    while (!failure && next_to_start < procs.size()) {
+      if (cfg.ordered_start && next_to_start > 0) {
+        const auto& prev = procs[next_to_start - 1];
+        if (prev.spec->heartbeat && !heartbeats.get(prev.spec->name).seen) return;
+      }
+      auto& p = procs[next_to_start++];
+      SpawnOptions so;
+      so.name = p.spec->name;
+      so.path = p.path;
+      so.args = p.spec->args;
+      so.env = env;
+      try {
+        p.child = Child::spawn(so);
+      } catch (const std::exception& e) {
+        failure = "process '" + p.spec->name + "' could not be started: " + e.what();
+        return;
+      }
+      if (!opts.quiet) {
+        std::string cmd = p.path;
+        for (const auto& a : p.spec->args) cmd += " " + a;
+        say("started '" + p.spec->name + "' (pid " + std::to_string(p.child->pid()) + "): " + cmd);
+      }
     }
-    if (!opts.quiet) {
-      std::string cmd = p.path;
-      for (const auto& a : p.spec->args) cmd += " " + a;
-      say("started '" + p.spec->name + "' (pid " + std::to_string(p.child->pid()) + "): " + cmd);
-    }
-  }
+  };
 
   // ---- 3. watch ------------------------------------------------------------------------------
   std::vector<pollfd> fds;
@@ -299,6 +310,7 @@ int run(const LaunchConfig& cfg, const RunOptions& opts) {
   };
 
   const auto duration = std::chrono::duration<double>(opts.duration_s);
+  start_due();
   while (!failure && !clean_end) {
     int sig = pump(20);
     if (sig) {
@@ -307,6 +319,7 @@ int run(const LaunchConfig& cfg, const RunOptions& opts) {
     }
     auto now = Clock::now();
     for (auto& p : procs) {
+      if (!p.child) continue;
       Child& c = *p.child;
       const ProcessSpec& s = *p.spec;
       if (c.reaped() || !c.poll_exit()) continue;
@@ -321,7 +334,7 @@ int run(const LaunchConfig& cfg, const RunOptions& opts) {
     if (failure || clean_end) break;
     for (auto& p : procs) {
       const ProcessSpec& s = *p.spec;
-      if (!s.heartbeat || p.child->reaped()) continue;
+      if (!p.child || !s.heartbeat || p.child->reaped()) continue;
       HeartbeatInfo h = heartbeats.get(s.name);
       if (h.fault) {
         failure = "process '" + s.name + "' reported FAULT: " + h.fault_status;
@@ -345,6 +358,7 @@ int run(const LaunchConfig& cfg, const RunOptions& opts) {
       }
     }
     if (failure) break;
+    start_due();
     if (opts.duration_s > 0 && now - t_start >= duration) {
       clean_end = "duration of " + fmt_seconds(opts.duration_s) + " elapsed";
     }

@@ -25,6 +25,7 @@ struct LaunchConfig {
   std::optional<std::string> lcm_url;
   int heartbeat_timeout_ms = 1000;
   int startup_timeout_ms = 10000;
+  bool ordered_start = false;  // start each process after the previous one's first heartbeat
   std::vector<ProcessSpec> processes;
 };
 
