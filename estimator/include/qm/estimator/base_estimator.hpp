@@ -1,0 +1,153 @@
+#pragma once
+// qm::estimator::BaseEstimator — trunk position/velocity and foot positions from the IMU and the
+// leg kinematics (LegKinematicsKF), with IMU sample validation and stance detection. No LCM:
+// qm_estimator (estimator_main.cpp) feeds it ROBOT_STATE / OPERATOR_CMD and publishes the result.
+//
+// Per step (one ROBOT_STATE):
+//  1. IMU validation: a sample with a non-finite value, |f| > imu.max_acceleration,
+//     |w| > imu.max_angular_velocity, a quaternion norm off 1 by more than
+//     imu.quaternion_norm_tolerance, or an orientation more than imu.max_orientation_jump away
+//     from the last accepted one is REJECTED: the step uses the last accepted sample instead
+//     (zero-order hold), and the rejection is counted and its reason returned. After
+//     imu.max_consecutive_rejections jump-only rejections in a row, the new orientation is
+//     accepted (the reference itself was wrong, or the robot really turned).
+//  2. Stance: from the gait of the latest OPERATOR_CMD (GAIT_STAND: all four feet; GAIT_TROT:
+//     the diagonal pairs of trot_schedule below); with no gait known (no OPERATOR_CMD yet, or an
+//     unknown gait), from the foot forces estimated from the leg joint torques,
+//     F_i = J_i^-T (g_i - tau_i) (quasi-static leg), with hysteresis on its world z component.
+//  3. Kalman predict with a = R f + g, then one update per stance foot (kalman_filter.hpp).
+//  Non-finite joint data: predict only (counted). Lost samples (a step > timing.gap_dt): the
+//  prediction bridges the gap with the legs' kinematic velocity change (EstimatorConfig::gap_dt).
+// Output orientation and angular velocity are the IMU's (the filter does not estimate them).
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "qm/common/config.hpp"
+#include "qm/common/joint_order.hpp"
+#include "qm/estimator/kalman_filter.hpp"
+#include "qm/robot_model/robot_model.hpp"
+
+namespace qm::estimator {
+
+struct EstimatorConfig {
+  std::string model_path;  // MJCF for the RobotModel (robots/scene.xml)
+  FilterNoise noise;
+  // Initialization at the first valid sample: x, y given; z from the leg kinematics with all
+  // feet at noise.foot_height (the robot starts standing on flat ground).
+  Eigen::Vector2d initial_xy = Eigen::Vector2d::Zero();
+  double initial_position_stddev = 0.005;  // [m]
+  double initial_velocity_stddev = 0.05;   // [m/s]
+  double initial_foot_stddev = 0.005;      // [m]
+  // For this long after initialization [s] the stance feet's kinematic velocity is a measurement
+  // (with this stddev) whatever measurement.kinematic_velocity_stddev says: the estimator may
+  // start while the robot still settles, and a wrong initial velocity would otherwise last.
+  double initial_kinematic_velocity_time = 1.0;
+  double initial_kinematic_velocity_stddev = 0.02;
+  // IMU sample validation.
+  double max_acceleration = 100.0;         // [m/s^2] norm of the specific force
+  double max_angular_velocity = 30.0;      // [rad/s]
+  double quaternion_norm_tolerance = 0.01;
+  double max_orientation_jump = 0.1;       // [rad] between consecutive samples
+  int max_consecutive_rejections = 200;
+  // Foot-force contact fallback, world z component of F_i [N]; hysteresis on > off.
+  double contact_force_on = 30.0;
+  double contact_force_off = 15.0;
+  // Steps longer than this [s] (a gap in the input) are clamped to it.
+  double max_dt = 0.05;
+  // A step longer than gap_dt [s] means samples were lost: the held IMU acceleration is wrong for
+  // the gap. The prediction over a gap uses instead the change of the stance feet's kinematic
+  // velocity across it (v_kin now - v_kin before the gap) / dt: exact for the trunk's own motion,
+  // and blind to a slide of all feet at constant speed (the kinematics' bias cancels in the
+  // difference, unlike a re-anchoring on v_kin itself). gap_velocity_stddev^2 is added to the
+  // velocity covariance. Counted as a time gap.
+  double gap_dt = 0.0015;
+  double gap_velocity_stddev = 0.02;
+};
+
+// Reads config/estimator.toml; every bad or missing value is refused naming file and key.
+// Relative paths are resolved against the config file's directory.
+EstimatorConfig load_estimator_config(const Config& c);
+
+enum class Gait : int8_t { kUnknown = -1, kStand = 0, kTrot = 1 };
+
+struct GaitCommand {
+  Gait gait = Gait::kUnknown;
+  int64_t utime = 0;         // robot time the command refers to [us]
+  double period = 0.5;       // full cycle [s]
+  double phase_offset = 0;   // phase at utime, [0, 1)
+};
+
+// Trot: phase in [0, 0.5) -> RF and LH in stance, [0.5, 1) -> LF and RH. (Assumption of this
+// estimator until the gait generator defines its schedule; see the README.)
+std::array<bool, kNumFeet> trot_schedule(const GaitCommand& g, int64_t utime);
+
+struct EstimatorInput {
+  int64_t utime = 0;  // [us]
+  std::array<double, kNumJoints> q{}, qd{}, tau{};
+  std::array<double, 4> imu_orientation_wxyz{1, 0, 0, 0};
+  std::array<double, 3> imu_angular_velocity{}, imu_linear_acceleration{};
+};
+
+struct Estimate {
+  bool valid = false;  // false until the first step with usable IMU and joint data
+  int64_t utime = 0;
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();           // world
+  Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();  // trunk w.r.t. world
+  Eigen::Vector3d linear_velocity = Eigen::Vector3d::Zero();    // world
+  Eigen::Vector3d angular_velocity = Eigen::Vector3d::Zero();   // trunk frame
+  std::array<Eigen::Vector3d, kNumFeet> foot_position{};        // world
+  std::array<bool, kNumFeet> contact{};
+  std::array<Eigen::Vector3d, kNumFeet> foot_force{};           // fallback estimate, world [N]
+  Eigen::Vector3d position_stddev = Eigen::Vector3d::Zero();
+  Eigen::Vector3d velocity_stddev = Eigen::Vector3d::Zero();
+};
+
+enum class StanceSource { kGait, kFootForce };
+
+struct StepReport {
+  bool imu_rejected = false;
+  const char* imu_reject_reason = "";  // static string
+  bool joints_rejected = false;
+  bool time_gap = false;
+  StanceSource stance_source = StanceSource::kFootForce;
+};
+
+class BaseEstimator {
+ public:
+  explicit BaseEstimator(const EstimatorConfig& config);  // throws model::ModelError
+
+  void set_gait(const GaitCommand& g) { gait_ = g; }
+  // One step; returns what happened (the estimate is estimate()).
+  StepReport step(const EstimatorInput& in);
+  const Estimate& estimate() const { return est_; }
+  const LegKinematicsKF& filter() const { return kf_; }
+  const EstimatorConfig& config() const { return config_; }
+
+ private:
+  const char* check_imu(const EstimatorInput& in, Eigen::Quaterniond& q) ;
+  void contacts_from_force(const std::array<double, kNumJoints>& tau);
+
+  EstimatorConfig config_;
+  model::RobotModel model_;
+  LegKinematicsKF kf_;
+  GaitCommand gait_;
+  Estimate est_;
+  bool initialized_ = false;
+  int64_t last_utime_ = 0;
+  bool have_imu_ = false;
+  Eigen::Quaterniond imu_q_ = Eigen::Quaterniond::Identity();
+  Eigen::Vector3d imu_w_ = Eigen::Vector3d::Zero(), imu_f_ = Eigen::Vector3d::Zero();
+  int consecutive_jump_rejections_ = 0;
+  Eigen::Vector3d v_kin_prev_ = Eigen::Vector3d::Zero();
+  bool have_v_kin_prev_ = false;
+  int64_t init_utime_ = 0;
+  std::array<bool, kNumFeet> force_contact_{};
+  model::GeneralizedState kin_state_;
+};
+
+}  // namespace qm::estimator

@@ -1,0 +1,239 @@
+#include "qm/estimator/base_estimator.hpp"
+
+#include <cmath>
+
+#include <Eigen/LU>
+
+#include "qm/common/robot_config.hpp"
+
+namespace qm::estimator {
+
+namespace {
+
+double positive(const Config& c, const std::string& key, bool allow_zero = false) {
+  double v = c.get_double(key);
+  if (allow_zero ? !(v >= 0) : !(v > 0)) {
+    c.fail(key, std::string("must be ") + (allow_zero ? ">= 0" : "> 0") + ", got " + std::to_string(v));
+  }
+  return v;
+}
+
+}  // namespace
+
+EstimatorConfig load_estimator_config(const Config& c) {
+  EstimatorConfig e;
+  e.model_path = resolve_path(c.get_string("estimator.model"), c.origin());
+  FilterNoise& n = e.noise;
+  n.accel_noise = positive(c, "process.accel_noise_density");
+  n.stance_foot_noise = positive(c, "process.stance_foot_noise_density");
+  n.swing_foot_noise = positive(c, "process.swing_foot_noise_density");
+  if (n.swing_foot_noise < n.stance_foot_noise) {
+    c.fail("process.swing_foot_noise_density", "must be >= process.stance_foot_noise_density");
+  }
+  n.kinematic_position_stddev = positive(c, "measurement.kinematic_position_stddev");
+  n.kinematic_velocity_stddev = positive(c, "measurement.kinematic_velocity_stddev", true);
+  n.foot_height_stddev = positive(c, "measurement.foot_height_stddev", true);
+  n.foot_height = c.get_double("measurement.foot_height");
+  auto xy = c.get_doubles("initial.base_xy", 2);
+  e.initial_xy = Eigen::Vector2d(xy[0], xy[1]);
+  e.initial_position_stddev = positive(c, "initial.position_stddev");
+  e.initial_velocity_stddev = positive(c, "initial.velocity_stddev");
+  e.initial_foot_stddev = positive(c, "initial.foot_stddev");
+  e.initial_kinematic_velocity_time = positive(c, "initial.kinematic_velocity_time", true);
+  e.initial_kinematic_velocity_stddev = positive(c, "initial.kinematic_velocity_stddev");
+  e.max_acceleration = positive(c, "imu.max_acceleration");
+  if (e.max_acceleration < 9.81 * 1.5) {
+    c.fail("imu.max_acceleration", "must be well above gravity (>= 14.7 m/s^2), got " + std::to_string(e.max_acceleration));
+  }
+  e.max_angular_velocity = positive(c, "imu.max_angular_velocity");
+  e.quaternion_norm_tolerance = positive(c, "imu.quaternion_norm_tolerance");
+  e.max_orientation_jump = positive(c, "imu.max_orientation_jump");
+  int64_t mcr = c.get_int("imu.max_consecutive_rejections");
+  if (mcr < 1 || mcr > 1000000) c.fail("imu.max_consecutive_rejections", "must be in [1, 1000000]");
+  e.max_consecutive_rejections = int(mcr);
+  e.contact_force_on = positive(c, "contact.force_on");
+  e.contact_force_off = positive(c, "contact.force_off", true);
+  if (!(e.contact_force_off < e.contact_force_on)) {
+    c.fail("contact.force_off", "must be below contact.force_on (hysteresis)");
+  }
+  e.max_dt = positive(c, "timing.max_dt");
+  e.gap_dt = positive(c, "timing.gap_dt");
+  if (!(e.gap_dt < e.max_dt)) c.fail("timing.gap_dt", "must be below timing.max_dt");
+  e.gap_velocity_stddev = positive(c, "timing.gap_velocity_stddev");
+  return e;
+}
+
+std::array<bool, kNumFeet> trot_schedule(const GaitCommand& g, int64_t utime) {
+  double phase = g.phase_offset + (utime - g.utime) * 1e-6 / g.period;
+  phase -= std::floor(phase);
+  const bool first = phase < 0.5;  // RF + LH
+  return {first, !first, !first, first};  // RF, LF, RH, LH
+}
+
+BaseEstimator::BaseEstimator(const EstimatorConfig& config)
+    : config_(config), model_(config.model_path), kf_(config.noise) {}
+
+const char* BaseEstimator::check_imu(const EstimatorInput& in, Eigen::Quaterniond& q) {
+  const auto& o = in.imu_orientation_wxyz;
+  const auto& w = in.imu_angular_velocity;
+  const auto& f = in.imu_linear_acceleration;
+  for (double x : o)
+    if (!std::isfinite(x)) return "non-finite orientation";
+  for (int i = 0; i < 3; ++i) {
+    if (!std::isfinite(w[i])) return "non-finite angular velocity";
+    if (!std::isfinite(f[i])) return "non-finite acceleration";
+  }
+  q = Eigen::Quaterniond(o[0], o[1], o[2], o[3]);
+  if (std::abs(q.norm() - 1.0) > config_.quaternion_norm_tolerance) return "orientation not a unit quaternion";
+  q.normalize();
+  if (Eigen::Vector3d(f[0], f[1], f[2]).norm() > config_.max_acceleration) return "acceleration beyond imu.max_acceleration";
+  if (Eigen::Vector3d(w[0], w[1], w[2]).norm() > config_.max_angular_velocity) return "angular velocity beyond imu.max_angular_velocity";
+  if (have_imu_ && q.angularDistance(imu_q_) > config_.max_orientation_jump) {
+    if (++consecutive_jump_rejections_ <= config_.max_consecutive_rejections) {
+      return "orientation jump beyond imu.max_orientation_jump";
+    }
+  }
+  consecutive_jump_rejections_ = 0;
+  return nullptr;
+}
+
+void BaseEstimator::contacts_from_force(const std::array<double, kNumJoints>& tau) {
+  const model::VectorNv& g = model_.gravity();
+  for (int f = 0; f < kNumFeet; ++f) {
+    const Eigen::Matrix3d J = model_.foot_jacobian(f).block<3, 3>(0, 6 + 3 * f);
+    Eigen::Vector3d rhs;
+    for (int k = 0; k < 3; ++k) rhs[k] = g[6 + 3 * f + k] - tau[3 * f + k];
+    // Quasi-static leg: tau + J^T F = g  =>  F = J^-T (g - tau). Near a singular leg (straight
+    // knee) the estimate is meaningless: keep the previous contact state.
+    if (std::abs(J.determinant()) < 1e-4) continue;
+    const Eigen::Vector3d F = J.transpose().partialPivLu().solve(rhs);
+    est_.foot_force[f] = F;
+    if (force_contact_[f] && F.z() < config_.contact_force_off) force_contact_[f] = false;
+    else if (!force_contact_[f] && F.z() > config_.contact_force_on) force_contact_[f] = true;
+  }
+}
+
+StepReport BaseEstimator::step(const EstimatorInput& in) {
+  StepReport rep;
+  // 1. IMU.
+  Eigen::Quaterniond q;
+  if (const char* why = check_imu(in, q)) {
+    rep.imu_rejected = true;
+    rep.imu_reject_reason = why;
+  } else {
+    imu_q_ = q;
+    imu_w_ = Eigen::Vector3d(in.imu_angular_velocity[0], in.imu_angular_velocity[1], in.imu_angular_velocity[2]);
+    imu_f_ = Eigen::Vector3d(in.imu_linear_acceleration[0], in.imu_linear_acceleration[1], in.imu_linear_acceleration[2]);
+    have_imu_ = true;
+  }
+  bool joints_ok = true;
+  for (int i = 0; i < kNumJoints; ++i) {
+    if (!std::isfinite(in.q[i]) || !std::isfinite(in.qd[i]) || !std::isfinite(in.tau[i])) joints_ok = false;
+  }
+  rep.joints_rejected = !joints_ok;
+  est_.utime = in.utime;
+  if (!have_imu_) return rep;
+
+  const Eigen::Matrix3d R = imu_q_.toRotationMatrix();
+  // Leg kinematics with the trunk at the origin, oriented by the IMU: the foot positions are then
+  // r_i = R fk_i(q), and the foot velocities (trunk linear velocity zero) w x r_i + R J_i qd.
+  if (joints_ok) {
+    kin_state_.base_position.setZero();
+    kin_state_.base_orientation = imu_q_;
+    kin_state_.base_linear_velocity.setZero();
+    kin_state_.base_angular_velocity = imu_w_;
+    for (int i = 0; i < kNumJoints; ++i) {
+      kin_state_.q[i] = in.q[i];
+      kin_state_.qd[i] = in.qd[i];
+    }
+    model_.update_kinematics(kin_state_);
+    contacts_from_force(in.tau);
+  }
+
+  // 2. Stance.
+  std::array<bool, kNumFeet> stance = force_contact_;
+  if (gait_.gait == Gait::kStand) {
+    stance = {true, true, true, true};
+    rep.stance_source = StanceSource::kGait;
+  } else if (gait_.gait == Gait::kTrot && gait_.period > 0) {
+    stance = trot_schedule(gait_, in.utime);
+    rep.stance_source = StanceSource::kGait;
+  }
+
+  if (!initialized_) {
+    if (!joints_ok) return rep;
+    std::array<Eigen::Vector3d, kNumFeet> r;
+    double z = 0;
+    for (int f = 0; f < kNumFeet; ++f) {
+      r[f] = model_.foot_position(f);
+      z += config_.noise.foot_height - r[f].z();
+    }
+    const Eigen::Vector3d p0(config_.initial_xy.x(), config_.initial_xy.y(), z / kNumFeet);
+    // The initial velocity is the one the feet imply (all feet on the ground at start): the
+    // estimator may start while the robot is still settling, and with the IMU-dominant tuning
+    // a wrong initial velocity would last.
+    Eigen::Vector3d v0 = Eigen::Vector3d::Zero();
+    for (int f = 0; f < kNumFeet; ++f) v0 -= model_.foot_jacobian(f) * model_.velocity();
+    v0 /= kNumFeet;
+    kf_.initialize(p0, r, config_.initial_position_stddev, config_.initial_velocity_stddev,
+                   config_.initial_foot_stddev, v0);
+    v_kin_prev_ = v0;
+    have_v_kin_prev_ = true;
+    init_utime_ = in.utime;
+    initialized_ = true;
+    last_utime_ = in.utime;
+  } else {
+    double dt = (in.utime - last_utime_) * 1e-6;
+    last_utime_ = in.utime;
+    if (dt > config_.gap_dt) rep.time_gap = true;
+    if (dt > config_.max_dt) dt = config_.max_dt;
+    if (dt < 0) {
+      rep.time_gap = true;
+      dt = 0;
+    }
+    // Trunk velocity implied by the stance feet (their mean), for the gap bridging below.
+    Eigen::Vector3d v_kin = Eigen::Vector3d::Zero();
+    int n_stance = 0;
+    if (joints_ok) {
+      for (int f = 0; f < kNumFeet; ++f) {
+        if (!stance[f]) continue;
+        v_kin -= model_.foot_jacobian(f) * model_.velocity();
+        ++n_stance;
+      }
+    }
+    if (n_stance > 0) v_kin /= n_stance;
+    // 3. Predict with the world acceleration, then correct with each stance foot.
+    Eigen::Vector3d a = R * imu_f_ + Eigen::Vector3d(0, 0, -9.81);
+    if (rep.time_gap && n_stance > 0 && have_v_kin_prev_ && dt > 0) a = (v_kin - v_kin_prev_) / dt;
+    kf_.predict(dt, a, stance);
+    if (rep.time_gap) kf_.inflate_velocity(config_.gap_velocity_stddev * config_.gap_velocity_stddev);
+    const bool settling = (in.utime - init_utime_) * 1e-6 < config_.initial_kinematic_velocity_time;
+    if (joints_ok) {
+      for (int f = 0; f < kNumFeet; ++f) {
+        if (!stance[f]) continue;
+        const Eigen::Vector3d v_foot = model_.foot_jacobian(f) * model_.velocity();
+        kf_.update_foot(f, model_.foot_position(f), -v_foot, settling ? config_.initial_kinematic_velocity_stddev : 0.0);
+      }
+    }
+    have_v_kin_prev_ = n_stance > 0;
+    v_kin_prev_ = v_kin;
+  }
+
+  est_.valid = true;
+  est_.position = kf_.position();
+  est_.linear_velocity = kf_.velocity();
+  est_.orientation = imu_q_;
+  est_.angular_velocity = imu_w_;
+  for (int f = 0; f < kNumFeet; ++f) {
+    est_.foot_position[f] = kf_.foot(f);
+    est_.contact[f] = stance[f];
+  }
+  const StateMatrix& P = kf_.covariance();
+  for (int k = 0; k < 3; ++k) {
+    est_.position_stddev[k] = std::sqrt(std::max(0.0, P(k, k)));
+    est_.velocity_stddev[k] = std::sqrt(std::max(0.0, P(3 + k, 3 + k)));
+  }
+  return rep;
+}
+
+}  // namespace qm::estimator
