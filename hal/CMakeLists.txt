@@ -18,3 +18,4 @@ qm_add_gtest(hal_test SOURCES test/joint_control_test.cpp test/command_arbiter_t
              LIBS qm_hal_lib)
 
 qm_add_gtest(can_protocol_test SOURCES test/can_protocol_test.cpp test/can_bus_test.cpp LIBS qm_can)
+qm_add_gtest(can_backend_test SOURCES test/can_backend_test.cpp LIBS qm_hal_lib qm_virtual_robot_lib)

@@ -4,3 +4,10 @@ target_include_directories(qm_sim PUBLIC include)
 target_link_libraries(qm_sim PUBLIC qm_common mujoco::mujoco)
 
 qm_add_gtest(mujoco_sim_test SOURCES test/mujoco_sim_test.cpp test/disturbance_schedule_test.cpp LIBS qm_sim)
+
+# The virtual CAN robot: this physics behind the buses of hal/CAN_PROTOCOL.md.
+add_library(qm_virtual_robot_lib src/virtual_robot.cpp)
+target_include_directories(qm_virtual_robot_lib PUBLIC include)
+target_link_libraries(qm_virtual_robot_lib PUBLIC qm_sim qm_can)
+add_executable(qm_virtual_robot src/virtual_robot_main.cpp)
+target_link_libraries(qm_virtual_robot PRIVATE qm_virtual_robot_lib qm_process CLI11::CLI11)

@@ -243,8 +243,10 @@ void CanBackend::wait_replies(int64_t deadline_ns) {
   }
 }
 
-void CanBackend::wait_bringup(const std::function<bool()>& done, const std::string& what) {
+void CanBackend::wait_bringup(const std::function<bool()>& done, const std::string& what,
+                              const std::function<void()>& resend) {
   const int64_t give_up = monotonic_ns() + config_.layout.bringup_timeout_ms * kMs;
+  int64_t next_resend = monotonic_ns() + 200 * kMs;
   std::vector<CanBus*> polled;
   for (Bus& b : buses_) polled.push_back(b.bus.get());
   for (;;) {
@@ -260,6 +262,10 @@ void CanBackend::wait_bringup(const std::function<bool()>& done, const std::stri
       throw std::runtime_error("bring-up: no answer from " + what + " within " +
                                std::to_string(config_.layout.bringup_timeout_ms) + " ms");
     }
+    if (resend && monotonic_ns() >= next_resend) {
+      resend();  // the device may have come up after our first frame
+      next_resend += 200 * kMs;
+    }
     wait_readable(polled, std::min(give_up, monotonic_ns() + 20 * kMs));
   }
 }
@@ -274,8 +280,9 @@ void CanBackend::activate() {
     const int b = leg_bus_of(j);
     const uint32_t id = l.leg_motor_ids[j % 3];
     devices_[j].replied = false;
-    send(b, encode_motor_special(id, MotorSpecial::kEnterMotorMode));
-    wait_bringup([&] { return devices_[j].replied; }, devices_[j].name + " to 'enter motor mode'");
+    auto enter = [&] { send(b, encode_motor_special(id, MotorSpecial::kEnterMotorMode)); };
+    enter();
+    wait_bringup([&] { return devices_[j].replied; }, devices_[j].name + " to 'enter motor mode'", enter);
     if (l.zero_at_start) {
       devices_[j].replied = false;
       send(b, encode_motor_special(id, MotorSpecial::kZero));
@@ -286,12 +293,14 @@ void CanBackend::activate() {
   // 2. arm actuators and F/T sensor: enable every node, then each must report operational
   for (int j = kFirstArmJoint; j < kNumJoints; ++j) devices_[j].replied = false;
   devices_[kFtDevice].replied = false;
-  send(kArmBus, encode_arm_control({ArmControl::kEnable, 0}));
+  ft_taken_ = imu_taken_ = -1;  // any complete sample counts at bring-up
+  auto enable = [&] { send(kArmBus, encode_arm_control({ArmControl::kEnable, 0})); };
+  enable();
   for (int n = 1; n <= kFtNode; ++n) {
     std::string who = n == kFtNode ? ft_device_name(l) : joint_device_name(l, kFirstArmJoint + n - 1);
     wait_bringup([&] { return node_status_seen_[n] && node_status_[n].state == NodeState::kOperational; },
-                 who + " (status 'operational' after enable)");
-    if (n < kFtNode) wait_bringup([&] { return devices_[kFirstArmJoint + n - 1].replied; }, who + " (feedback)");
+                 who + " (status 'operational' after enable)", enable);
+    if (n < kFtNode) wait_bringup([&] { return devices_[kFirstArmJoint + n - 1].replied; }, who + " (feedback)", enable);
   }
   wait_bringup([&] { return devices_[kFtDevice].replied; }, ft_device_name(l) + " (wrench frames)");
   // 3. IMU: a complete sample

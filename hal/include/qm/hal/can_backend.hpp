@@ -75,7 +75,8 @@ class CanBackend final : public HardwareBackend {
   void latch_fault(const std::string& what);
   bool all_replied() const;
   void wait_replies(int64_t deadline_ns);
-  void wait_bringup(const std::function<bool()>& done, const std::string& what);
+  void wait_bringup(const std::function<bool()>& done, const std::string& what,
+                    const std::function<void()>& resend = {});
   void send_leg_commands(const JointCommand& c, const JointArray& tau_arm);
 
   CanBackendConfig config_;
