@@ -1,7 +1,12 @@
 # qm_admittance_lib: the set-valued admittance of the 12 admittance coordinates (no LCM).
-add_library(qm_admittance_lib src/set_valued_admittance.cpp src/admittance_bank.cpp)
+add_library(qm_admittance_lib src/set_valued_admittance.cpp src/admittance_bank.cpp
+                              src/commanded_force.cpp)
 target_include_directories(qm_admittance_lib PUBLIC include)
-target_link_libraries(qm_admittance_lib PUBLIC qm_common)
+target_link_libraries(qm_admittance_lib PUBLIC qm_common qm_robot_model)
 
 qm_add_gtest(set_valued_admittance_test SOURCES test/set_valued_admittance_test.cpp LIBS qm_admittance_lib)
 qm_add_gtest(admittance_bank_test SOURCES test/admittance_bank_test.cpp LIBS qm_admittance_lib)
+qm_add_gtest(commanded_force_test SOURCES test/commanded_force_test.cpp LIBS qm_admittance_lib)
+
+add_executable(qm_admittance src/admittance_main.cpp)
+target_link_libraries(qm_admittance PRIVATE qm_admittance_lib qm_process CLI11::CLI11)

@@ -1,0 +1,85 @@
+"""qm_admittance in the running stack (sim HAL + stand + estimator + admittance, lockstep), and a
+replay of its log: every PROXY tick is recomputed from the inputs PROXY itself recorded, with a
+deliberately plain scalar transcription of ALGORITHM.md ("Set-valued admittance, discretized by
+implicit Euler") written here, independent of the C++ library."""
+
+import math
+import sys
+import tomllib
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "integration"))
+from stack import SOURCE_DIR, Log, run_stack  # noqa: E402
+
+CONFIG = tomllib.loads((SOURCE_DIR / "config" / "admittance.toml").read_text())
+NAMES = ["Mo", "Do", "Ko", "Ms", "Ks", "Ds", "Ls"]
+
+
+def gains(i):
+    group = CONFIG["gains"]["trunk" if i < 6 else "arm"]
+    return {n: group[n][i % 6] for n in NAMES}
+
+
+def algorithm_step(state, m, i, T):
+    """One tick of coordinate i, transcribed line by line from ALGORITHM.md."""
+    g = gains(i)
+    Mo, Do, Ko, Ms, Ks, Ds, Ls = (g[n] for n in NAMES)
+    p_prev, u_prev, a_prev, q_prev = state["p"], state["u"], state["a"], state["q"]
+    q, tau_d, tau_f = m.q[i], m.tau_d[i], m.tau_f[i]
+    q0, dq0, ddq0 = m.q0[i], m.dq0[i], m.ddq0[i]
+    lo, hi = m.lo[i], m.hi[i]
+    # 1. free proxy step
+    u_star = (Mo * u_prev + T * (tau_d - tau_f + Mo * ddq0 + Do * dq0 - Ko * (p_prev - q0))) / (Mo + T * Do + T ** 2 * Ko)
+    p_star = p_prev + T * u_star
+    # 2. the tracking torque is affine in the proxy position
+    Khat = Ks + Ds / T + T * Ls
+    S = Khat + Ms / T ** 2
+    phi_b = Ds * (p_prev - q_prev) / T - Ls * a_prev
+    phi_a = Ms * (q - p_prev - T * u_prev) / T ** 2
+    q_star = q + (phi_b - phi_a) / S
+    # 3. set-valued feedback, realized by projection
+    tau_star = S * (p_star - q_star)
+    tau = min(max(tau_star, lo), hi)
+    p = q_star + tau / S
+    u = (p - p_prev) / T
+    a = a_prev + T * (p - q)
+    u_dot = (u - u_prev) / T
+    saturated = 1 if tau_star > hi else (-1 if tau_star < lo else 0)
+    state.update(p=p, u=u, a=a, q=q)
+    return {"p": p, "u": u, "u_dot": u_dot, "tau": tau, "integral": a, "saturated": saturated}
+
+
+def test_admittance_answers_every_tick_and_replays_from_its_log(tmp_path):
+    run = run_stack("sim_admittance_lockstep", tmp_path, port=7831, sim_duration=3)
+    assert run.returncode == 0, run.stderr[-3000:]
+    log = Log(run.log_path)
+    proxies = log.channel("PROXY")
+    seqs = [m.seq for m in proxies]
+    assert len(seqs) == len(set(seqs)), "a state got two PROXY answers"
+    assert set(range(0, 3000)) <= set(seqs), "ticks without PROXY"
+    assert proxies[0].status == proxies[0].STATUS_RESET
+
+    T = CONFIG["admittance"]["period"]
+    states = [None] * 12
+    worst = 0.0
+    saturated_ticks = 0
+    for m in proxies:
+        assert m.period == T
+        for i in range(12):
+            assert m.lo[i] <= m.tau[i] <= m.hi[i], "tick %d coordinate %d out of its bounds" % (m.seq, i)
+        if m.status == m.STATUS_HELD:
+            continue  # the state did not move; nothing to recompute
+        if m.status == m.STATUS_RESET:
+            states = [{"p": m.q[i], "u": m.qd[i], "a": 0.0, "q": m.q[i]} for i in range(12)]
+        saturated_ticks += any(m.saturated)
+        for i in range(12):
+            want = algorithm_step(states[i], m, i, T)
+            for key in ("p", "u", "u_dot", "tau", "integral"):
+                got = getattr(m, key)[i]
+                err = abs(got - want[key])
+                worst = max(worst, err)
+                assert err <= 1e-9, "seq %d coordinate %d %s: logged %r, recomputed %r" % (m.seq, i, key, got, want[key])
+            assert m.saturated[i] == want["saturated"]
+    # The stand controller does not follow the proxy, so the run exercises the bounds too.
+    assert saturated_ticks > 100
+    print("replayed %d ticks, worst difference %.3g" % (len(proxies), worst))
