@@ -1,0 +1,203 @@
+"""A throw-away Linux guest with real SocketCAN: qemu-system-x86_64 (TCG: software emulation)
+boots Debian's kernel with an initramfs made here of static busybox, the kernel's can, can-raw,
+can-dev and vcan modules, and the binaries a test names with their shared libraries (from ldd).
+The guest runs a shell script as init and writes its results as a tar archive onto a virtio
+disk, which the host reads back after the guest powered off.
+
+`guest_unavailable()` says why qemu cannot run here at all (the only reason a test may skip).
+"""
+
+import glob
+import gzip
+import io
+import os
+import shutil
+import subprocess
+import tarfile
+import time
+from pathlib import Path
+
+QEMU = shutil.which("qemu-system-x86_64")
+BUSYBOX_CANDIDATES = ["/bin/busybox", "/usr/bin/busybox"]
+CAN_MODULES = ["net/can/can.ko", "net/can/can-raw.ko", "drivers/net/can/dev/can-dev.ko", "drivers/net/can/vcan.ko"]
+DISK_MODULES = ["drivers/virtio/virtio_ring.ko", "drivers/virtio/virtio.ko",
+                "drivers/virtio/virtio_pci_legacy_dev.ko", "drivers/virtio/virtio_pci_modern_dev.ko",
+                "drivers/virtio/virtio_pci.ko", "drivers/block/virtio_blk.ko"]
+INSTALL_HINT = "apt-get install qemu-system-x86 linux-image-amd64 busybox-static (tools/setup/debian-packages.txt)"
+
+
+def _kernel():
+    """(vmlinuz, modules dir) of an installed Debian kernel that has the CAN modules uncompressed."""
+    for vmlinuz in sorted(glob.glob("/boot/vmlinuz-*"), reverse=True):
+        version = vmlinuz[len("/boot/vmlinuz-"):]
+        mods = Path("/lib/modules") / version / "kernel"
+        if all((mods / m).exists() for m in CAN_MODULES + DISK_MODULES):
+            return Path(vmlinuz), mods
+    return None, None
+
+
+def _busybox():
+    for b in BUSYBOX_CANDIDATES:
+        if os.path.exists(b):
+            out = subprocess.run(["file", "-L", b], capture_output=True, text=True).stdout if shutil.which("file") else ""
+            ldd = subprocess.run(["ldd", b], capture_output=True, text=True)
+            if "statically" in ldd.stdout + ldd.stderr or "not a dynamic" in ldd.stdout + ldd.stderr or "static" in out:
+                return b
+    return None
+
+
+def guest_unavailable():
+    """None if a guest can be booted here, else the reason."""
+    if not QEMU:
+        return "qemu-system-x86_64 is not installed (%s)" % INSTALL_HINT
+    vmlinuz, _ = _kernel()
+    if not vmlinuz:
+        return "no /boot/vmlinuz-* with can, can-raw, can-dev, vcan and virtio modules under /lib/modules (%s)" % INSTALL_HINT
+    if not _busybox():
+        return "no static busybox (%s)" % INSTALL_HINT
+    if not os.access(vmlinuz, os.R_OK):
+        return "%s is not readable" % vmlinuz
+    return None
+
+
+def shared_libraries(binary):
+    """Absolute paths of the shared libraries `binary` loads (ldd), the loader included."""
+    out = subprocess.run(["ldd", str(binary)], capture_output=True, text=True, check=True).stdout
+    libs = []
+    for line in out.splitlines():
+        parts = line.split()
+        if "=>" in parts:
+            p = parts[parts.index("=>") + 1]
+            if p.startswith("/"):
+                libs.append(p)
+        elif parts and parts[0].startswith("/"):
+            libs.append(parts[0])
+    return libs
+
+
+class Initramfs:
+    """Files for the guest's root, packed as a gzip'd newc cpio archive (written here, no cpio tool)."""
+
+    def __init__(self):
+        self.files = {}   # guest path -> (mode, bytes)
+        self.dirs = set()
+
+    def add_bytes(self, guest_path, data, mode=0o644):
+        self.files[guest_path] = (mode, data)
+        p = os.path.dirname(guest_path)
+        while p not in ("/", ""):
+            self.dirs.add(p)
+            p = os.path.dirname(p)
+
+    def add_file(self, host_path, guest_path=None, mode=None):
+        host_path = os.path.realpath(host_path)
+        st = os.stat(host_path)
+        self.add_bytes(guest_path or host_path, Path(host_path).read_bytes(), mode if mode is not None else st.st_mode & 0o777)
+
+    def add_binary(self, host_path, guest_path=None):
+        self.add_file(host_path, guest_path or str(host_path), 0o755)
+        for lib in shared_libraries(host_path):
+            if lib not in self.files:
+                self.add_file(lib, lib, 0o755)
+                # the loader and libraries are found by the paths ldd printed, and by their real names
+                real = os.path.realpath(lib)
+                if real != lib and real not in self.files:
+                    self.add_file(real, real, 0o755)
+
+    def add_tree(self, host_dir, guest_dir, skip=("__pycache__", ".git")):
+        for root, dirs, files in os.walk(host_dir):
+            dirs[:] = [d for d in dirs if d not in skip]
+            for f in files:
+                hp = os.path.join(root, f)
+                self.add_file(hp, os.path.join(guest_dir, os.path.relpath(hp, host_dir)))
+
+    def write(self, path):
+        out = io.BytesIO()
+        ino = [1]
+
+        def entry(name, mode, data=b""):
+            name_b = name.lstrip("/").encode() + b"\0"
+            hdr = "070701" + "".join("%08X" % v for v in (
+                ino[0], mode, 0, 0, 1, 0, len(data), 0, 0, 0, 0, len(name_b), 0))
+            ino[0] += 1
+            out.write(hdr.encode() + name_b)
+            out.write(b"\0" * ((4 - (110 + len(name_b)) % 4) % 4))
+            out.write(data)
+            out.write(b"\0" * ((4 - len(data) % 4) % 4))
+
+        for d in sorted(self.dirs | {"/proc", "/sys", "/dev", "/tmp", "/out", "/bin", "/sbin", "/mods"}):
+            entry(d, 0o040755)
+        for p in sorted(self.files):
+            mode, data = self.files[p]
+            entry(p, 0o100000 | mode, data)
+        entry("TRAILER!!!", 0)
+        Path(path).write_bytes(gzip.compress(out.getvalue(), compresslevel=1))
+
+
+def boot(workdir, init_script, binaries=(), trees=(), files=(), extra_binaries=(), timeout=900, memory_mb=2048,
+         cpus=2, disk_mb=256):
+    """Boots a guest running `init_script` (a busybox sh script; /out is tar'd onto the result
+    disk when it ends). Returns (console text, {name: bytes} of /out, wall seconds)."""
+    workdir = Path(workdir)
+    vmlinuz, mods = _kernel()
+    ramfs = Initramfs()
+    ramfs.add_file(_busybox(), "/bin/busybox", 0o755)
+    for m in CAN_MODULES + DISK_MODULES:
+        ramfs.add_file(mods / m, "/mods/" + os.path.basename(m))
+    for b in binaries:
+        ramfs.add_binary(b)
+    for host_path, guest_path in extra_binaries:  # placed elsewhere than their host path
+        ramfs.add_binary(host_path, guest_path)
+    for host_dir, guest_dir in trees:
+        ramfs.add_tree(host_dir, guest_dir)
+    for host_path, guest_path in files:
+        ramfs.add_file(host_path, guest_path)
+    modules = " ".join(os.path.basename(m)[:-3] for m in DISK_MODULES + CAN_MODULES)
+    init = """#!/bin/busybox sh
+/bin/busybox --install -s /bin
+export PATH=/bin:/sbin:/usr/bin
+mount -t proc proc /proc; mount -t sysfs sys /sys; mount -t devtmpfs dev /dev; mount -t tmpfs tmp /tmp
+for m in %s; do insmod /mods/$m.ko || echo "GUEST: insmod $m failed"; done
+ip link set lo up
+ip link set lo multicast on
+ip route add 224.0.0.0/4 dev lo
+echo GUEST: up
+( %s ) > /out/script.log 2>&1
+echo $? > /out/script.rc
+echo GUEST: script done rc $(cat /out/script.rc)
+cd /out && tar cf /dev/vda . && sync
+echo GUEST: results written
+poweroff -f
+""" % (modules, init_script)
+    ramfs.add_bytes("/init", init.encode(), 0o755)
+    initrd = workdir / "initrd.gz"
+    ramfs.write(initrd)
+    disk = workdir / "out.img"
+    with open(disk, "wb") as f:
+        f.truncate(disk_mb << 20)
+    console = workdir / "console.txt"
+    cmd = [QEMU, "-machine", "q35", "-accel", "tcg,thread=multi", "-smp", str(cpus), "-m", str(memory_mb),
+           "-nographic", "-no-reboot", "-kernel", str(vmlinuz), "-initrd", str(initrd),
+           "-append", "console=ttyS0 quiet panic=-1 loglevel=3",
+           "-drive", "file=%s,format=raw,if=virtio" % disk, "-nic", "none"]
+    t0 = time.monotonic()
+    with open(console, "wb") as con:
+        try:
+            rc = subprocess.run(cmd, stdin=subprocess.DEVNULL, stdout=con, stderr=subprocess.STDOUT,
+                                timeout=timeout).returncode
+        except subprocess.TimeoutExpired:
+            raise AssertionError("the qemu guest did not power off within %d s; console:\n%s"
+                                 % (timeout, console.read_text(errors="replace")[-4000:]))
+    wall = time.monotonic() - t0
+    text = console.read_text(errors="replace")
+    if rc != 0:
+        raise AssertionError("qemu exited with %d:\n%s" % (rc, text[-4000:]))
+    out = {}
+    try:
+        with tarfile.open(disk) as tar:
+            for m in tar.getmembers():
+                if m.isfile():
+                    out[os.path.normpath(m.name)] = tar.extractfile(m).read()
+    except tarfile.TarError as e:
+        raise AssertionError("the guest wrote no results (%s); console:\n%s" % (e, text[-4000:]))
+    return text, out, wall

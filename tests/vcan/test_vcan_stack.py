@@ -1,0 +1,203 @@
+"""The stand loop over real SocketCAN: a qemu guest (TCG) with vcan0..vcan5 runs the virtual robot,
+qm_hal --backend can and qm_stand under qm_supervisor in lockstep, candump recording every bus
+and cansend injecting malformed frames; a motor is killed mid-run. Asserted from the LCM log and
+the candump capture: the trunk stands, every frame decodes, every command got its reply, the
+killed motor is detected within 10 ms. Figures (exchange round trip in the guest, real-time
+factor) are printed, not asserted.
+
+Skips only where no guest can boot at all (no qemu, kernel or static busybox installed)."""
+
+import json
+import math
+import os
+import shutil
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "integration"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools" / "candecode"))
+
+import candecode  # noqa: E402
+import guest  # noqa: E402
+from stack import BUILD_DIR, SOURCE_DIR, Log, write_launch  # noqa: E402
+
+SIM_SECONDS = 2.5
+KILL_AT = 1.5
+KILLED = ("vcan0", 3)  # RF_KFE: motor 3 on leg_rf
+NOMINAL = tomllib.loads((SOURCE_DIR / "config" / "robot.toml").read_text())["nominal"]
+INJECTED = {("vcan0", 0x000, bytes.fromhex("0102")), ("vcan4", 0x1F3, bytes.fromhex("0011223344556677"))}
+
+
+def counter(hb, name):
+    return hb.counter_value[list(hb.counter_name).index(name)]
+
+
+@pytest.fixture(scope="module")
+def guest_run(tmp_path_factory):
+    why = guest.guest_unavailable()
+    if why:
+        pytest.skip("qemu guest cannot run here: " + why)
+    work = tmp_path_factory.mktemp("vcan")
+    launch = tomllib.loads((SOURCE_DIR / "config" / "launch" / "vcan_stand_lockstep.toml").read_text())
+    extra = {"robot": ["--kill", "RF_KFE@%g" % KILL_AT],
+             "hal": ["--duration", str(SIM_SECONDS), "--stats", "/out/hal_stats.json"]}
+    for p in launch["process"]:
+        p["args"] = p["args"] + extra.get(p["name"], [])
+    write_launch(launch, work / "launch.toml")
+    bins = [BUILD_DIR / "bin" / b for b in ("qm_supervisor", "qm_virtual_robot", "qm_hal", "qm_stand")]
+    for b in bins:
+        assert b.exists(), "%s is not built" % b
+    candump, cansend = shutil.which("candump"), shutil.which("cansend")
+    assert candump and cansend, "can-utils (candump, cansend) is not installed"
+    script = """
+set -x
+for i in 0 1 2 3 4 5; do ip link add dev vcan$i type vcan && ip link set vcan$i up || exit 10; done
+candump -L -r 8388608 any > /out/candump.log 2> /out/candump.err &
+CANDUMP=$!
+sleep 0.3
+( while true; do sleep 0.5; cansend vcan0 000#0102; cansend vcan4 1F3#0011223344556677; done ) &
+INJECT=$!
+export QM_SOURCE_DIR=/qm/src QM_BUILD_DIR=/qm/build
+date +%s.%N > /out/t_start
+/qm/build/bin/qm_supervisor /qm/launch.toml --log /out/run.lcmlog --lcm-url 'udpm://239.255.76.67:7667?ttl=0' \
+  > /out/supervisor.out 2> /out/supervisor.err
+echo $? > /out/supervisor.rc
+date +%s.%N > /out/t_end
+kill $INJECT
+sleep 0.5
+kill $CANDUMP
+wait $CANDUMP
+ls -la /out
+"""
+    binaries = [str(b) for b in bins]
+    ramfs_bins = [(b, "/qm/build/bin/" + os.path.basename(b)) for b in binaries]
+    # binaries go to /qm/build/bin; their libraries keep their host paths
+    console, out, wall = guest.boot(
+        work, script,
+        binaries=[candump, cansend],
+        trees=[(SOURCE_DIR / "config", "/qm/src/config"), (SOURCE_DIR / "robots", "/qm/src/robots")],
+        files=[(work / "launch.toml", "/qm/launch.toml")],
+        extra_binaries=ramfs_bins, timeout=900)
+    return {"console": console, "out": out, "wall": wall, "work": work}
+
+
+def _files(run):
+    out = run["out"]
+    for k, v in out.items():
+        (run["work"] / ("out_" + k.replace("/", "_"))).write_bytes(v)
+    return out
+
+
+def test_stack_over_vcan_in_a_qemu_guest(guest_run, capsys):
+    out = _files(guest_run)
+    diag = "\n".join("--- %s\n%s" % (k, out[k].decode(errors="replace")[-3000:])
+                     for k in ("script.log", "supervisor.err") if k in out)
+    assert out.get("script.rc", b"").strip() == b"0", "guest script failed:\n" + diag + guest_run["console"][-2000:]
+    assert out.get("supervisor.rc", b"").strip() == b"0", "the supervised run failed:\n" + diag
+
+    log_path = guest_run["work"] / "run.lcmlog"
+    log_path.write_bytes(out["run.lcmlog"])
+    log = Log(log_path)
+    assert not log.reader.truncated, log.reader.warning
+
+    # --- ROBOT_STATE: every tick, same message as the sim backend's ---------------------------
+    states = log.channel("ROBOT_STATE")
+    ticks = int(round(SIM_SECONDS * 1000))
+    assert sorted({s.seq for s in states}) == list(range(0, ticks + 1)), "HAL ticks missing from the log"
+    for s in states:
+        assert all(math.isfinite(x) for x in list(s.q) + list(s.qd) + list(s.tau))
+
+    # --- the trunk stands (until the kill) ------------------------------------------------------
+    truth = [t for t in log.channel("SIM_TRUTH") if t.utime < KILL_AT * 1e6]
+    assert len(truth) >= KILL_AT * 1000 - 1
+    z0 = NOMINAL["base_position"][2]
+    worst = max(abs(t.base_position[2] - z0) for t in truth if t.utime > 0.5e6)
+    assert worst < 0.02, "trunk left the 2 cm band around its nominal height: %.4f m" % worst
+
+    # --- the killed motor: named, safe state within 10 ms ---------------------------------------
+    damping = [s for s in states if s.hal_state == s.HAL_DAMPING and s.seq > 0]
+    assert damping, "the HAL never went to its safe state after the kill"
+    first = min(s.seq for s in damping)
+    kill_seq = int(round(KILL_AT * 1000))
+    assert kill_seq <= first <= kill_seq + 10, "safe state at seq %d, kill after step %d" % (first, kill_seq)
+    assert all(s.hal_state == s.HAL_DAMPING for s in states if s.seq >= first), "the safe state is latched"
+    hal_hb = log.heartbeats("hal")
+    named = [h for h in hal_hb if "RF_KFE" in h.status and "stopped answering" in h.status]
+    assert named, "no HAL heartbeat names the dead motor: %s" % sorted({h.status for h in hal_hb})
+    last = hal_hb[-1]
+    assert counter(last, "dead_devices") == 1
+    assert last.timeouts == 0, "lockstep timeouts: %d" % last.timeouts
+
+    # --- candump: every frame decodes, every command got its reply ------------------------------
+    layout = candecode.Layout(SOURCE_DIR / "config" / "can_vcan.toml")
+    frames = [candecode.parse_candump_line(l) for l in out["candump.log"].decode().splitlines()]
+    assert all(f is not None for f in frames), "unparsable candump line"
+    injected = [f for f in frames if (f.iface, f.can_id, f.data) in INJECTED]
+    bad = [f for f in frames if (f.iface, f.can_id, f.data) not in INJECTED and not candecode.decode(f, layout).ok]
+    assert not bad, "frames that do not decode: %s" % [(f.iface, hex(f.can_id), f.data.hex(),
+                                                        candecode.decode(f, layout).why) for f in bad[:5]]
+    assert len(injected) >= 2
+    malformed = counter(last, "malformed_frames")
+    assert 2 <= malformed <= len(injected), "HAL counted %d malformed of %d injected" % (malformed, len(injected))
+
+    # per device, a command is answered before the next command to it (lockstep exchange)
+    seqs = {}
+    for f in frames:
+        d = candecode.decode(f, layout)
+        if d.kind in ("motor_cmd", "motor_special"):
+            seqs.setdefault((f.iface, f.can_id), []).append("C")
+        elif d.kind == "motor_reply":
+            seqs.setdefault((f.iface, f.data[0]), []).append("R")
+        elif d.kind == "arm_torque":
+            seqs.setdefault(("arm", f.can_id - 0x100), []).append("C")
+        elif d.kind == "arm_feedback":
+            seqs.setdefault(("arm", f.can_id - 0x180), []).append("R")
+    assert len(seqs) == 18, sorted(seqs)
+    commands = 0
+    for dev, s in seqs.items():
+        if dev == KILLED:
+            n_answered = 0
+            i = 0
+            while i + 1 < len(s) and s[i] == "C" and s[i + 1] == "R":
+                n_answered += 1
+                i += 2
+            assert "R" not in s[i:], "%s answered after it was killed" % (dev,)
+            assert n_answered >= kill_seq - 1, "killed motor went silent early: %d answered" % n_answered
+            continue
+        text = "".join(s)
+        if dev[0] == "arm":
+            # an actuator also sends one feedback when enabled, before any torque command
+            text = text.lstrip("R").replace("RR", "R")
+        body = text[:-1] if text.endswith("C") else text  # the last command may meet a stopped robot
+        assert body == "CR" * (len(body) // 2), "%s: a command without its reply near index %d" % (
+            dev, next(i for i in range(0, len(body), 2) if body[i:i + 2] != "CR"))
+        commands += len(body) // 2
+    assert commands >= 17 * ticks
+
+    kinds = {}
+    for f in frames:
+        k = candecode.decode(f, layout).kind
+        kinds[k] = kinds.get(k, 0) + 1
+    assert kinds.get("imu_acc", 0) >= ticks and kinds.get("ft_force", 0) >= ticks
+
+    # --- figures --------------------------------------------------------------------------------
+    stats = json.loads(out["hal_stats.json"])
+    rtf = stats["ticks"] * 1e-3 / stats["wall_time_s"]
+    rtt = stats["backend"]["exchange_rtt_us"]
+    with capsys.disabled():
+        _print_figures(guest_run, frames, commands, stats, rtf, rtt)
+    (guest_run["work"] / "figures.json").write_text(json.dumps({"rtf": rtf, "exchange_rtt_us": rtt,
+                                                                "guest_wall_s": guest_run["wall"]}, indent=1))
+
+
+def _print_figures(guest_run, frames, commands, stats, rtf, rtt):
+    print("\nvcan guest: %d frames captured, %d commands answered, boot-to-poweroff %.1f s wall" % (
+        len(frames), commands, guest_run["wall"]))
+    print("vcan guest: lockstep real-time factor %.3f (%d ticks in %.2f s)" % (rtf, stats["ticks"], stats["wall_time_s"]))
+    print("vcan guest: exchange round trip [us] p50/p99: " + ", ".join(
+        "%s %.0f/%.0f" % (b, v["p50"], v["p99"]) for b, v in rtt.items()))
+    print("vcan guest: state-to-command latency [us] p50 %.0f p99 %.0f" % (stats["latency_us"]["p50"], stats["latency_us"]["p99"]))
