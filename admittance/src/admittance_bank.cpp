@@ -36,7 +36,7 @@ AdmittanceConfig load_admittance_config(const Config& c) {
   if (!(a.period > 0)) c.fail("admittance.period", "must be positive");
   a.mu = c.get_double("admittance.mu");
   if (a.mu < 0) c.fail("admittance.mu", "must not be negative");
-  std::string est = c.get_string("admittance.trunk_force_estimate", "stance");
+  std::string est = c.get_string("admittance.trunk_force_estimate", "gravity");
   if (est == "zero") a.trunk_force = TrunkForceEstimate::kZero;
   else if (est == "gravity") a.trunk_force = TrunkForceEstimate::kGravity;
   else if (est == "stance") a.trunk_force = TrunkForceEstimate::kStance;

@@ -54,6 +54,7 @@ class AdmittanceProcess {
     trunk_reference_.head<3>() = nominal_.base_position;
     trunk_reference_.tail<3>() = RobotModel::rpy_from_rotation(nominal_.base_orientation.toRotationMatrix());
     arm_reference_ = nominal_.q.tail<6>();
+    for (auto& x : pending_) x.seq = -1;  // empty slots must not look like seq 0
     lcm_.subscribe(channel::kRobotState, &AdmittanceProcess::on_state, this);
     lcm_.subscribe(channel::kBaseState, &AdmittanceProcess::on_base, this);
     lcm_.subscribe(channel::kOperatorCommand, &AdmittanceProcess::on_operator, this);

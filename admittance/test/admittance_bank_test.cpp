@@ -32,13 +32,13 @@ TEST(AdmittanceBank, ShippedConfigLoads) {
   EXPECT_DOUBLE_EQ(c.period, 0.001);
   EXPECT_DOUBLE_EQ(c.mu, 0.1);
   EXPECT_DOUBLE_EQ(c.gains[0].Do, 700);
-  EXPECT_DOUBLE_EQ(c.gains[kFirstArmCoordinate + 1].Ko, 300);
+  EXPECT_DOUBLE_EQ(c.gains[kFirstArmCoordinate + 1].Ko, 30);
   EXPECT_DOUBLE_EQ(c.arm_torque_limit[1], 20);
   EXPECT_DOUBLE_EQ(c.ee_stiffness[0], 2000);
 }
 
 TEST(AdmittanceBank, BadConfigurationIsRefusedNamingTheValue) {
-  EXPECT_EQ(refusal("trunk_z = [0.0, 800.0]", "trunk_z = [900.0, 800.0]"),
+  EXPECT_EQ(refusal("trunk_z = [-400.0, 400.0]", "trunk_z = [900.0, 800.0]"),
             "admittance.toml: bounds.trunk_z: lower bound above upper bound");
   EXPECT_EQ(refusal("period = 0.001", "period = 0.0"), "admittance.toml: admittance.period: must be positive");
   EXPECT_EQ(refusal("Mo = [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]\nDo = [200.0",
@@ -49,7 +49,7 @@ TEST(AdmittanceBank, BadConfigurationIsRefusedNamingTheValue) {
             "admittance.toml: gains.arm.Ks: must not be negative, got -5.000000");
   EXPECT_EQ(refusal("arm_torque_limit = [20.0,", "arm_torque_limit = [-20.0,"),
             "admittance.toml: bounds.arm_torque_limit: limits must not be negative");
-  EXPECT_NE(refusal("trunk_force_estimate = \"stance\"", "trunk_force_estimate = \"guess\"").find("guess"),
+  EXPECT_NE(refusal("trunk_force_estimate = \"gravity\"", "trunk_force_estimate = \"guess\"").find("guess"),
             std::string::npos);
 }
 
@@ -59,7 +59,7 @@ TEST(AdmittanceBank, BoundsFollowTheStanceForce) {
   bounds(c, 268.5, lo, hi);
   EXPECT_DOUBLE_EQ(hi[0], 26.85);
   EXPECT_DOUBLE_EQ(lo[1], -26.85);
-  EXPECT_DOUBLE_EQ(hi[2], 800.0);
+  EXPECT_DOUBLE_EQ(hi[2], 400.0);
   EXPECT_DOUBLE_EQ(lo[3], -100.0);
   EXPECT_DOUBLE_EQ(hi[kFirstArmCoordinate + 2], 20.0);
   bounds(c, -10.0, lo, hi);  // a foot pulling on the ground gives no friction, not a negative one

@@ -32,7 +32,7 @@ struct AdmittanceConfig {
   std::array<double, 6> arm_torque_limit{};  // tau_max per arm joint [N m]
   double mu = 0.1;                           // friction coefficient the controller assumes
   std::array<double, 4> trunk_lo{}, trunk_hi{};  // z [N], roll, pitch, yaw [N m]
-  TrunkForceEstimate trunk_force = TrunkForceEstimate::kStance;
+  TrunkForceEstimate trunk_force = TrunkForceEstimate::kGravity;
   std::array<double, 6> ee_stiffness{}, ee_damping{};  // K_d, D_d per Cartesian direction
 };
 

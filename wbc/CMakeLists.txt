@@ -1,0 +1,18 @@
+# qm_wbc_lib: hierarchical QP (qpOASES), the whole-body tasks, both controller modes (no LCM).
+find_package(qpOASES 3.2 REQUIRED)
+
+add_library(qm_hqp src/hierarchical_qp.cpp)
+target_include_directories(qm_hqp PUBLIC include)
+target_include_directories(qm_hqp SYSTEM PRIVATE ${qpOASES_INCLUDE_DIR})
+target_link_libraries(qm_hqp PUBLIC Eigen3::Eigen PRIVATE ${qpOASES_LIBRARY})
+
+qm_add_gtest(hierarchical_qp_test SOURCES test/hierarchical_qp_test.cpp LIBS qm_hqp)
+
+add_library(qm_wbc_lib src/whole_body_controller.cpp)
+target_include_directories(qm_wbc_lib PUBLIC include)
+target_link_libraries(qm_wbc_lib PUBLIC qm_hqp qm_admittance_lib qm_robot_model)
+
+qm_add_gtest(whole_body_controller_test SOURCES test/whole_body_controller_test.cpp LIBS qm_wbc_lib mujoco::mujoco)
+
+add_executable(qm_wbc src/wbc_main.cpp)
+target_link_libraries(qm_wbc PRIVATE qm_wbc_lib qm_process CLI11::CLI11 mujoco::mujoco)

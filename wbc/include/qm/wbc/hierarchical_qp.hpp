@@ -1,0 +1,77 @@
+#pragma once
+// A strict hierarchy of quadratic programs (Bellicoso et al. 2016 style), solved with qpOASES.
+//
+// A level stacks tasks: equalities A x = b (least squares, weighted) and inequalities C x <= d.
+// Level p is solved in the null space Z of the equalities of all higher levels,
+//     x = x* + Z z,
+//     min_{z, w}  |A_p (x* + Z z) - b_p|^2 + |w|^2 + eps |z|^2
+//     s.t.        C_p (x* + Z z) - d_p <= w,   w >= 0                    (this level, slack w)
+//                 C_i (x* + Z z) - d_i <= w_i*  for every higher level i (their optimal slack)
+// so an inequality this level cannot meet costs slack here and never changes a higher level's
+// optimum: higher equalities hold through Z, higher inequalities keep their own slack w_i*.
+// Each level keeps its qpOASES problem between calls and hot-starts it when the dimensions are
+// unchanged (same contact set), cold-starting otherwise or when the hot start fails.
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace qpOASES {
+class SQProblem;
+}
+
+namespace qm::wbc {
+
+struct Task {
+  std::string name;
+  Eigen::MatrixXd A;   // m_eq x n (may have 0 rows)
+  Eigen::VectorXd b;
+  Eigen::MatrixXd C;   // m_in x n (may have 0 rows)
+  Eigen::VectorXd d;
+  double weight = 1.0;  // scales this task's equality rows within its level (sqrt(weight) on A, b)
+};
+
+struct Level {
+  std::vector<Task> tasks;
+};
+
+struct LevelReport {
+  int status = 0;               // qpOASES returnValue (0: SUCCESSFUL_RETURN); -1 closed form
+  int working_set_changes = 0;  // qpOASES nWSR spent
+  double equality_residual = 0;   // |A_p x - b_p| at the final solution (weighted rows)
+  double inequality_violation = 0;  // max(0, max(C_p x - d_p)) at the final solution
+  int active_inequalities = 0;  // rows of C_p with C x - d within 1e-7 of 0 or above
+  int null_space_dim = 0;       // dimension of z at this level
+  bool hot_started = false;
+  bool used_reliable_options = false;  // the fast cold start failed and was redone
+};
+
+struct HqpOptions {
+  double regularization = 1e-8;   // eps on |z|^2 (keeps each QP strictly convex, and qpOASES's factorizations sane)
+  int max_working_set_changes = 500;
+  double rank_tolerance = 1e-9;   // relative, for the null-space bases
+  double infinity = 1e20;
+  double feasibility_margin = 1e-8;  // relative slack added to higher inequalities for lower levels
+};
+
+class HierarchicalQp {
+ public:
+  explicit HierarchicalQp(const HqpOptions& options = {});
+  ~HierarchicalQp();
+
+  // Solves the hierarchy for x (size n, all tasks must have n columns). Returns false when a
+  // level's QP failed; x then holds the solution of the levels above it.
+  bool solve(const std::vector<Level>& levels, int n, Eigen::VectorXd& x);
+  const std::vector<LevelReport>& reports() const { return reports_; }
+  // Forget the warm starts (e.g. after a failure).
+  void reset();
+
+ private:
+  struct LevelQp;
+  HqpOptions options_;
+  std::vector<std::unique_ptr<LevelQp>> qps_;
+  std::vector<LevelReport> reports_;
+};
+
+}  // namespace qm::wbc

@@ -1,0 +1,96 @@
+#pragma once
+// The whole-body controller of ALGORITHM.md ("Hierarchical QP", paper Table I, eq. 11-17) and
+// the cI baseline, as two modes of one controller with the same gains.
+//
+// Decision variable xi = [vdot (24, v order of robot_model.hpp); F_st (3 per stance foot, world)].
+// Levels, highest first (Table I's priority 1 is solved as 1a then 1b, so the equations of
+// motion hold exactly even when a limit cannot be met):
+//   1a floating-base equations of motion (top 6 rows, with the measured wrist wrench F_e);
+//      stance feet not accelerating
+//   1b leg and arm torque limits (eq. 15); friction pyramids with the controller's mu, normal
+//      force >= 0
+//   2  ours: the 12 admittance coordinates track the proxy (eq. 11):
+//             yddot = u' + Ms^-1 Ds (u - ydot) + Ms^-1 Ks (p - y),  yddot = T vdot + Tdot v
+//      cI:   the trunk tracks its reference q0 by PD with the same Ms, Ks, Ds (no proxy)
+//      both: swing feet track their trajectory with kP, kD (eq. 16)
+//   3a force, arm: the arm's joint-space dynamics give the arm part of tau (eq. 12b)
+//   3b force, trunk: the stance wrench on the trunk equals the trunk part of tau (eq. 12a)
+//      ours: tau = the bounded PROXY tau; cI: tau = the unbounded impedance command tau_d.
+//      (Table I's priority 3 is split so that the trunk wrench cannot be bought with arm
+//      accelerations where level 2 leaves them free, as it does in cI.)
+//   4  regularization: small accelerations and forces (uniqueness)
+// Torques (eq. 17): tau_j = M_j vdot + n_j - J_st,j^T F_st - J_e,j^T F_e.
+#include <array>
+#include <string>
+
+#include <Eigen/Core>
+
+#include "qm/admittance/admittance_bank.hpp"
+#include "qm/admittance/commanded_force.hpp"
+#include "qm/common/config.hpp"
+#include "qm/robot_model/robot_model.hpp"
+#include "qm/wbc/hierarchical_qp.hpp"
+
+namespace qm::wbc {
+
+enum class Mode { kOurs, kCi };
+Mode parse_mode(const std::string& text);  // "ours" | "ci"; throws ConfigError
+const char* mode_name(Mode m);
+
+struct WbcConfig {
+  Mode mode = Mode::kOurs;
+  double mu = 0.1;                                   // friction coefficient the controller assumes
+  std::array<double, kNumJoints> torque_limit{};     // legs from the robot, arm from config [N m]
+  std::array<admittance::Gains, admittance::kNumCoordinates> tracking;  // Ms, Ks, Ds used here
+  std::array<double, 6> ee_stiffness{}, ee_damping{};  // cI's impedance command (same as ours)
+  double swing_kp = 350, swing_kd = 37;              // eq. 16
+  double regularization_weight = 1e-6;               // level 4
+  int max_failures_before_damping = 5;               // QP failures in a row, then damping
+  std::array<double, kNumJoints> fallback_kd{};      // damping added to the last valid command
+};
+
+// From config/wbc.toml (mode, mu, limits, swing gains, failure policy) and
+// config/admittance.toml (tracking gains and impedance, shared with the admittance), with the
+// leg effort limits of the robot description. Bad values are refused naming them.
+WbcConfig load_wbc_config(const Config& wbc, const Config& admittance,
+                          const std::array<double, kNumJoints>& effort_limits);
+
+struct WbcInputs {
+  std::array<bool, kNumFeet> stance{true, true, true, true};
+  model::Vector6 ee_wrench_world = model::Vector6::Zero();  // F_e at the end-effector point, world
+  // ours: the PROXY outputs
+  admittance::Vector12 p{}, u{}, u_dot{}, tau{};
+  // cI: references
+  admittance::Vector12 q0{};                  // trunk reference (first 6 used)
+  admittance::EndEffectorTarget ee_target;
+  // swing feet: desired position, velocity, acceleration (world) for feet not in stance
+  std::array<Eigen::Vector3d, kNumFeet> swing_position{}, swing_velocity{}, swing_acceleration{};
+};
+
+struct WbcOutput {
+  bool ok = false;
+  std::array<double, kNumJoints> tau{};     // joint torques (eq. 17)
+  model::VectorNv vdot = model::VectorNv::Zero();
+  std::array<Eigen::Vector3d, kNumFeet> foot_force{};  // world [N], zero for swing feet
+  model::Vector6 stance_wrench = model::Vector6::Zero();  // J_st,b^T F_st
+  admittance::Vector12 tau_d{};             // cI: the impedance command used (ours: unused)
+  double solve_time_us = 0;
+};
+
+class WholeBodyController {
+ public:
+  explicit WholeBodyController(const WbcConfig& config) : config_(config) {}
+  // `model` must be updated (RobotModel::update) with the current state.
+  WbcOutput compute(const model::RobotModel& model, const WbcInputs& in);
+  const HierarchicalQp& hqp() const { return hqp_; }
+  const std::vector<Level>& levels() const { return levels_; }
+  const WbcConfig& config() const { return config_; }
+  void set_mode(Mode m) { config_.mode = m; }
+
+ private:
+  WbcConfig config_;
+  HierarchicalQp hqp_;
+  std::vector<Level> levels_;
+};
+
+}  // namespace qm::wbc

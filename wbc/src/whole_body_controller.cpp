@@ -1,0 +1,212 @@
+#include "qm/wbc/whole_body_controller.hpp"
+
+#include <chrono>
+#include <cmath>
+
+namespace qm::wbc {
+
+using admittance::kFirstArmCoordinate;
+using admittance::kNumCoordinates;
+using model::kNv;
+
+Mode parse_mode(const std::string& text) {
+  if (text == "ours") return Mode::kOurs;
+  if (text == "ci") return Mode::kCi;
+  throw ConfigError("controller mode '" + text + "' is neither 'ours' nor 'ci'");
+}
+
+const char* mode_name(Mode m) { return m == Mode::kOurs ? "ours" : "ci"; }
+
+WbcConfig load_wbc_config(const Config& wbc, const Config& adm, const std::array<double, kNumJoints>& effort) {
+  WbcConfig c;
+  try {
+    c.mode = parse_mode(wbc.get_string("wbc.mode", "ours"));
+  } catch (const ConfigError& e) {
+    wbc.fail("wbc.mode", e.what());
+  }
+  c.mu = wbc.get_double("wbc.mu");
+  if (!(c.mu > 0)) wbc.fail("wbc.mu", "must be positive");
+  auto arm_limit = wbc.get_array<6>("limits.arm_torque_limit");
+  for (int i = 0; i < kNumJoints; ++i) {
+    c.torque_limit[i] = i < kFirstArmJoint ? effort[i] : std::min(effort[i], arm_limit[i - kFirstArmJoint]);
+    if (!(c.torque_limit[i] > 0)) wbc.fail("limits.arm_torque_limit", "limits must be positive");
+  }
+  c.swing_kp = wbc.get_double("swing.kp", 350);
+  c.swing_kd = wbc.get_double("swing.kd", 37);
+  if (c.swing_kp < 0 || c.swing_kd < 0) wbc.fail("swing", "gains must not be negative");
+  c.regularization_weight = wbc.get_double("wbc.regularization_weight", 1e-6);
+  if (!(c.regularization_weight > 0)) wbc.fail("wbc.regularization_weight", "must be positive");
+  c.max_failures_before_damping = int(wbc.get_int("failure.max_in_a_row", 5));
+  if (c.max_failures_before_damping < 1) wbc.fail("failure.max_in_a_row", "must be at least 1");
+  auto kd = wbc.get_doubles("failure.fallback_kd", kNumJoints);
+  for (int i = 0; i < kNumJoints; ++i) {
+    if (kd[i] < 0) wbc.fail("failure.fallback_kd", "gains must not be negative");
+    c.fallback_kd[i] = kd[i];
+  }
+  admittance::AdmittanceConfig a = admittance::load_admittance_config(adm);
+  c.tracking = a.gains;
+  for (int i = 0; i < kNumCoordinates; ++i) {
+    if (!(c.tracking[i].Ms > 0)) adm.fail(i < 6 ? "gains.trunk.Ms" : "gains.arm.Ms", "the WBC divides by Ms: must be positive");
+  }
+  c.ee_stiffness = a.ee_stiffness;
+  c.ee_damping = a.ee_damping;
+  return c;
+}
+
+namespace {
+
+double wrap_angle(double a) { return std::remainder(a, 2 * M_PI); }
+
+Task make_task(const char* name, int rows, int n) {
+  Task t;
+  t.name = name;
+  t.A = Eigen::MatrixXd::Zero(rows, n);
+  t.b = Eigen::VectorXd::Zero(rows);
+  return t;
+}
+
+}  // namespace
+
+WbcOutput WholeBodyController::compute(const model::RobotModel& m, const WbcInputs& in) {
+  const auto t0 = std::chrono::steady_clock::now();
+  std::array<int, kNumFeet> st{};
+  int nc = 0;
+  for (int f = 0; f < kNumFeet; ++f)
+    if (in.stance[f]) st[nc++] = f;
+  const int nf = 3 * nc;
+  const int n = kNv + nf;
+
+  const model::MatrixNv& M = m.mass_matrix();
+  const model::VectorNv& nle = m.bias();
+  const model::VectorNv& v = m.velocity();
+  Eigen::MatrixXd Jst(nf, kNv);
+  Eigen::VectorXd Jdv_st(nf);
+  for (int i = 0; i < nc; ++i) {
+    Jst.middleRows<3>(3 * i) = m.foot_jacobian(st[i]);
+    Jdv_st.segment<3>(3 * i) = m.foot_jdot_v(st[i]);
+  }
+  const model::VectorNv JeFe = m.ee_jacobian().transpose() * in.ee_wrench_world;
+
+  levels_.assign(6, Level{});
+  // ---- level 1: physical consistency, contact, torque limits, friction ----
+  {
+    Task eom = make_task("floating_base_dynamics", 6, n);
+    eom.A.leftCols(kNv) = M.topRows<6>();
+    eom.A.rightCols(nf) = -Jst.leftCols<6>().transpose();
+    eom.b = -nle.head<6>() + JeFe.head<6>();
+    Task contact = make_task("stance_feet_still", nf, n);
+    contact.A.leftCols(kNv) = Jst;
+    contact.b = -Jdv_st;
+
+    Task limits;
+    limits.name = "torque_limits";
+    Eigen::MatrixXd Tj(kNumJoints, n);
+    Tj.leftCols(kNv) = M.bottomRows<kNumJoints>();
+    Tj.rightCols(nf) = -Jst.rightCols<kNumJoints>().transpose();
+    Eigen::VectorXd offset = nle.tail<kNumJoints>() - JeFe.tail<kNumJoints>();
+    Eigen::VectorXd lim = Eigen::Map<const Eigen::VectorXd>(config_.torque_limit.data(), kNumJoints);
+    limits.C.resize(2 * kNumJoints, n);
+    limits.C << Tj, -Tj;
+    limits.d.resize(2 * kNumJoints);
+    limits.d << lim - offset, lim + offset;
+
+    Task friction;
+    friction.name = "friction_pyramids";
+    friction.C = Eigen::MatrixXd::Zero(5 * nc, n);
+    friction.d = Eigen::VectorXd::Zero(5 * nc);
+    const double mu = config_.mu;
+    for (int i = 0; i < nc; ++i) {
+      Eigen::Matrix<double, 5, 3> F;
+      F << 0, 0, -1, 1, 0, -mu, -1, 0, -mu, 0, 1, -mu, 0, -1, -mu;
+      friction.C.block<5, 3>(5 * i, kNv + 3 * i) = F;
+    }
+    // Table I's priority 1 as two levels: the equalities exactly (closed form), then the limits
+    // in their null space, so that a limit that cannot be met costs slack, never physics.
+    levels_[0].tasks = {eom, contact};
+    levels_[1].tasks = {limits, friction};
+  }
+
+  // ---- level 2: compliant tracking with the position (or cI's trunk PD); swing feet ----
+  const model::MatrixAdmNv& T = m.admittance_jacobian();
+  const model::VectorAdm& y = m.admittance_position();
+  const model::VectorAdm& ydot = m.admittance_velocity();
+  const model::VectorAdm& Tdv = m.admittance_bias();
+  {
+    const int rows = config_.mode == Mode::kOurs ? kNumCoordinates : 6;
+    Task track = make_task(config_.mode == Mode::kOurs ? "proxy_tracking" : "trunk_pd", rows, n);
+    track.A.leftCols(kNv) = T.topRows(rows);
+    for (int i = 0; i < rows; ++i) {
+      const admittance::Gains& g = config_.tracking[i];
+      const bool angle = i >= 3 && i < 6;
+      double a;
+      if (config_.mode == Mode::kOurs) {
+        const double e = angle ? wrap_angle(in.p[i] - y[i]) : in.p[i] - y[i];
+        a = in.u_dot[i] + g.Ds / g.Ms * (in.u[i] - ydot[i]) + g.Ks / g.Ms * e;
+      } else {
+        const double e = angle ? wrap_angle(in.q0[i] - y[i]) : in.q0[i] - y[i];
+        a = g.Ks / g.Ms * e - g.Ds / g.Ms * ydot[i];
+      }
+      track.b[i] = a - Tdv[i];
+    }
+    levels_[2].tasks.push_back(track);
+    for (int f = 0; f < kNumFeet; ++f) {
+      if (in.stance[f]) continue;
+      Task swing = make_task("swing_foot", 3, n);
+      swing.A.leftCols(kNv) = m.foot_jacobian(f);
+      const Eigen::Vector3d vf = m.foot_jacobian(f) * v;
+      swing.b = in.swing_acceleration[f] + config_.swing_kd * (in.swing_velocity[f] - vf) +
+                config_.swing_kp * (in.swing_position[f] - m.foot_position(f)) - m.foot_jdot_v(f);
+      levels_[2].tasks.push_back(swing);
+    }
+  }
+
+  // ---- level 3: compliant tracking with the force ----
+  WbcOutput out;
+  admittance::Vector12 tau_o = in.tau;
+  if (config_.mode == Mode::kCi) {
+    out.tau_d = admittance::commanded_force(m, in.ee_target, config_.ee_stiffness, config_.ee_damping);
+    tau_o = out.tau_d;
+  }
+  {
+    Task base = make_task("stance_wrench", 6, n);
+    base.A.rightCols(nf) = Jst.leftCols<6>().transpose();
+    const Eigen::Vector3d rpy = y.segment<3>(3);
+    const Eigen::Matrix3d E = model::RobotModel::body_rate_from_rpy_rate(rpy);
+    const Eigen::Vector3d tau_rpy(tau_o[3], tau_o[4], tau_o[5]);
+    base.b << tau_o[0], tau_o[1], tau_o[2], E.transpose().partialPivLu().solve(tau_rpy);
+    Task arm = make_task("arm_dynamics", 6, n);
+    arm.A.leftCols(kNv) = M.bottomRows<6>();
+    for (int i = 0; i < 6; ++i) arm.b[i] = -nle[kNv - 6 + i] + JeFe[kNv - 6 + i] + tau_o[kFirstArmCoordinate + i];
+    // Priority 3 as 3a (the arm's joint-space dynamics) then 3b (the trunk wrench): where the
+    // arm's accelerations are still free (cI: no arm task at level 2) an equal-weight stack
+    // realized the trunk wrench through the arm's inertial coupling M_ba, swinging the arm
+    // against its torque limits (measured); in mode ours level 2 fixes the arm, so this changes
+    // nothing there.
+    levels_[3].tasks = {arm};
+    levels_[4].tasks = {base};
+  }
+  // ---- level 4: regularization ----
+  {
+    Task reg = make_task("regularization", n, n);
+    reg.A.setIdentity();
+    reg.weight = config_.regularization_weight;
+    levels_[5].tasks = {reg};
+  }
+
+  Eigen::VectorXd xi;
+  out.ok = hqp_.solve(levels_, n, xi);
+  if (out.ok) {
+    out.vdot = xi.head<kNv>();
+    const Eigen::VectorXd F = xi.tail(nf);
+    const Eigen::VectorXd tau = M.bottomRows<kNumJoints>() * out.vdot + nle.tail<kNumJoints>() -
+                                Jst.rightCols<kNumJoints>().transpose() * F - JeFe.tail<kNumJoints>();
+    for (int i = 0; i < kNumJoints; ++i) out.tau[i] = tau[i];
+    for (int i = 0; i < nc; ++i) out.foot_force[st[i]] = F.segment<3>(3 * i);
+    out.stance_wrench = Jst.leftCols<6>().transpose() * F;
+    out.ok = tau.allFinite();
+  }
+  out.solve_time_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+  return out;
+}
+
+}  // namespace qm::wbc

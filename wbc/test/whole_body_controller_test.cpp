@@ -1,0 +1,152 @@
+#include "qm/wbc/whole_body_controller.hpp"
+
+#include <random>
+
+#include <gtest/gtest.h>
+#include <mujoco/mujoco.h>
+
+#include "qm/common/robot_config.hpp"
+
+namespace qm::wbc {
+namespace {
+
+using model::GeneralizedState;
+using model::RobotModel;
+using model::kNv;
+
+const std::string kSource = QM_SOURCE_DIR;
+
+WbcConfig config(Mode mode) {
+  std::array<double, kNumJoints> effort;
+  for (int i = 0; i < kNumJoints; ++i) effort[i] = i < kFirstArmJoint ? (i % 3 == 2 ? 44.4 : 35.278) : 40.0;
+  WbcConfig c = load_wbc_config(Config::load(kSource + "/config/wbc.toml"),
+                                Config::load(kSource + "/config/admittance.toml"), effort);
+  c.mode = mode;
+  return c;
+}
+
+GeneralizedState random_state(std::mt19937& rng) {
+  std::uniform_real_distribution<double> U(-1, 1);
+  NominalPose p = load_nominal_pose(Config::load(kSource + "/config/robot.toml"));
+  GeneralizedState s;
+  s.base_position = Eigen::Vector3d(p.base_position[0], p.base_position[1], p.base_position[2]) +
+                    0.02 * Eigen::Vector3d(U(rng), U(rng), U(rng));
+  s.base_orientation = Eigen::AngleAxisd(0.3 * U(rng), Eigen::Vector3d::UnitZ()) *
+                       Eigen::AngleAxisd(0.1 * U(rng), Eigen::Vector3d::UnitY()) *
+                       Eigen::AngleAxisd(0.1 * U(rng), Eigen::Vector3d::UnitX());
+  s.base_linear_velocity = 0.2 * Eigen::Vector3d(U(rng), U(rng), U(rng));
+  s.base_angular_velocity = 0.3 * Eigen::Vector3d(U(rng), U(rng), U(rng));
+  for (int i = 0; i < kNumJoints; ++i) {
+    s.q[i] = p.joint_positions[i] + 0.15 * U(rng);
+    s.qd[i] = 0.3 * U(rng);
+  }
+  return s;
+}
+
+WbcInputs random_inputs(const RobotModel& m, std::mt19937& rng) {
+  std::uniform_real_distribution<double> U(-1, 1);
+  WbcInputs in;
+  for (int i = 0; i < admittance::kNumCoordinates; ++i) {
+    in.p[i] = m.admittance_position()[i] + 0.01 * U(rng);
+    in.q0[i] = m.admittance_position()[i] + 0.01 * U(rng);
+    in.u[i] = m.admittance_velocity()[i] + 0.05 * U(rng);
+    in.u_dot[i] = 0.5 * U(rng);
+    in.tau[i] = (i == 2 ? 268.0 : 0.0) + 10 * U(rng);
+  }
+  in.ee_wrench_world << 10 * U(rng), 10 * U(rng), 10 * U(rng), U(rng), U(rng), U(rng);
+  in.ee_target.position = m.ee_position() + 0.02 * Eigen::Vector3d(U(rng), U(rng), U(rng));
+  in.ee_target.orientation = Eigen::Quaterniond(m.ee_rotation());
+  return in;
+}
+
+class WbcProperties : public ::testing::TestWithParam<Mode> {};
+
+TEST_P(WbcProperties, AtRandomStatesTheSolutionIsPhysicalAndTheHierarchyStrict) {
+  RobotModel m(kSource + "/robots/scene.xml");
+  WholeBodyController wbc(config(GetParam()));
+  std::mt19937 rng(11);
+  char err[1000];
+  mjModel* mj = mj_loadXML((kSource + "/robots/scene.xml").c_str(), nullptr, err, sizeof(err));
+  ASSERT_NE(mj, nullptr) << err;
+  // Forward dynamics without contacts or passive forces: the stance forces are applied as the
+  // external generalized force J_st^T F, so MuJoCo must produce exactly the solved vdot.
+  mj->opt.disableflags |= mjDSBL_CONTACT | mjDSBL_PASSIVE | mjDSBL_FRICTIONLOSS | mjDSBL_ACTUATION;
+  mjData* d = mj_makeData(mj);
+  for (int trial = 0; trial < 200; ++trial) {
+    GeneralizedState s = random_state(rng);
+    m.update(s);
+    WbcInputs in = random_inputs(m, rng);
+    WbcOutput out = wbc.compute(m, in);
+    ASSERT_TRUE(out.ok) << "trial " << trial;
+    const HierarchicalQp& hqp = wbc.hqp();
+
+    // Level 1 equalities: the floating-base equations of motion to 1e-8, feet not accelerating.
+    model::Vector6 base = m.mass_matrix().topRows<6>() * out.vdot + m.bias().head<6>() -
+                          out.stance_wrench - (m.ee_jacobian().transpose() * in.ee_wrench_world).head<6>();
+    EXPECT_LT(base.norm(), 1e-8) << "trial " << trial;
+    for (int f = 0; f < kNumFeet; ++f) {
+      Eigen::Vector3d acc = m.foot_jacobian(f) * out.vdot + m.foot_jdot_v(f);
+      EXPECT_LT(acc.norm(), 1e-8) << "trial " << trial << " foot " << f;
+    }
+    // Torque limits and friction pyramids to solver tolerance.
+    const WbcConfig& c = wbc.config();
+    for (int i = 0; i < kNumJoints; ++i) EXPECT_LE(std::abs(out.tau[i]), c.torque_limit[i] + 1e-6) << i;
+    for (int f = 0; f < kNumFeet; ++f) {
+      const Eigen::Vector3d& F = out.foot_force[f];
+      EXPECT_GE(F.z(), -1e-6);
+      EXPECT_LE(std::abs(F.x()), c.mu * F.z() + 1e-6);
+      EXPECT_LE(std::abs(F.y()), c.mu * F.z() + 1e-6);
+    }
+    EXPECT_LT(hqp.reports()[1].inequality_violation, 1e-6);  // qpOASES tolerance
+
+    // A lower level never worsens a higher one: compare with the higher levels solved alone.
+    for (std::size_t k = 1; k < wbc.levels().size(); ++k) {
+      HierarchicalQp alone;
+      std::vector<Level> prefix(wbc.levels().begin(), wbc.levels().begin() + k);
+      Eigen::VectorXd x;
+      ASSERT_TRUE(alone.solve(prefix, int(kNv + 3 * kNumFeet), x));
+      for (std::size_t j = 0; j < k; ++j) {
+        const double r = alone.reports()[j].equality_residual;
+        EXPECT_LE(hqp.reports()[j].equality_residual, r + 1e-6 * (1 + r))
+            << "trial " << trial << ": level " << j + 1 << " got worse when level " << k + 1 << " was added";
+      }
+    }
+
+    // The torques reproduce the accelerations in MuJoCo's forward dynamics.
+    m.to_mujoco(s, d->qpos, d->qvel);
+    mju_zero(d->qfrc_applied, mj->nv);
+    model::VectorNv gen = m.ee_jacobian().transpose() * in.ee_wrench_world;
+    for (int f = 0; f < kNumFeet; ++f) gen += m.foot_jacobian(f).transpose() * out.foot_force[f];
+    for (int i = 0; i < kNumJoints; ++i) gen[6 + i] += out.tau[i];
+    // v order == MuJoCo dof order for this model (robot_model.hpp checks by name).
+    for (int i = 0; i < kNv; ++i) d->qfrc_applied[i] = gen[i];
+    mj_forward(mj, d);
+    for (int i = 0; i < kNv; ++i) EXPECT_NEAR(d->qacc[i], out.vdot[i], 1e-6 * (1 + std::abs(out.vdot[i]))) << "trial " << trial << " dof " << i;
+  }
+  mj_deleteData(d);
+  mj_deleteModel(mj);
+}
+
+INSTANTIATE_TEST_SUITE_P(BothModes, WbcProperties, ::testing::Values(Mode::kOurs, Mode::kCi),
+                         [](const auto& info) { return std::string(mode_name(info.param)); });
+
+TEST(WholeBodyController, ConfigRefusesBadValuesByName) {
+  std::array<double, kNumJoints> effort;
+  effort.fill(40);
+  Config adm = Config::load(kSource + "/config/admittance.toml");
+  try {
+    load_wbc_config(Config::parse("[wbc]\nmode='best'\nmu=0.1\n", "w.toml"), adm, effort);
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("w.toml: wbc.mode"), std::string::npos) << e.what();
+  }
+  try {
+    load_wbc_config(Config::parse("[wbc]\nmu=-0.1\n", "w.toml"), adm, effort);
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(std::string(e.what()), "w.toml: wbc.mu: must be positive");
+  }
+}
+
+}  // namespace
+}  // namespace qm::wbc
