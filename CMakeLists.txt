@@ -30,7 +30,7 @@ include(GoogleTest)
 
 # Paths the binaries and tests need, fixed at configure time so nothing depends on the cwd.
 set(QM_SOURCE_DIR ${CMAKE_SOURCE_DIR})
-set(QM_PYTHONPATH "${CMAKE_BINARY_DIR}/python:${CMAKE_SOURCE_DIR}/tools/log:${CMAKE_SOURCE_DIR}/tests")
+set(QM_PYTHONPATH "${CMAKE_BINARY_DIR}/python:${CMAKE_SOURCE_DIR}/tools/log:${CMAKE_SOURCE_DIR}/tests:${CMAKE_SOURCE_DIR}/tests/integration")
 
 include(cmake/qm_test.cmake)
 
