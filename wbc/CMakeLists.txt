@@ -14,5 +14,12 @@ target_link_libraries(qm_wbc_lib PUBLIC qm_hqp qm_admittance_lib qm_robot_model)
 
 qm_add_gtest(whole_body_controller_test SOURCES test/whole_body_controller_test.cpp LIBS qm_wbc_lib mujoco::mujoco)
 
+add_library(qm_wbc_messages src/message_inputs.cpp)
+target_link_libraries(qm_wbc_messages PUBLIC qm_wbc_lib qm_lcmtypes PRIVATE mujoco::mujoco)
+
 add_executable(qm_wbc src/wbc_main.cpp)
-target_link_libraries(qm_wbc PRIVATE qm_wbc_lib qm_process CLI11::CLI11 mujoco::mujoco)
+target_link_libraries(qm_wbc PRIVATE qm_wbc_messages qm_process CLI11::CLI11 mujoco::mujoco)
+
+# Benchmark (not a test): the controller alone on the states of a recorded run.
+add_executable(qm_bench_wbc bench/bench_wbc.cpp)
+target_link_libraries(qm_bench_wbc PRIVATE qm_wbc_messages CLI11::CLI11 mujoco::mujoco)

@@ -19,6 +19,7 @@
 #include "qm/common/clock.hpp"
 #include "qm/common/process.hpp"
 #include "qm/common/robot_config.hpp"
+#include "qm/wbc/message_inputs.hpp"
 #include "qm/wbc/whole_body_controller.hpp"
 
 namespace qm::wbc {
@@ -26,27 +27,6 @@ namespace {
 
 using model::GeneralizedState;
 using model::RobotModel;
-
-// The pose of site `from` in the frame of site `to` at the model's reference configuration: the
-// two are rigidly attached, so one evaluation holds everywhere.
-Eigen::Isometry3d relative_site_pose(const mjModel* m, const char* from, const char* to) {
-  mjData* d = mj_makeData(m);
-  mj_kinematics(m, d);
-  auto pose = [&](const char* name) {
-    int id = mj_name2id(m, mjOBJ_SITE, name);
-    if (id < 0) throw std::runtime_error(std::string("the robot model has no site '") + name + "'");
-    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-    Eigen::Matrix3d R;
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) R(r, c) = d->site_xmat[9 * id + 3 * r + c];
-    T.linear() = R;
-    T.translation() = Eigen::Vector3d(d->site_xpos[3 * id], d->site_xpos[3 * id + 1], d->site_xpos[3 * id + 2]);
-    return T;
-  };
-  Eigen::Isometry3d out = pose(to).inverse() * pose(from);
-  mj_deleteData(d);
-  return out;
-}
 
 class WbcProcess {
  public:
@@ -58,7 +38,7 @@ class WbcProcess {
     c_fail_ = heartbeat_.add_counter("qp_failures");
     c_damp_ = heartbeat_.add_counter("damping_requests");
     c_bad_ = heartbeat_.add_counter("non_finite_inputs");
-    ft_in_ee_ = relative_site_pose(model_.mujoco_model(), "wrist_ft", "end_effector");
+    ft_in_ee_ = relative_site_pose(model_, "wrist_ft", "end_effector");
     GeneralizedState s;
     s.base_position = Eigen::Vector3d(nominal.base_position[0], nominal.base_position[1], nominal.base_position[2]);
     s.base_orientation = Eigen::Quaterniond(nominal.base_orientation_wxyz[0], nominal.base_orientation_wxyz[1],
@@ -137,38 +117,12 @@ class WbcProcess {
     const int64_t t_in = monotonic_ns();
 
     GeneralizedState g;
-    g.base_position = Eigen::Vector3d(b.position[0], b.position[1], b.position[2]);
-    g.base_orientation = Eigen::Quaterniond(b.orientation_wxyz[0], b.orientation_wxyz[1], b.orientation_wxyz[2], b.orientation_wxyz[3]);
-    g.base_linear_velocity = Eigen::Vector3d(b.linear_velocity[0], b.linear_velocity[1], b.linear_velocity[2]);
-    g.base_angular_velocity = Eigen::Vector3d(b.angular_velocity[0], b.angular_velocity[1], b.angular_velocity[2]);
-    for (int i = 0; i < kNumJoints; ++i) {
-      g.q[i] = s.q[i];
-      g.qd[i] = s.qd[i];
-    }
-    Eigen::Vector3d f_s(s.wrist_force[0], s.wrist_force[1], s.wrist_force[2]);
-    Eigen::Vector3d t_s(s.wrist_torque[0], s.wrist_torque[1], s.wrist_torque[2]);
-    bool finite = g.base_position.allFinite() && g.base_orientation.coeffs().allFinite() &&
-                  g.base_orientation.norm() > 0.5 && g.base_linear_velocity.allFinite() &&
-                  g.base_angular_velocity.allFinite() && g.q.allFinite() && g.qd.allFinite() && f_s.allFinite() &&
-                  t_s.allFinite();
-    if (config_.mode == Mode::kOurs) {
-      for (int i = 0; i < admittance::kNumCoordinates; ++i) {
-        inputs_.p[i] = p.p[i];
-        inputs_.u[i] = p.u[i];
-        inputs_.u_dot[i] = p.u_dot[i];
-        inputs_.tau[i] = p.tau[i];
-        finite = finite && std::isfinite(p.p[i]) && std::isfinite(p.u[i]) && std::isfinite(p.u_dot[i]) && std::isfinite(p.tau[i]);
-      }
-    }
+    bool finite = to_generalized_state(s, b, g);
+    if (config_.mode == Mode::kOurs) finite = copy_proxy(p, inputs_) && finite;
     WbcOutput out;
     if (finite) {
       model_.update(g);
-      // The F/T reading, in its own frame about its origin -> world, about the end-effector point.
-      const Eigen::Matrix3d R_ft = model_.ee_rotation() * ft_in_ee_.linear();
-      const Eigen::Vector3d p_ft = model_.ee_position() + model_.ee_rotation() * ft_in_ee_.translation();
-      const Eigen::Vector3d f_w = R_ft * f_s;
-      inputs_.ee_wrench_world.head<3>() = f_w;
-      inputs_.ee_wrench_world.tail<3>() = R_ft * t_s + (p_ft - model_.ee_position()).cross(f_w);
+      inputs_.ee_wrench_world = end_effector_wrench(model_, ft_in_ee_, s);
       out = wbc_.compute(model_, inputs_);
     } else {
       heartbeat_.increment_counter(c_bad_);

@@ -37,7 +37,8 @@ struct Level {
 };
 
 struct LevelReport {
-  int status = 0;               // qpOASES returnValue (0: SUCCESSFUL_RETURN); -1 closed form
+  int status = 0;               // qpOASES returnValue (0: SUCCESSFUL_RETURN); -1: closed form (no
+                                // inequality active, so the least-squares step is the optimum)
   int working_set_changes = 0;  // qpOASES nWSR spent
   double equality_residual = 0;   // |A_p x - b_p| at the final solution (weighted rows)
   double inequality_violation = 0;  // max(0, max(C_p x - d_p)) at the final solution
@@ -69,8 +70,12 @@ class HierarchicalQp {
 
  private:
   struct LevelQp;
+  bool solve_level_qp(std::size_t k, bool with_slack, const Eigen::MatrixXd& AZ, const Eigen::VectorXd& residual0,
+                      const Eigen::MatrixXd& C, const Eigen::VectorXd& d, const Eigen::MatrixXd& C_acc,
+                      const Eigen::VectorXd& d_acc, const Eigen::VectorXd& x, const Eigen::MatrixXd& Z,
+                      Eigen::VectorXd& z, Eigen::VectorXd& w, LevelReport& rep);
   HqpOptions options_;
-  std::vector<std::unique_ptr<LevelQp>> qps_;
+  std::vector<std::unique_ptr<LevelQp>> qps_, hard_qps_;
   std::vector<LevelReport> reports_;
 };
 

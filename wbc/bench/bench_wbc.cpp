@@ -1,0 +1,110 @@
+// qm_bench_wbc: the whole-body controller alone, both modes, on the states of a recorded run
+// (ROBOT_STATE, BASE_STATE and PROXY of an LCM log, e.g. from sim_wbc_ours_lockstep). Prints the
+// per-tick time of WholeBodyController::compute (tasks + hierarchy), median / p99 / max.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <map>
+
+#include <CLI/CLI.hpp>
+#include <lcm/lcm-cpp.hpp>
+
+#include "qm/common/robot_config.hpp"
+#include "qm/wbc/message_inputs.hpp"
+
+using namespace qm;
+
+int main(int argc, char** argv) {
+  CLI::App app{"qm_bench_wbc: time the WBC on the states of a recorded run"};
+  std::string log_path, config_path, admittance_path, model_path;
+  app.add_option("--log", log_path, "LCM log with ROBOT_STATE, BASE_STATE, PROXY")->required();
+  app.add_option("--config", config_path, "config/wbc.toml")->required();
+  app.add_option("--admittance", admittance_path, "config/admittance.toml")->required();
+  app.add_option("--model", model_path, "robots/scene.xml")->required();
+  CLI11_PARSE(app, argc, argv);
+
+  struct Tick {
+    qm::robot_state_t state;
+    qm::base_state_t base;
+    qm::proxy_state_t proxy;
+    int have = 0;
+  };
+  std::map<int64_t, Tick> ticks;
+  lcm::LogFile log(log_path, "r");
+  if (!log.good()) {
+    std::fprintf(stderr, "qm_bench_wbc: cannot read %s\n", log_path.c_str());
+    return 2;
+  }
+  while (const lcm::LogEvent* ev = log.readNextEvent()) {
+    if (ev->channel == "ROBOT_STATE") {
+      qm::robot_state_t m;
+      if (m.decode(ev->data, 0, ev->datalen) < 0) continue;
+      Tick& t = ticks[m.seq];
+      if (!(t.have & 1)) t.state = m, t.have |= 1;
+    } else if (ev->channel == "BASE_STATE") {
+      qm::base_state_t m;
+      if (m.decode(ev->data, 0, ev->datalen) < 0) continue;
+      Tick& t = ticks[m.seq];
+      if (!(t.have & 2)) t.base = m, t.have |= 2;
+    } else if (ev->channel == "PROXY") {
+      qm::proxy_state_t m;
+      if (m.decode(ev->data, 0, ev->datalen) < 0) continue;
+      Tick& t = ticks[m.seq];
+      if (!(t.have & 4)) t.proxy = m, t.have |= 4;
+    }
+  }
+  std::vector<const Tick*> usable;
+  for (const auto& [seq, t] : ticks)
+    if (t.have == 7) usable.push_back(&t);
+  if (usable.empty()) {
+    std::fprintf(stderr, "qm_bench_wbc: no tick with ROBOT_STATE, BASE_STATE and PROXY in %s\n", log_path.c_str());
+    return 2;
+  }
+  try {
+    model::RobotModel m(model_path);
+    std::array<double, kNumJoints> effort{};
+    for (int i = 0; i < kNumJoints; ++i) effort[i] = i < kFirstArmJoint ? (i % 3 == 2 ? 44.4 : 35.278) : 40.0;
+    for (wbc::Mode mode : {wbc::Mode::kOurs, wbc::Mode::kCi}) {
+      wbc::WbcConfig c = wbc::load_wbc_config(Config::load(config_path), Config::load(admittance_path), effort);
+      c.mode = mode;
+      wbc::WholeBodyController controller(c);
+      const Eigen::Isometry3d ft = wbc::relative_site_pose(m, "wrist_ft", "end_effector");
+      wbc::WbcInputs in;
+      m.update_kinematics([&] {
+        model::GeneralizedState g;
+        wbc::to_generalized_state(usable.front()->state, usable.front()->base, g);
+        return g;
+      }());
+      in.ee_target.position = m.ee_position();
+      in.ee_target.orientation = Eigen::Quaterniond(m.ee_rotation());
+      for (int i = 0; i < 6; ++i) in.q0[i] = m.admittance_position()[i];
+      std::vector<double> us;
+      int failures = 0, hot = 0, levels = 0;
+      for (const Tick* t : usable) {
+        model::GeneralizedState g;
+        if (!wbc::to_generalized_state(t->state, t->base, g)) continue;
+        wbc::copy_proxy(t->proxy, in);
+        m.update(g);
+        in.ee_wrench_world = wbc::end_effector_wrench(m, ft, t->state);
+        const auto t0 = std::chrono::steady_clock::now();
+        wbc::WbcOutput out = controller.compute(m, in);
+        us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+        failures += out.ok ? 0 : 1;
+        for (const auto& r : controller.hqp().reports()) {
+          hot += r.hot_started;
+          levels += r.status >= 0;
+        }
+      }
+      std::vector<double> s = us;
+      std::sort(s.begin(), s.end());
+      auto pct = [&](double q) { return s[std::size_t(q * double(s.size() - 1) + 0.5)]; };
+      std::printf("WBC mode %-4s on %zu recorded ticks: solve time median %.1f us, p99 %.1f us, max %.1f us; "
+                  "QP failures %d; hot-started QP levels %d of %d\n",
+                  wbc::mode_name(mode), s.size(), pct(0.5), pct(0.99), s.back(), failures, hot, levels);
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "qm_bench_wbc: %s\n", e.what());
+    return 2;
+  }
+  return 0;
+}
