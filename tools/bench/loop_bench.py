@@ -5,8 +5,11 @@
             real-time factor of lockstep runs (1000 ticks/s = real time)
   realtime  over --realtime-seconds: overrun count and the state-to-command latency
             distribution (median, p99, max) measured by the HAL
+  stack     the full stack (estimator, admittance, WBC mode ours) in realtime mode for
+            --stack-seconds: overruns and state-to-command latency (skip with --stack-seconds 0)
+  wbc       the WBC alone on the states of a recorded lockstep run, both modes (qm_bench_wbc)
 
-Usage: ./qm bench [--lockstep-seconds 20] [--realtime-seconds 10] [--repeat 3] [--json FILE]
+Usage: ./qm bench [--lockstep-seconds 20] [--realtime-seconds 10] [--stack-seconds 60] [--repeat 3] [--json FILE]
 Figures are medians over the repeats; the machine is shared, so read them as such.
 """
 
@@ -55,6 +58,7 @@ def main():
     ap.add_argument("--build-dir", default=str(SOURCE / "build"))
     ap.add_argument("--lockstep-seconds", type=float, default=20.0)
     ap.add_argument("--realtime-seconds", type=float, default=10.0)
+    ap.add_argument("--stack-seconds", type=float, default=60.0)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--json", help="also write the figures here")
     args = ap.parse_args()
@@ -70,6 +74,23 @@ def main():
             run(args.build_dir, "sim_stand_realtime",
                 ["--duration", str(args.realtime_seconds), "--stats", str(stats)], 7902, tmp)
             rt.append(json.loads(stats.read_text()))
+
+        stack = None
+        wbc_lines = []
+        if args.stack_seconds > 0:
+            stats = Path(tmp) / "stack.json"
+            run(args.build_dir, "sim_wbc_ours_realtime",
+                ["--duration", str(args.stack_seconds), "--stats", str(stats)], 7903, tmp)
+            stack = json.loads(stats.read_text())
+            # The WBC alone, both modes, on the states of a recorded lockstep run.
+            run(args.build_dir, "sim_wbc_ours_lockstep", ["--duration", "10"], 7904, tmp)
+            r = subprocess.run([str(Path(args.build_dir) / "bin" / "qm_bench_wbc"), "--log", str(Path(tmp) / "bench.lcmlog"),
+                                "--config", str(SOURCE / "config" / "wbc.toml"),
+                                "--admittance", str(SOURCE / "config" / "admittance.toml"),
+                                "--model", str(SOURCE / "robots" / "scene.xml")], capture_output=True, text=True, timeout=600)
+            if r.returncode != 0:
+                sys.exit("qm_bench_wbc failed:\n" + r.stderr)
+            wbc_lines = r.stdout.strip().splitlines()
 
     rates = [s["ticks"] / s["wall_time_s"] for s in lock]
     med = statistics.median
@@ -93,6 +114,17 @@ def main():
     print("  realtime, %.0f s at 1 kHz: overruns %s; state-to-command latency p50 %.1f us, p99 %.1f us (medians), max %.1f us"
           % (args.realtime_seconds, R["overruns"], R["latency_us_p50_median"], R["latency_us_p99_median"],
              R["latency_us_max_max"]))
+    if stack:
+        out["stack"] = {"seconds": args.stack_seconds, "overruns": stack["overruns"], "ticks": stack["ticks"],
+                        "latency_us": stack["latency_us"], "watchdog_tripped": stack["watchdog_tripped"]}
+        print("full stack (estimator, admittance, WBC ours), realtime %.0f s: %d ticks, overruns %d; "
+              "state-to-command latency p50 %.1f us, p99 %.1f us, max %.1f us; watchdog %s"
+              % (args.stack_seconds, stack["ticks"], stack["overruns"], stack["latency_us"]["p50"],
+                 stack["latency_us"]["p99"], stack["latency_us"]["max"],
+                 "TRIPPED" if stack["watchdog_tripped"] else "ok"))
+        out["wbc"] = wbc_lines
+        for line in wbc_lines:
+            print("  " + line)
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=2) + "\n")
 
