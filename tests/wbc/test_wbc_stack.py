@@ -71,3 +71,33 @@ def test_a_20_N_push_on_the_end_effector_is_yielded_to_and_recovered_from(tmp_pa
     no_qp_failure(log)
     limit = 20.0
     assert all(abs(c.tau_ff[12 + i]) <= limit + 1e-6 for c in log.channel("JOINT_CMD") for i in range(6))
+
+
+def test_qp_failures_are_never_silent_and_end_in_damping(tmp_path):
+    # Fault injection: the solutions of 20 ticks from seq 1500 count as failed. The first
+    # failure.max_in_a_row - 1 answers repeat the last valid torques with damping; then the WBC
+    # asks the HAL for damping until it is restarted, which the HAL applies and reports.
+    wbc = tomllib.loads((SOURCE_DIR / "config" / "wbc.toml").read_text())
+    n = wbc["failure"]["max_in_a_row"]
+    run = run_stack("sim_wbc_ours_lockstep", tmp_path, port=7857, sim_duration=2,
+                    extra_args={"wbc": ["--inject-qp-failures", "1500", "20"]})
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert "QP failed at seq 1500" in run.stderr
+    log = Log(run.log_path)
+    cmds = {c.seq: c for c in log.channel("JOINT_CMD")}
+    good = cmds[1499]
+    for k in range(1500, 1500 + n - 1):
+        c = cmds[k]
+        assert c.mode == c.MODE_TORQUE
+        assert list(c.tau_ff) == list(good.tau_ff), "the last valid torques"
+        assert list(c.kd) == wbc["failure"]["fallback_kd"]
+    # ... and keeps asking (latched) after the failures stop.
+    for k in range(1500 + n - 1, max(cmds) + 1):
+        assert cmds[k].mode == cmds[k].MODE_DAMPING
+    debug = {d.seq: d for d in log.channel("WBC_DEBUG")}
+    assert [debug[k].consecutive_failures for k in range(1499, 1502)] == [0, 1, 2]
+    hb = log.heartbeats("wbc")[-1]
+    assert counter(hb, "qp_failures") == 20
+    assert counter(hb, "damping_requests") == 1
+    states = log.channel("ROBOT_STATE")
+    assert any(s.hal_state == s.HAL_DAMPING for s in states if s.seq > 1505)

@@ -33,8 +33,10 @@ class WbcProcess {
   static constexpr int kPending = 32;
 
   WbcProcess(const WbcConfig& config, const NominalPose& nominal, const std::string& model_path, lcm::LCM& lcm,
-             const std::string& name)
-      : config_(config), model_(model_path), wbc_(config), lcm_(lcm), heartbeat_(lcm, name) {
+             const std::string& name, int64_t inject_from, int64_t inject_count)
+      : inject_from_(inject_from),
+        inject_count_(inject_count),
+        config_(config), model_(model_path), wbc_(config), lcm_(lcm), heartbeat_(lcm, name) {
     c_fail_ = heartbeat_.add_counter("qp_failures");
     c_damp_ = heartbeat_.add_counter("damping_requests");
     c_bad_ = heartbeat_.add_counter("non_finite_inputs");
@@ -124,6 +126,7 @@ class WbcProcess {
       model_.update(g);
       inputs_.ee_wrench_world = end_effector_wrench(model_, ft_in_ee_, s);
       out = wbc_.compute(model_, inputs_);
+      if (seq >= inject_from_ && seq < inject_from_ + inject_count_) out.ok = false;  // fault injection
     } else {
       heartbeat_.increment_counter(c_bad_);
     }
@@ -170,7 +173,13 @@ class WbcProcess {
   void publish_command(const qm::robot_state_t& s, const WbcOutput& out) {
     cmd_.seq = s.seq;
     cmd_.utime = s.utime;
-    if (out.ok) {
+    if (damping_requested_) {
+      // Latched: a controller that failed this often does not take the robot back by itself.
+      cmd_.mode = qm::joint_command_t::MODE_DAMPING;
+      for (int i = 0; i < kNumJoints; ++i) cmd_.tau_ff[i] = cmd_.q_des[i] = cmd_.qd_des[i] = cmd_.kp[i] = 0;
+      for (int i = 0; i < kNumJoints; ++i) cmd_.kd[i] = config_.fallback_kd[i];
+      if (!out.ok) heartbeat_.increment_counter(c_fail_);
+    } else if (out.ok) {
       cmd_.mode = qm::joint_command_t::MODE_TORQUE;
       for (int i = 0; i < kNumJoints; ++i) {
         cmd_.tau_ff[i] = out.tau[i];
@@ -213,6 +222,7 @@ class WbcProcess {
     lcm_.publish(channel::kJointCommand, &cmd_);
   }
 
+  int64_t inject_from_, inject_count_;
   WbcConfig config_;
   RobotModel model_;
   WholeBodyController wbc_;
@@ -247,6 +257,9 @@ int main(int argc, char** argv) {
   app.add_option("--mode", mode, "ours | ci, overrides the config");
   app.add_option("--name", name, "process name in heartbeats");
   app.add_option("--rt-priority", rt_priority, "run at SCHED_FIFO priority 1..99 with locked memory (0: normal)");
+  std::vector<int64_t> inject{-1, 0};
+  app.add_option("--inject-qp-failures", inject, "fault injection for tests: treat the solutions of COUNT ticks from SEQ as failed")
+      ->expected(2)->type_name("SEQ COUNT");
   CLI11_PARSE(app, argc, argv);
   qm::install_stop_signals();
   if (rt_priority > 0) {
@@ -269,7 +282,7 @@ int main(int argc, char** argv) {
     if (!mode.empty()) config.mode = qm::wbc::parse_mode(mode);
     auto nominal = qm::load_nominal_pose(qm::Config::load(robot_path));
     auto lcm = qm::open_lcm();
-    qm::wbc::WbcProcess p(config, nominal, model_path, *lcm, name);
+    qm::wbc::WbcProcess p(config, nominal, model_path, *lcm, name, inject[0] < 0 ? INT64_MAX : inject[0], inject[1]);
     return p.run();
   } catch (const std::exception& e) {
     std::fprintf(stderr, "qm_wbc: %s\n", e.what());
