@@ -10,3 +10,8 @@ qm_add_gtest(commanded_force_test SOURCES test/commanded_force_test.cpp LIBS qm_
 
 add_executable(qm_admittance src/admittance_main.cpp)
 target_link_libraries(qm_admittance PRIVATE qm_admittance_lib qm_process CLI11::CLI11)
+
+# Benchmark (not a test): step time of the 12 coordinates and of tau_d.
+add_executable(qm_bench_admittance bench/bench_admittance.cpp)
+target_link_libraries(qm_bench_admittance PRIVATE qm_admittance_lib)
+target_compile_definitions(qm_bench_admittance PRIVATE QM_SOURCE_DIR="${QM_SOURCE_DIR}")
