@@ -1,5 +1,5 @@
-"""qm_admittance in the running stack (sim HAL + stand + estimator + admittance, lockstep), and a
-replay of its log: every PROXY tick is recomputed from the inputs PROXY itself recorded, with a
+"""qm_admittance in the running stack (sim HAL, estimator, admittance, WBC mode ours; lockstep, so
+the WBC paces the loop on PROXY), pushed hard enough to saturate, and a replay of its log: every PROXY tick is recomputed from the inputs PROXY itself recorded, with a
 deliberately plain scalar transcription of ALGORITHM.md ("Set-valued admittance, discretized by
 implicit Euler") written here, independent of the C++ library."""
 
@@ -50,17 +50,16 @@ def algorithm_step(state, m, i, T):
 
 
 def test_admittance_answers_every_tick_and_replays_from_its_log(tmp_path):
-    run = run_stack("sim_admittance_lockstep", tmp_path, port=7831, sim_duration=3)
+    scenario = tmp_path / "push.toml"
+    scenario.write_text('[[disturbance]]\nbody = "base"\nforce = [60.0, 0.0, 0.0]\nstart = 1.0\nduration = 0.5\n')
+    run = run_stack("sim_wbc_ours_lockstep", tmp_path, port=7831, sim_duration=3,
+                    extra_args={"hal": ["--disturbances", str(scenario)]})
     assert run.returncode == 0, run.stderr[-3000:]
     log = Log(run.log_path)
     proxies = log.channel("PROXY")
     seqs = [m.seq for m in proxies]
     assert len(seqs) == len(set(seqs)), "a state got two PROXY answers"
-    # Every estimate got its PROXY (the stand controller does not wait for the estimator, so on a
-    # loaded machine an estimate can be missing; the admittance answers the ones that exist).
-    base_seqs = {b.seq for b in log.channel("BASE_STATE")}
-    assert len(base_seqs) > 2700
-    assert base_seqs - {max(base_seqs)} <= set(seqs), "estimates without PROXY"
+    assert set(range(0, 3000)) <= set(seqs), "ticks without PROXY"
     assert proxies[0].status == proxies[0].STATUS_RESET
 
     T = CONFIG["admittance"]["period"]
@@ -84,6 +83,6 @@ def test_admittance_answers_every_tick_and_replays_from_its_log(tmp_path):
                 worst = max(worst, err)
                 assert err <= 1e-9, "seq %d coordinate %d %s: logged %r, recomputed %r" % (m.seq, i, key, got, want[key])
             assert m.saturated[i] == want["saturated"]
-    # The stand controller does not follow the proxy, so the run exercises the bounds too.
+    # The 60 N push on the trunk exceeds the friction bound mu fz = 27 N: the bounds were exercised.
     assert saturated_ticks > 100
     print("replayed %d ticks, worst difference %.3g" % (len(proxies), worst))
