@@ -11,3 +11,12 @@ target_include_directories(qm_virtual_robot_lib PUBLIC include)
 target_link_libraries(qm_virtual_robot_lib PUBLIC qm_sim qm_can)
 add_executable(qm_virtual_robot src/virtual_robot_main.cpp)
 target_link_libraries(qm_virtual_robot PRIVATE qm_virtual_robot_lib qm_process CLI11::CLI11)
+
+# qm_render: headless OSMesa pictures of logged poses (tools/experiments/render.py).
+pkg_check_modules(OSMESA IMPORTED_TARGET osmesa)
+if(OSMESA_FOUND)
+  add_executable(qm_render src/render_main.cpp)
+  target_link_libraries(qm_render PRIVATE mujoco::mujoco PkgConfig::OSMESA CLI11::CLI11)
+else()
+  message(STATUS "osmesa not found: qm_render (robot renders of the experiments) is not built")
+endif()

@@ -1,0 +1,207 @@
+#!/usr/bin/env python3
+"""qm experiment <name>: runs config/scenarios/<name>.toml in lockstep for each of its modes
+(ours, ci) under the supervisor, keeps each run's LCM log, and writes results/<name>/:
+
+  <mode>/run.lcmlog          the recorded log (and launch.toml, disturbances.toml, hal_stats.json)
+  metrics.json               every metric of every mode, the acceptance of ours, timings
+  table.md                   the same as markdown tables (printed too)
+  response.png               Fig. 4 / 6a: response along x, ours (actual, proxy) and cI
+  arm_joints.png             Fig. 5: joints 2 and 3, angle and torques against the limit
+  trunk_force.png            Fig. 6b, c: stance force on the trunk against the friction bound
+  render_<mode>_<moment>.png the robot before the push, at peak deviation and after settling
+
+Exit code 0 when every run ran to its end (the acceptance is reported, not enforced here; the
+ctest tests/experiments asserts it).
+"""
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import runner  # noqa: E402
+
+SOURCE = runner.SOURCE
+
+
+def fmt(v, unit=""):
+    if v is None:
+        return "—"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return ("%.4g" % v) + unit
+    return str(v) + unit
+
+
+ROWS = [
+    ("peak deviation while pushed", "peak_deviation_m", 1e3, " mm"),
+    ("pre-push offset from target", "pre_push_offset_m", 1e3, " mm"),
+    ("overshoot after release", "overshoot_pct", 1, " %"),
+    ("±2 % band (of peak)", "band_m", 1e3, " mm"),
+    ("band exits after release", "band_exits", None, ""),
+    ("band crossings after release", "band_crossings", None, ""),
+    ("2 % settling time after release", "settling_time_s", 1, " s"),
+    ("final error", "final_error_m", 1e3, " mm"),
+    ("max proxy-actual separation, arm", "max_proxy_separation_arm_rad", 1, " rad"),
+    ("max proxy-actual separation, trunk x", "max_proxy_separation_trunk_x_m", 1e3, " mm"),
+    ("max WBC stance force x", "max_stance_fx_N", 1, " N"),
+    ("friction bound μ f_z at that tick", "friction_bound_at_peak_N", 1, " N"),
+    ("time at the friction bound", "at_friction_bound_s", 1, " s"),
+    ("max ground force x / f_z (truth)", "max_ground_fx_over_fz", 1, ""),
+    ("max foot slip", "max_foot_slip_m", 1e3, " mm"),
+    ("slipped", "slipped", None, ""),
+    ("min trunk height", "min_trunk_height_m", 1e3, " mm"),
+    ("max trunk tilt", "max_tilt_deg", 1, " °"),
+    ("fell", "fell", None, ""),
+    ("simulation diverged (MuJoCo reset) at", "diverged_at_s", 1, " s"),
+    ("QP failure ticks", "qp_failure_ticks", None, ""),
+]
+
+
+def table(name, scn, metrics, acc):
+    modes = list(metrics)
+    out = ["### %s — %s (%s)" % (name, scn["scenario"]["description"], scn["scenario"].get("paper", "")), "",
+           "| metric | " + " | ".join(m if m != "ci" else "cI" for m in modes) + " |",
+           "|---|" + "---|" * len(modes)]
+    for label, key, scale, unit in ROWS:
+        vals = []
+        for m in modes:
+            v = metrics[m].get(key)
+            if scale is not None and isinstance(v, (int, float)) and not isinstance(v, bool):
+                v = float(v) * scale
+            vals.append(fmt(v, unit))
+        out.append("| %s | %s |" % (label, " | ".join(vals)))
+    for j in range(6):
+        vals = []
+        for m in modes:
+            J = metrics[m]["arm_joints"][j]
+            cmd = J.get("max_commanded_tau_d_Nm")
+            vals.append("%.1f / %.0f N·m, %.2f s sat.%s" % (J["max_applied_Nm"], J["limit_Nm"], J["saturated_s"],
+                                                          (", τ_d %.0f" % cmd) if cmd is not None else ""))
+        out.append("| arm joint %d: max \\|τ\\| / limit, saturated | %s |" % (j + 1, " | ".join(vals)))
+    if acc:
+        out += ["", "Acceptance (mode ours, issue 6):", "", "| criterion | value | bound | result |", "|---|---|---|---|"]
+        for k, (ok, v, b) in acc.items():
+            out.append("| %s | %s | %s | %s |" % (k, fmt(v), fmt(b), "PASS" if ok else "FAIL"))
+    return "\n".join(out) + "\n"
+
+
+def override_scenario(scn, duration=None, force=None, floor_friction=None, controller_mu=None):
+    """The scenario with some settings replaced (None: keep). force scales every disturbance's
+    force vector to this magnitude."""
+    s = scn["scenario"]
+    if duration is not None:
+        s["duration"] = float(duration)
+    if floor_friction is not None:
+        s["floor_friction"] = float(floor_friction)
+    if controller_mu is not None:
+        s["controller_mu"] = float(controller_mu)
+    if force is not None:
+        for d in scn["disturbance"]:
+            n = sum(v * v for v in d["force"]) ** 0.5
+            d["force"] = [float(force) * v / n for v in d["force"]]
+    return scn
+
+
+def run_experiment(name_or_path, out_dir=None, build_dir=None, port=7870, modes=None, render=True, observer=True,
+                   quiet=False, scn_override=None):
+    build_dir = Path(build_dir or SOURCE / "build")
+    runner.setup_paths(build_dir)
+    import metrics as metrics_mod
+    import plots
+    name, scn = runner.load_scenario(name_or_path)
+    if scn_override:
+        scn = scn_override(scn)
+    out = Path(out_dir or SOURCE / "results" / name)
+    out.mkdir(parents=True, exist_ok=True)
+    modes = modes or scn["scenario"]["modes"]
+    series, metrics, timings = {}, {}, {}
+    for i, mode in enumerate(modes):
+        if not quiet:
+            print("[experiment] %s: mode %s, %.1f s simulated, lockstep ..." % (name, mode, scn["scenario"]["duration"]), flush=True)
+        r = runner.run(scn, mode, out / mode, port + i, observer=observer)
+        st = r["hal_stats"]
+        timings[mode] = {"wall_s": round(r["wall_s"], 2), "returncode": r["returncode"],
+                         "hal_wall_s": st.get("wall_time_s"), "ticks": st.get("ticks"),
+                         "real_time_factor": (st["ticks"] / st["wall_time_s"] / 1000.0) if st.get("wall_time_s") else None,
+                         "lockstep_timeouts": st.get("timeouts")}
+        if r["returncode"] != 0 and not quiet:
+            print("[experiment] %s: mode %s: the supervisor exited %d:\n%s" % (name, mode, r["returncode"], r["stderr_tail"]), file=sys.stderr)
+        S = metrics_mod.load_series(r["log"])
+        series[mode] = S
+        metrics[mode] = metrics_mod.compute(scn, S, mode)
+        metrics[mode]["timing"] = timings[mode]
+    acc = metrics_mod.acceptance(scn, metrics["ours"]) if "ours" in metrics else None
+    result = {"scenario": name, "settings": scn, "metrics": metrics,
+              "acceptance_ours": {k: {"pass": bool(ok), "value": v, "bound": b} for k, (ok, v, b) in acc.items()} if acc else None}
+    (out / "metrics.json").write_text(json.dumps(result, indent=2, default=str) + "\n")
+    md = table(name, scn, metrics, acc)
+    md += "\nTimings: " + ", ".join("%s %.1f s wall for %s ticks (real-time factor %s)" % (
+        m, t["wall_s"], t["ticks"], fmt(t["real_time_factor"])) for m, t in timings.items()) + "\n"
+    (out / "table.md").write_text(md)
+    if not quiet:
+        print()
+        print(md)
+    if len(series):
+        plots.response(scn, series, metrics, out / "response.png")
+        plots.arm_joints(scn, series, metrics, out / "arm_joints.png")
+        plots.trunk_force(scn, series, metrics, out / "trunk_force.png")
+        if render:
+            import render as render_mod
+            try:
+                shots = render_mod.render_runs(scn, series, metrics, out, build_dir)
+                if not quiet and shots:
+                    print("[experiment] renders: %s" % ", ".join(p.name for p in shots))
+            except Exception as e:  # a render problem must not hide the numbers
+                print("[experiment] rendering failed: %s" % e, file=sys.stderr)
+    if not quiet:
+        print("[experiment] results in %s" % out)
+    ok = all(t["returncode"] == 0 for t in timings.values())
+    return result, ok
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("scenario", nargs="?", help="name in config/scenarios/ or a path to a scenario TOML")
+    ap.add_argument("--build-dir", default=str(SOURCE / "build"))
+    ap.add_argument("--out", help="results folder (default results/<name>)")
+    ap.add_argument("--port", type=int, default=7870, help="LCM UDP port of the first mode's run (+1 per mode)")
+    ap.add_argument("--modes", help="comma-separated subset of the scenario's modes")
+    ap.add_argument("--duration", type=float, help="override the simulated duration [s]")
+    ap.add_argument("--force", type=float, help="override the disturbance's force magnitude along its direction [N]")
+    ap.add_argument("--floor-friction", type=float, help="override the floor's friction in the simulator")
+    ap.add_argument("--controller-mu", type=float, help="override the controllers' friction coefficient")
+    ap.add_argument("--no-render", action="store_true", help="skip the robot renders")
+    ap.add_argument("--no-observer", action="store_true",
+                    help="mode ci: do not run qm_admittance as an observer (no commanded tau_d in the plots)")
+    ap.add_argument("--list", action="store_true", help="list the scenarios")
+    ap.add_argument("--sweep", action="store_true", help="run the sweep instead (see tools/experiments/sweep.py)")
+    args, rest = ap.parse_known_args(argv)
+    if args.sweep:
+        import sweep
+        return sweep.main(["--build-dir", args.build_dir] + rest)
+    if rest:
+        ap.error("unrecognized arguments: %s" % " ".join(rest))
+    if args.list or not args.scenario:
+        for p in sorted(runner.SCENARIO_DIR.glob("*.toml")):
+            import tomllib
+            print("%-22s %s" % (p.stem, tomllib.loads(p.read_text())["scenario"].get("description", "")))
+        return 0
+
+    def override(scn):
+        return override_scenario(scn, duration=args.duration, force=args.force, floor_friction=args.floor_friction,
+                                 controller_mu=args.controller_mu)
+
+    t0 = time.monotonic()
+    _, ok = run_experiment(args.scenario, args.out, args.build_dir, args.port,
+                           args.modes.split(",") if args.modes else None, render=not args.no_render,
+                           observer=not args.no_observer, scn_override=override)
+    print("[experiment] wall time %.1f s" % (time.monotonic() - t0))
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

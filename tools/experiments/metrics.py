@@ -1,0 +1,243 @@
+"""Metrics of one run, computed from its LCM log alone (SIM_TRUTH for truth).
+
+Time series are indexed by tick (seq); t = seq * 1 ms. Definitions (docs/experiments.md):
+  e(t)            response minus target along the scenario's axis (end-effector or trunk x)
+  peak            max |e| while the force acts, [t_on, t_off)
+  overshoot       max of -sign(peak) * e after t_off, in % of |peak| (0 if it never crosses)
+  band            +-band * |peak| around the target
+  band exits      inside -> outside transitions of |e| after t_off
+  band crossings  transitions either way after t_off
+  settling time   from t_off to the last sample outside the band (None: outside at the end)
+"""
+
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+SOURCE = Path(__file__).resolve().parents[2]
+ARM = 12  # first arm joint in the HAL's joint order
+ARM_COORD = 6  # first arm coordinate of the admittance
+
+
+def load_series(log_path):
+    """Numpy arrays of the channels the metrics and plots use, one row per tick."""
+    from lcmlog import Decoder, LogReader
+    dec = Decoder()
+    truth, cmd, proxy, dbg, hb = {}, {}, {}, {}, {}
+    for ev in LogReader(log_path):
+        ch = ev.channel
+        if ch == "SIM_TRUTH":
+            m = dec.decode(ev.data)
+            truth[m.seq] = m
+        elif ch == "JOINT_CMD":
+            m = dec.decode(ev.data)
+            cmd.setdefault(m.seq, m)
+        elif ch == "PROXY":
+            m = dec.decode(ev.data)
+            proxy.setdefault(m.seq, m)
+        elif ch == "WBC_DEBUG":
+            m = dec.decode(ev.data)
+            dbg.setdefault(m.seq, m)
+        elif ch == "HEARTBEAT":
+            m = dec.decode(ev.data)
+            hb[m.process] = m
+    seqs = sorted(truth)
+    # MuJoCo resets the simulation when it becomes unstable (huge accelerations): simulated time
+    # starts again from 0 while seq goes on. Everything after such a reset is not the experiment.
+    reset_at = None
+    for a, b in zip(seqs, seqs[1:]):
+        if truth[b].utime <= truth[a].utime:
+            reset_at = truth[a].utime * 1e-6
+            seqs = [k for k in seqs if k <= a]
+            break
+    n = len(seqs)
+    S = {"n": n, "t": np.array([truth[k].utime * 1e-6 for k in seqs]), "sim_reset_at_s": reset_at}
+    S["base_pos"] = np.array([truth[k].base_position for k in seqs]).reshape(n, 3)
+    S["base_quat"] = np.array([truth[k].base_orientation_wxyz for k in seqs]).reshape(n, 4)
+    S["ee_pos"] = np.array([truth[k].ee_position for k in seqs]).reshape(n, 3)
+    S["foot_pos"] = np.array([truth[k].foot_position for k in seqs]).reshape(n, 4, 3)
+    S["foot_force"] = np.array([truth[k].foot_force for k in seqs]).reshape(n, 4, 3)
+    S["dist_force"] = np.array([truth[k].disturbance_force for k in seqs]).reshape(n, 3)
+    S["tau_applied"] = np.array([truth[k].joint_torque for k in seqs]).reshape(n, 18)
+    S["qpos"] = np.array([truth[k].qpos for k in seqs]).reshape(n, 25)
+
+    def aligned(src, field, width):
+        a = np.full((n, width), np.nan)
+        for i, k in enumerate(seqs):
+            m = src.get(k)
+            if m is not None:
+                a[i] = np.asarray(getattr(m, field), dtype=float).reshape(width)
+        return a
+
+    S["tau_cmd"] = aligned(cmd, "tau_ff", 18)
+    S["cmd_mode"] = np.array([cmd[k].mode if k in cmd else -1 for k in seqs])
+    S["has_proxy"] = bool(proxy)
+    if proxy:
+        for f in ("p", "q", "tau", "tau_d", "lo", "hi"):
+            S["proxy_" + f] = aligned(proxy, f, 12)
+        S["proxy_sat"] = aligned(proxy, "saturated", 12)
+    S["has_dbg"] = bool(dbg)
+    if dbg:
+        S["stance_wrench"] = aligned(dbg, "stance_wrench", 6)
+        S["stance_fz"] = aligned(dbg, "stance_fz", 1)[:, 0]
+        S["qp_fail"] = aligned(dbg, "consecutive_failures", 1)[:, 0]
+    S["heartbeats"] = hb
+    return S
+
+
+def _tilt_deg(quat):
+    """Angle between the trunk's z axis and the world's [deg]."""
+    w, x, y, z = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
+    zz = 1 - 2 * (x * x + y * y)  # R[2,2]
+    return np.degrees(np.arccos(np.clip(zz, -1, 1)))
+
+
+def _f(x, nd=6):
+    """JSON-friendly float (None for NaN / None)."""
+    if x is None:
+        return None
+    x = float(x)
+    return None if not math.isfinite(x) else round(x, nd)
+
+
+def response_metrics(t, e, t_on, t_off, band_frac):
+    pushed = (t >= t_on) & (t < t_off)
+    after = t >= t_off
+    i_pk = np.argmax(np.abs(np.where(pushed, e, 0.0)))
+    peak = e[i_pk]
+    out = {"peak_deviation_m": _f(abs(peak)), "peak_time_s": _f(t[i_pk], 4),
+           "pre_push_offset_m": _f(np.max(np.abs(e[(t >= t_on - 0.5) & (t < t_on)])) if np.any((t >= t_on - 0.5) & (t < t_on)) else None)}
+    for k in ("overshoot_m", "overshoot_pct", "band_m", "band_exits", "band_crossings", "final_error_m",
+              "max_error_after_release_m", "settling_time_s"):
+        out[k] = None  # stays None when the run ended (or diverged) before the release
+    if abs(peak) <= 0 or not np.any(after):
+        return out
+    s = math.copysign(1.0, peak)
+    ea = e[after]
+    ta = t[after]
+    out["overshoot_m"] = _f(max(0.0, float(np.max(-s * ea))))
+    out["overshoot_pct"] = _f(100.0 * out["overshoot_m"] / abs(peak), 3)
+    band = band_frac * abs(peak)
+    out["band_m"] = _f(band)
+    inside = np.abs(ea) <= band
+    trans = np.diff(inside.astype(int))
+    out["band_exits"] = int(np.sum(trans == -1))
+    out["band_crossings"] = int(np.sum(trans != 0))
+    out["final_error_m"] = _f(ea[-1])
+    out["max_error_after_release_m"] = _f(np.max(np.abs(ea)))
+    if inside[-1]:
+        outside = np.nonzero(~inside)[0]
+        out["settling_time_s"] = _f((ta[outside[-1] + 1] - t_off) if outside.size else 0.0, 4)
+    else:
+        out["settling_time_s"] = None
+    return out
+
+
+def compute(scn, S, mode, arm_limit=None):
+    """All metrics of one run as a flat-ish dict."""
+    s = scn["scenario"]
+    mcfg = scn.get("metrics", {})
+    axis = int(s.get("axis", 0))
+    d0 = scn["disturbance"][0]
+    t_on, t_off = float(d0["start"]), float(d0["start"]) + float(d0["duration"])
+    t = S["t"]
+    nominal = tomllib.loads((SOURCE / "config" / "robot.toml").read_text())["nominal"]
+    if arm_limit is None:
+        arm_limit = tomllib.loads((SOURCE / "config" / "wbc.toml").read_text())["limits"]["arm_torque_limit"]
+    if s["response"] == "ee":
+        # The nominal pose is the start pose: the first sample's end-effector is the target.
+        target = S["ee_pos"][0, axis]
+        x = S["ee_pos"][:, axis]
+    else:
+        target = nominal["base_position"][axis]
+        x = S["base_pos"][:, axis]
+    e = x - target
+    M = {"mode": mode, "ticks": int(S["n"]), "simulated_s": _f(t[-1] if S["n"] else 0, 4),
+         "response": s["response"], "target_m": _f(target)}
+    M.update(response_metrics(t, e, t_on, t_off, float(mcfg.get("band", 0.02))))
+
+    # Fell: trunk height or tilt out of range, or the run stopped early / the HAL went to damping.
+    hmin, hmax = mcfg.get("fall_height", [0.2, 0.6])
+    tilt = _tilt_deg(S["base_quat"])
+    z = S["base_pos"][:, 2]
+    bad = (z < hmin) | (z > hmax) | (tilt > float(mcfg.get("fall_tilt_deg", 30)))
+    expected = int(round(float(s["duration"]) * 1000)) + 1
+    M["min_trunk_height_m"] = _f(np.min(z))
+    M["max_tilt_deg"] = _f(np.max(tilt), 3)
+    M["ran_to_end"] = bool(S["n"] >= expected)
+    M["damping_ticks"] = int(np.sum(S["cmd_mode"] == 1))
+    M["diverged"] = S.get("sim_reset_at_s") is not None  # the physics blew up and MuJoCo reset it
+    M["diverged_at_s"] = _f(S.get("sim_reset_at_s"), 4)
+    M["fell"] = bool(np.any(bad) or not M["ran_to_end"])
+    M["fell_time_s"] = _f(t[np.argmax(bad)], 4) if np.any(bad) else None
+
+    # Arm torques: applied (SIM_TRUTH) and commanded by the WBC (JOINT_CMD), against the limit.
+    joints = []
+    for i in range(6):
+        lim = float(arm_limit[i])
+        ap = np.abs(S["tau_applied"][:, ARM + i])
+        cm = np.abs(S["tau_cmd"][:, ARM + i])
+        j = {"joint": i + 1, "limit_Nm": lim, "max_applied_Nm": _f(np.max(ap), 4),
+             "max_wbc_cmd_Nm": _f(np.nanmax(cm), 4),
+             "saturated_s": _f(np.sum(ap >= 0.999 * lim) * 1e-3, 4),
+             "over_limit_ticks": int(np.sum(ap > lim + 1e-6))}
+        if S["has_proxy"]:
+            j["max_commanded_tau_d_Nm"] = _f(np.nanmax(np.abs(S["proxy_tau_d"][:, ARM_COORD + i])), 4)
+        joints.append(j)
+    M["arm_joints"] = joints
+    M["arm_within_limits"] = all(j["over_limit_ticks"] == 0 for j in joints)
+
+    # Proxy-to-actual separation (mode ours: the proxy is what the WBC tracks).
+    if mode == "ours" and S["has_proxy"]:
+        sep = np.abs(S["proxy_p"] - S["proxy_q"])
+        M["max_proxy_separation_trunk_x_m"] = _f(np.nanmax(sep[:, 0]))
+        M["max_proxy_separation_arm_rad"] = _f(np.nanmax(sep[:, ARM_COORD:]))
+        M["max_proxy_separation_arm_joint"] = int(np.nanargmax(np.nanmax(sep[:, ARM_COORD:], axis=0)) + 1)
+    else:
+        M["max_proxy_separation_trunk_x_m"] = M["max_proxy_separation_arm_rad"] = None
+
+    # Trunk force: the WBC's stance force on the trunk along x against the friction bound mu f_z,
+    # and what the ground really gave (SIM_TRUTH foot forces).
+    mu = float(s["controller_mu"])
+    if S["has_dbg"]:
+        fx = S["stance_wrench"][:, 0]
+        fz = S["stance_fz"]
+        bound = mu * fz
+        ratio = np.abs(fx) / np.maximum(bound, 1e-9)
+        M["max_stance_fx_N"] = _f(np.nanmax(np.abs(fx)), 3)
+        M["friction_bound_at_peak_N"] = _f(bound[np.nanargmax(np.abs(fx))], 3)
+        M["max_fx_over_bound"] = _f(np.nanmax(ratio), 4)
+        M["at_friction_bound_s"] = _f(np.sum(ratio >= 0.99) * 1e-3, 4)
+    gx = S["foot_force"][:, :, 0].sum(axis=1)
+    gz = S["foot_force"][:, :, 2].sum(axis=1)
+    M["max_ground_fx_N"] = _f(np.max(np.abs(gx)), 3)
+    M["max_ground_fx_over_fz"] = _f(np.max(np.abs(gx) / np.maximum(gz, 1e-9)), 4)
+
+    # Foot slip: horizontal distance of each foot from where it started.
+    fp = S["foot_pos"][:, :, :2]
+    slip = np.linalg.norm(fp - fp[0], axis=2)
+    M["max_foot_slip_m"] = _f(np.max(slip))
+    M["final_foot_slip_m"] = _f(np.max(slip[-1]))
+    M["slipped"] = bool(np.max(slip) > float(mcfg.get("slip_distance", 0.02)))
+
+    if S["has_dbg"]:
+        M["qp_failure_ticks"] = int(np.nansum(S["qp_fail"] > 0))
+    return M
+
+
+def acceptance(scn, M):
+    """Issue 6's acceptance for mode ours: criterion -> (passed, value, bound)."""
+    a = scn.get("acceptance", {})
+    st = M.get("settling_time_s")
+    return {
+        "no_fall": (not M["fell"], M["fell"], False),
+        "arm_torques_within_limits": (M["arm_within_limits"], max(j["max_applied_Nm"] for j in M["arm_joints"]),
+                                      min(j["limit_Nm"] for j in M["arm_joints"])),
+        "overshoot_pct": (M.get("overshoot_pct") is not None and M["overshoot_pct"] <= a.get("max_overshoot_pct", 5.0),
+                          M.get("overshoot_pct"), a.get("max_overshoot_pct", 5.0)),
+        "band_exits": (M.get("band_exits") is not None and M["band_exits"] <= a.get("max_band_exits", 1),
+                       M.get("band_exits"), a.get("max_band_exits", 1)),
+        "settling_time_s": (st is not None and st <= a.get("max_settling_s", 3.0), st, a.get("max_settling_s", 3.0)),
+    }

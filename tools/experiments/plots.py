@@ -1,0 +1,125 @@
+"""The figures of an experiment: what the paper's Fig. 4, 5 and 6a-c show, ours against cI."""
+
+import numpy as np
+
+COLORS = {"ours": "tab:blue", "ci": "tab:red"}
+LABELS = {"ours": "ours", "ci": "cI"}
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _push(ax, scn):
+    for d in scn["disturbance"]:
+        ax.axvspan(d["start"], d["start"] + d["duration"], color="0.85", alpha=0.5, lw=0)
+
+
+def response(scn, runs, metrics, path):
+    """Fig. 4 / 6a: the response along x of both modes (and the proxy of ours) with the target,
+    the +-2 % band and the push window."""
+    plt = _plt()
+    s = scn["scenario"]
+    axis = int(s.get("axis", 0))
+    fig, ax = plt.subplots(figsize=(8, 4.2))
+    _push(ax, scn)
+    target = None
+    for mode, S in runs.items():
+        M = metrics[mode]
+        target = M["target_m"]
+        x = S["ee_pos"][:, axis] if s["response"] == "ee" else S["base_pos"][:, axis]
+        ax.plot(S["t"], x, color=COLORS[mode], label="%s (actual)" % LABELS[mode])
+        if mode == "ours" and s["response"] == "trunk" and S["has_proxy"]:
+            ax.plot(S["t"], S["proxy_p"][:, axis], color="tab:green", ls=":", lw=1.8, label="ours (proxy)")
+    if target is not None:
+        ax.axhline(target, color="k", lw=0.8, ls="--", label="target")
+        band = metrics.get("ours", next(iter(metrics.values()))).get("band_m")
+        if band:
+            ax.axhspan(target - band, target + band, color="tab:green", alpha=0.15, label="±2 % band (ours)")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("%s %s [m]" % ("end-effector" if s["response"] == "ee" else "trunk", "xyz"[axis]))
+    ax.set_title("%s: %s" % (s.get("paper", ""), s.get("description", "")), fontsize=9)
+    ax.legend(fontsize=8, loc="best")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def arm_joints(scn, runs, metrics, path, joints=(2, 3)):
+    """Fig. 5: joints 2 and 3. Row 1: angle of both modes and the proxy of ours. Rows 2, 3: the
+    torques of ours and of cI: commanded tau_d (eq. 4), the WBC's output, the applied torque, the
+    limit lines."""
+    plt = _plt()
+    fig, axs = plt.subplots(3, len(joints), figsize=(11, 8.5), sharex=True)
+    for c, j in enumerate(joints):
+        k = 12 + j - 1
+        ax = axs[0, c]
+        _push(ax, scn)
+        for mode, S in runs.items():
+            ax.plot(S["t"], S["qpos"][:, 7 + 12 + j - 1], color=COLORS[mode], label="%s (actual)" % LABELS[mode])
+            if mode == "ours" and S["has_proxy"]:
+                ax.plot(S["t"], S["proxy_p"][:, 6 + j - 1], color="tab:green", ls=":", lw=1.8, label="ours (proxy)")
+        ax.set_ylabel("joint %d [rad]" % j)
+        ax.legend(fontsize=7)
+        for r, mode in ((1, "ours"), (2, "ci")):
+            ax = axs[r, c]
+            _push(ax, scn)
+            if mode not in runs:
+                continue
+            S = runs[mode]
+            lim = metrics[mode]["arm_joints"][j - 1]["limit_Nm"]
+            if S["has_proxy"]:
+                ax.plot(S["t"], S["proxy_tau_d"][:, 6 + j - 1], color="tab:blue", lw=1, label="commanded τ_d (eq. 4)")
+            ax.plot(S["t"], S["tau_cmd"][:, k], color="tab:orange", lw=1, label="WBC output (JOINT_CMD)")
+            ax.plot(S["t"], S["tau_applied"][:, k], color="tab:red", lw=1, ls="--", label="applied (SIM_TRUTH)")
+            for v in (lim, -lim):
+                ax.axhline(v, color="tab:green", ls=":", lw=1.5)
+            lo = min(-1.6 * lim, np.nanmin(S["tau_cmd"][:, k]) - 2)
+            hi = max(1.6 * lim, np.nanmax(S["tau_cmd"][:, k]) + 2)
+            ax.set_ylim(max(lo, -6 * lim), min(hi, 6 * lim))
+            ax.set_ylabel("%s: τ%d [N·m]" % (LABELS[mode], j))
+            ax.legend(fontsize=7, loc="lower left")
+    for ax in axs[-1]:
+        ax.set_xlabel("time [s]")
+    for ax in axs.flat:
+        ax.grid(alpha=0.3)
+    fig.suptitle("%s — arm joints 2 and 3 (cf. paper Fig. 5); green dotted: ±limit" % scn["scenario"].get("description", ""), fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def trunk_force(scn, runs, metrics, path):
+    """Fig. 6b, c: the x-component of J_st,b^T F_st (the WBC's stance force on the trunk) against
+    the commanded force (tau_d of the trunk x coordinate) and the friction bound +-mu f_z; plus the
+    ground's actual horizontal force and the applied disturbance."""
+    plt = _plt()
+    mu = float(scn["scenario"]["controller_mu"])
+    modes = [m for m in ("ours", "ci") if m in runs]
+    fig, axs = plt.subplots(len(modes), 1, figsize=(8, 3.2 * len(modes)), sharex=True, squeeze=False)
+    for r, mode in enumerate(modes):
+        S = runs[mode]
+        ax = axs[r, 0]
+        _push(ax, scn)
+        if S["has_proxy"]:
+            ax.plot(S["t"], S["proxy_tau_d"][:, 0], color="tab:blue", lw=1, label="commanded τ_d,x")
+        if S["has_dbg"]:
+            ax.plot(S["t"], S["stance_wrench"][:, 0], color="tab:orange", lw=1, label="WBC stance force x (J_st,b^T F_st)")
+            b = mu * S["stance_fz"]
+            ax.plot(S["t"], b, color="tab:green", ls=":", lw=1.5, label="±μ f_z (μ = %.2g)" % mu)
+            ax.plot(S["t"], -b, color="tab:green", ls=":", lw=1.5)
+        ax.plot(S["t"], S["foot_force"][:, :, 0].sum(axis=1), color="tab:red", lw=0.8, ls="--", label="ground force x (SIM_TRUTH)")
+        ax.plot(S["t"], S["dist_force"][:, 0], color="0.4", lw=0.8, label="disturbance x")
+        ax.set_ylabel("%s: force x [N]" % LABELS[mode])
+        ax.set_ylim(-80, 80)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="lower left")
+    axs[-1, 0].set_xlabel("time [s]")
+    fig.suptitle("%s — trunk force along x (cf. paper Fig. 6b, c)" % scn["scenario"].get("description", ""), fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,118 @@
+"""Runs one scenario (config/scenarios/<name>.toml) for one controller mode under the real
+supervisor, in lockstep, and keeps its LCM log. Reuses tests/integration/stack.py."""
+
+import json
+import os
+import re
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+SOURCE = Path(__file__).resolve().parents[2]
+SCENARIO_DIR = SOURCE / "config" / "scenarios"
+
+
+def setup_paths(build_dir):
+    """Makes the generated LCM types, the log tools and stack.py importable."""
+    os.environ["QM_BUILD_DIR"] = str(Path(build_dir).resolve())
+    os.environ.setdefault("QM_SOURCE_DIR", str(SOURCE))
+    for p in (Path(build_dir) / "python", SOURCE / "tools" / "log", SOURCE / "tests" / "integration"):
+        if str(p) not in sys.path:
+            sys.path.insert(0, str(p))
+
+
+def load_scenario(name_or_path):
+    """A scenario by name (config/scenarios/<name>.toml) or path; returns (name, dict)."""
+    p = Path(name_or_path)
+    if not p.suffix:
+        p = SCENARIO_DIR / (str(name_or_path) + ".toml")
+    if not p.exists():
+        known = ", ".join(sorted(x.stem for x in SCENARIO_DIR.glob("*.toml")))
+        raise SystemExit("no scenario '%s' (known: %s)" % (name_or_path, known))
+    scn = tomllib.loads(p.read_text())
+    for key in ("duration", "modes", "floor_friction", "controller_mu", "response"):
+        if key not in scn.get("scenario", {}):
+            raise SystemExit("%s: [scenario] needs '%s'" % (p, key))
+    if not scn.get("disturbance"):
+        raise SystemExit("%s: no [[disturbance]]" % p)
+    return p.stem, scn
+
+
+def write_disturbances(scn, path):
+    from stack import _toml_value
+    lines = []
+    for d in scn["disturbance"]:
+        lines.append("[[disturbance]]")
+        lines += ["%s = %s" % (k, _toml_value(v)) for k, v in d.items()]
+        lines.append("")
+    Path(path).write_text("\n".join(lines))
+    return Path(path)
+
+
+def _config_with_mu(src, dst, section, mu):
+    """A copy of a config file with `mu` of [section] replaced (the rest byte for byte)."""
+    text = Path(src).read_text()
+    out, n, in_section = [], 0, False
+    for line in text.splitlines(keepends=True):
+        m = re.match(r"\s*\[([^\]]+)\]", line)
+        if m:
+            in_section = m.group(1).strip() == section
+        if in_section and re.match(r"\s*mu\s*=", line):
+            line = re.sub(r"(\s*mu\s*=\s*)[^#\s]+", lambda g: g.group(1) + repr(float(mu)), line, count=1)
+            n += 1
+        out.append(line)
+    if n != 1:
+        raise RuntimeError("%s: expected one 'mu' in [%s]" % (src, section))
+    Path(dst).write_text("".join(out))
+    return Path(dst)
+
+
+def derive_run_launch(scn, mode, run_dir, observer=True):
+    """The shipped sim_wbc_<mode>_lockstep launch with the scenario's settings: the HAL gets
+    --duration, --friction, --disturbances and --stats; the controllers get configs whose mu is
+    the scenario's controller_mu (copies in run_dir, only when it differs from config/).
+    observer: in mode ci, also run qm_admittance, whose PROXY the ci WBC ignores, to record the
+    commanded force tau_d of eq. (4) (the same function of the same state the ci WBC uses)."""
+    from stack import LAUNCH_DIR, write_launch
+    s = scn["scenario"]
+    run_dir = Path(run_dir)
+    launch = tomllib.loads((LAUNCH_DIR / ("sim_wbc_%s_lockstep.toml" % mode)).read_text())
+    if mode == "ci" and observer:
+        ours = tomllib.loads((LAUNCH_DIR / "sim_wbc_ours_lockstep.toml").read_text())
+        adm = [p for p in ours["process"] if p["name"] == "admittance"][0]
+        idx = [p["name"] for p in launch["process"]].index("wbc")
+        launch["process"].insert(idx, adm)
+    mu = float(s["controller_mu"])
+    subst = {}
+    for cfg, section in (("wbc.toml", "wbc"), ("admittance.toml", "admittance")):
+        shipped = tomllib.loads((SOURCE / "config" / cfg).read_text())[section]["mu"]
+        if abs(shipped - mu) > 1e-12:
+            subst["${QM_SOURCE_DIR}/config/" + cfg] = str(_config_with_mu(SOURCE / "config" / cfg, run_dir / cfg, section, mu))
+    dist = write_disturbances(scn, run_dir / "disturbances.toml")
+    for p in launch["process"]:
+        p["args"] = [subst.get(a, a) for a in p.get("args", [])]
+        if p["name"] == "hal":
+            p["args"] += ["--duration", repr(float(s["duration"])), "--friction", repr(float(s["floor_friction"])),
+                          "--disturbances", str(dist), "--stats", str(run_dir / "hal_stats.json")]
+    return write_launch(launch, run_dir / "launch.toml")
+
+
+def run(scn, mode, run_dir, port, observer=True):
+    """Runs one mode; returns a dict with the log path, wall time and the HAL's loop figures."""
+    from stack import Run
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    launch = derive_run_launch(scn, mode, run_dir, observer)
+    log_path = run_dir / "run.lcmlog"
+    if log_path.exists():
+        log_path.unlink()
+    t0 = time.monotonic()
+    r = Run(launch, log_path, port, supervisor_args=("--quiet",)).wait()
+    wall = time.monotonic() - t0
+    (run_dir / "supervisor.stderr.txt").write_text(r.stderr)
+    stats = {}
+    if (run_dir / "hal_stats.json").exists():
+        stats = json.loads((run_dir / "hal_stats.json").read_text())
+    return {"mode": mode, "returncode": r.returncode, "log": log_path, "wall_s": wall, "hal_stats": stats,
+            "stderr_tail": r.stderr[-2000:]}
