@@ -56,6 +56,8 @@ ROWS = [
     ("min trunk height", "min_trunk_height_m", 1e3, " mm"),
     ("max trunk tilt", "max_tilt_deg", 1, " °"),
     ("fell", "fell", None, ""),
+    ("first fall condition at", "fell_time_s", 1, " s"),
+    ("first arm torque over its limit at", "first_arm_over_limit_s", 1, " s"),
     ("simulation diverged (MuJoCo reset) at", "diverged_at_s", 1, " s"),
     ("QP failure ticks", "qp_failure_ticks", None, ""),
 ]
@@ -139,8 +141,8 @@ def run_experiment(name_or_path, out_dir=None, build_dir=None, port=7870, modes=
               "acceptance_ours": {k: {"pass": bool(ok), "value": v, "bound": b} for k, (ok, v, b) in acc.items()} if acc else None}
     (out / "metrics.json").write_text(json.dumps(result, indent=2, default=str) + "\n")
     md = table(name, scn, metrics, acc)
-    md += "\nTimings: " + ", ".join("%s %.1f s wall for %s ticks (real-time factor %s)" % (
-        m, t["wall_s"], t["ticks"], fmt(t["real_time_factor"])) for m, t in timings.items()) + "\n"
+    md += "\nTimings: " + ", ".join("%s %.1f s wall for %s ticks (real-time factor %s, %s lockstep timeouts)" % (
+        m, t["wall_s"], t["ticks"], fmt(t["real_time_factor"]), t["lockstep_timeouts"]) for m, t in timings.items()) + "\n"
     (out / "table.md").write_text(md)
     if not quiet:
         print()

@@ -187,6 +187,8 @@ def compute(scn, S, mode, arm_limit=None):
             j["max_commanded_tau_d_Nm"] = _f(np.nanmax(np.abs(S["proxy_tau_d"][:, ARM_COORD + i])), 4)
         joints.append(j)
     M["arm_joints"] = joints
+    over = np.any(np.abs(S["tau_applied"][:, ARM:ARM + 6]) > np.asarray(arm_limit, dtype=float) + 1e-6, axis=1)
+    M["first_arm_over_limit_s"] = _f(t[np.argmax(over)], 4) if np.any(over) else None
     M["arm_within_limits"] = all(j["over_limit_ticks"] == 0 for j in joints)
 
     # Proxy-to-actual separation (mode ours: the proxy is what the WBC tracks).
