@@ -91,11 +91,13 @@ void reset(BankState& s, const Vector12& q, const Vector12& qd) {
 BankOutputs step(const AdmittanceConfig& c, BankState& s, const BankInputs& in) {
   const bool ok = finite(in.q) && finite(in.qd) && finite(in.tau_d) && finite(in.tau_f) &&
                   finite(in.q0) && finite(in.dq0) && finite(in.ddq0) && std::isfinite(in.fz);
-  if (!ok) {
+  auto hold = [&] {
     BankOutputs held = s.last;
-    held.status = BankOutputs::Status::kHeld;
+    held.status = s.have_valid ? BankOutputs::Status::kHeld : BankOutputs::Status::kInvalid;
     return held;
-  }
+  };
+  if (!ok) return hold();
+  const BankState before = s;
   BankOutputs out;
   out.status = BankOutputs::Status::kOk;
   if (!s.initialized) {
@@ -113,7 +115,17 @@ BankOutputs step(const AdmittanceConfig& c, BankState& s, const BankInputs& in) 
     out.saturated[i] = o.saturated;
     out.integral[i] = s.coordinate[i].a;
   }
+  bool finite_out = true;
+  for (int i = 0; i < kNumCoordinates; ++i) {
+    finite_out = finite_out && std::isfinite(out.p[i]) && std::isfinite(out.u[i]) && std::isfinite(out.u_dot[i]) &&
+                 std::isfinite(out.tau[i]) && std::isfinite(out.integral[i]);
+  }
+  if (!finite_out) {
+    s = before;  // an overflow must not poison the state
+    return hold();
+  }
   s.last = out;
+  s.have_valid = true;
   return out;
 }
 

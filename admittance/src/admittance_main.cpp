@@ -103,12 +103,15 @@ class AdmittanceProcess {
       return;
     }
     t.orientation.normalize();
+    bool changed = !t.position.isApprox(target_.position, 1e-12) ||
+                   !t.orientation.coeffs().isApprox(target_.orientation.coeffs(), 1e-12);
     for (int i = 0; i < 3; ++i) {
+      // The arm reference is solved with the trunk at its reference: a new trunk target moves it.
+      changed = changed || trunk_reference_[i] != m->base_target_position[i] ||
+                trunk_reference_[3 + i] != m->base_target_rpy[i];
       trunk_reference_[i] = m->base_target_position[i];
       trunk_reference_[3 + i] = m->base_target_rpy[i];
     }
-    const bool changed = !t.position.isApprox(target_.position, 1e-12) ||
-                         !t.orientation.coeffs().isApprox(target_.orientation.coeffs(), 1e-12);
     target_ = t;
     if (changed) update_arm_reference();
     if (m->gait != gait_) {
@@ -167,6 +170,11 @@ class AdmittanceProcess {
         in.q[i] = y[i];
         in.qd[i] = ydot[i];
       }
+      // Yaw is continuous for the admittance: the model's yaw lives in (-pi, pi], and a jump of
+      // 2 pi there would be a 2 pi error to every term of the law.
+      if (have_yaw_) in.q[5] = yaw_ + std::remainder(in.q[5] - yaw_, 2 * M_PI);
+      yaw_ = in.q[5];
+      have_yaw_ = true;
       // tau_f: the arm's measured joint torques; the trunk's per configuration.
       for (int i = 0; i < 6; ++i) in.tau_f[kFirstArmCoordinate + i] = state_.tau[kFirstArmJoint + i];
       Vector12 trunk{};
@@ -188,10 +196,11 @@ class AdmittanceProcess {
       in.q0[i] = trunk_reference_[i];
       in.q0[kFirstArmCoordinate + i] = arm_reference_[i];
     }
+    if (have_yaw_) in.q0[5] = in.q[5] + std::remainder(in.q0[5] - in.q[5], 2 * M_PI);  // nearest turn
     const bool was_initialized = bank_.initialized;
     BankOutputs out = step(config_, bank_, in);
     if (!was_initialized && bank_.initialized) heartbeat_.increment_counter(c_resets_);
-    if (out.status == BankOutputs::Status::kHeld) {
+    if (out.status == BankOutputs::Status::kHeld || out.status == BankOutputs::Status::kInvalid) {
       heartbeat_.increment_counter(c_held_);
       if (heartbeat_.counter(c_held_) <= 10) {
         std::fprintf(stderr, "qm_admittance: non-finite input at seq %lld: holding the last output\n",
@@ -230,10 +239,12 @@ class AdmittanceProcess {
       msg_.ddq0[i] = in.ddq0[i];
     }
     msg_.period = config_.period;
-    msg_.status = out.status == BankOutputs::Status::kHeld    ? qm::proxy_state_t::STATUS_HELD
-                  : out.status == BankOutputs::Status::kReset ? qm::proxy_state_t::STATUS_RESET
-                                                              : qm::proxy_state_t::STATUS_OK;
-    if (out.status == BankOutputs::Status::kHeld) {
+    msg_.status = out.status == BankOutputs::Status::kHeld      ? qm::proxy_state_t::STATUS_HELD
+                  : out.status == BankOutputs::Status::kReset   ? qm::proxy_state_t::STATUS_RESET
+                  : out.status == BankOutputs::Status::kInvalid ? qm::proxy_state_t::STATUS_INVALID
+                                                                : qm::proxy_state_t::STATUS_OK;
+    const bool held = out.status == BankOutputs::Status::kHeld || out.status == BankOutputs::Status::kInvalid;
+    if (held) {
       // The inputs were not usable: record the held outputs with finite inputs of the last tick.
       for (int i = 0; i < kNumCoordinates; ++i) {
         msg_.q[i] = last_valid_.q[i];
@@ -260,7 +271,8 @@ class AdmittanceProcess {
   qm::robot_state_t state_{};
   std::array<qm::robot_state_t, kPending> pending_{};
   qm::base_state_t base_{};
-  bool have_base_ = false, have_wbc_ = false;
+  bool have_base_ = false, have_wbc_ = false, have_yaw_ = false;
+  double yaw_ = 0;  // the last measured yaw, unwrapped
   int64_t last_seq_ = -1;
   double stance_fz_ = 0;
   std::array<double, 6> stance_wrench_{};

@@ -96,5 +96,30 @@ TEST(AdmittanceBank, InitializesAtTheMeasuredStateAndHoldsOnNonFiniteInput) {
   EXPECT_EQ(step(c, s, in).status, BankOutputs::Status::kOk);
 }
 
+TEST(AdmittanceBank, AnOverflowingFiniteInputIsHeldWithoutPoisoningTheState) {
+  AdmittanceConfig c = shipped();
+  BankState s;
+  BankInputs in;
+  for (int i = 0; i < kNumCoordinates; ++i) in.q[i] = in.q0[i] = 0.1 * i;
+  in.fz = 268;
+  BankInputs bad = in;
+  bad.q[3] = std::nan("");
+  EXPECT_EQ(step(c, s, bad).status, BankOutputs::Status::kInvalid);  // nothing valid to repeat yet
+  BankInputs huge = in;
+  huge.q[7] = 1e305;  // finite, but a jump of q by 1e305 overflows (q - p) / T^2
+  BankOutputs first = step(c, s, in);
+  EXPECT_EQ(first.status, BankOutputs::Status::kReset);
+  BankOutputs held = step(c, s, huge);
+  EXPECT_EQ(held.status, BankOutputs::Status::kHeld);
+  EXPECT_EQ(held.tau, first.tau);
+  BankOutputs after = step(c, s, in);
+  EXPECT_EQ(after.status, BankOutputs::Status::kOk);
+  for (int i = 0; i < kNumCoordinates; ++i) {
+    EXPECT_TRUE(std::isfinite(after.p[i]) && std::isfinite(after.tau[i])) << i;
+    EXPECT_GE(after.tau[i], after.lo[i]);
+    EXPECT_LE(after.tau[i], after.hi[i]);
+  }
+}
+
 }  // namespace
 }  // namespace qm::admittance

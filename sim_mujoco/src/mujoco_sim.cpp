@@ -110,7 +110,9 @@ void MujocoSim::set_joint_torques(const std::array<double, kNumJoints>& tau) {
 void MujocoSim::apply_disturbances() {
   mju_zero(data_->xfrc_applied, 6 * model_->nbody);
   applied_force_ = applied_torque_ = {};
-  const double t = data_->time;
+  // Half a step of tolerance: mjData::time is a sum of timesteps, so after 2000 steps it may
+  // read 1.9999999999999 and a window starting at 2.0 would begin one step late.
+  const double t = data_->time + 0.5 * model_->opt.timestep;
   for (const ActiveDisturbance& a : disturbances_) {
     const Disturbance& d = a.spec;
     if (t < d.start || t >= d.start + d.duration) continue;

@@ -131,8 +131,9 @@ def test_scheduled_disturbance_acts_exactly_in_its_window(tmp_path):
                     extra_args={"hal": ["--disturbances", str(scenario)]})
     assert run.returncode == 0, run.stderr[-3000:]
     pushed = [t.utime for t in Log(run.log_path).channel("SIM_TRUTH") if t.disturbance_force[0] != 0]
-    # SIM_TRUTH at utime t reports the wrench acting on the step that ends at t.
-    assert pushed == list(range(2001000, 2501000, 1000))
+    # SIM_TRUTH at utime t reports the wrench acting on the step that starts at t: the 500 steps
+    # starting at 2.000 .. 2.499 s.
+    assert pushed == list(range(2000000, 2500000, 1000))
 
 
 def test_lcm_disturbance_acts_and_an_unknown_body_is_refused_without_a_crash(tmp_path):

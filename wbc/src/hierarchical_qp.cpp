@@ -149,6 +149,8 @@ bool HierarchicalQp::solve_level_qp(std::size_t k, bool with_slack, const Eigen:
   lq.initialized = true;
   Eigen::VectorXd sol(nv);
   lq.qp->getPrimalSolution(sol.data());
+  // The reliable options are slow: back to the fast ones (a cold start) on the next call.
+  if (rep.used_reliable_options) lq.nv = -1;
   z = sol.head(r);
   w = with_slack ? Eigen::VectorXd(sol.tail(m_in)) : Eigen::VectorXd::Zero(m_in);
   return true;

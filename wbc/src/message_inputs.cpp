@@ -59,6 +59,7 @@ Eigen::Isometry3d relative_site_pose(const model::RobotModel& rm, const char* fr
 }
 
 bool copy_proxy(const qm::proxy_state_t& p, WbcInputs& in) {
+  if (p.status == qm::proxy_state_t::STATUS_INVALID) return false;  // nothing valid to track yet
   bool finite = true;
   for (int i = 0; i < admittance::kNumCoordinates; ++i) {
     in.p[i] = p.p[i];

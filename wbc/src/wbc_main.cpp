@@ -96,7 +96,12 @@ class WbcProcess {
     for (double x : m->ee_target_position) finite = finite && std::isfinite(x);
     for (double x : m->ee_target_orientation_wxyz) finite = finite && std::isfinite(x);
     for (int i = 0; i < 3; ++i) finite = finite && std::isfinite(m->base_target_position[i]) && std::isfinite(m->base_target_rpy[i]);
-    if (!finite) return;
+    double qn = 0;
+    for (double x : m->ee_target_orientation_wxyz) qn += x * x;
+    if (!finite || !(qn > 0.25)) {  // the same test as qm_admittance: both modes refuse the same commands
+      std::fprintf(stderr, "qm_wbc: ignored an OPERATOR_CMD with non-finite or invalid targets\n");
+      return;
+    }
     inputs_.ee_target.position = Eigen::Vector3d(m->ee_target_position[0], m->ee_target_position[1], m->ee_target_position[2]);
     inputs_.ee_target.orientation = Eigen::Quaterniond(m->ee_target_orientation_wxyz[0], m->ee_target_orientation_wxyz[1],
                                                        m->ee_target_orientation_wxyz[2], m->ee_target_orientation_wxyz[3]).normalized();

@@ -130,6 +130,30 @@ TEST_P(WbcProperties, AtRandomStatesTheSolutionIsPhysicalAndTheHierarchyStrict) 
 INSTANTIATE_TEST_SUITE_P(BothModes, WbcProperties, ::testing::Values(Mode::kOurs, Mode::kCi),
                          [](const auto& info) { return std::string(mode_name(info.param)); });
 
+TEST(WholeBodyController, TracksTheProxyExactlyWhenNoLimitIsActive) {
+  // At rest at the nominal pose, with the proxy on the robot: level 2 (eq. 11) must hold exactly,
+  // so a sign or index error in the tracking task cannot pass.
+  RobotModel m(kSource + "/robots/scene.xml");
+  NominalPose pose = load_nominal_pose(Config::load(kSource + "/config/robot.toml"));
+  GeneralizedState s;
+  s.base_position = Eigen::Vector3d(pose.base_position[0], pose.base_position[1], pose.base_position[2]);
+  for (int i = 0; i < kNumJoints; ++i) s.q[i] = pose.joint_positions[i];
+  m.update(s);
+  WholeBodyController wbc(config(Mode::kOurs));
+  WbcInputs in;
+  for (int i = 0; i < admittance::kNumCoordinates; ++i) in.p[i] = m.admittance_position()[i];
+  in.p[0] += 0.0001;  // the proxy 0.1 mm ahead in x: 0.4 m/s^2, inside the mu = 0.1 cone
+  in.u_dot[8] = 0.3;  // and accelerating arm joint 3
+  WbcOutput out = wbc.compute(m, in);
+  ASSERT_TRUE(out.ok);
+  EXPECT_LT(wbc.hqp().reports()[1].active_inequalities, 1);
+  EXPECT_LT(wbc.hqp().reports()[2].equality_residual, 1e-8);
+  const model::VectorAdm yddot = m.admittance_jacobian() * out.vdot + m.admittance_bias();
+  const admittance::Gains& g = wbc.config().tracking[0];
+  EXPECT_NEAR(yddot[0], g.Ks / g.Ms * 0.0001, 1e-8);  // eq. 11 with u = ydot = 0
+  EXPECT_NEAR(yddot[8], 0.3, 1e-8);
+}
+
 TEST(WholeBodyController, ConfigRefusesBadValuesByName) {
   std::array<double, kNumJoints> effort;
   effort.fill(40);

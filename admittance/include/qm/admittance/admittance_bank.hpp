@@ -51,11 +51,14 @@ struct BankOutputs {
   Vector12 p{}, u{}, u_dot{}, tau{}, integral{};
   Vector12 lo{}, hi{};
   std::array<int8_t, kNumCoordinates> saturated{};
-  enum class Status : int8_t { kOk = 0, kHeld = 1, kReset = 2 } status = Status::kOk;
+  // kHeld: an input or a result was not finite, the last valid output is repeated; kInvalid:
+  // the same before any valid tick, so there is nothing to repeat (a consumer must not use it).
+  enum class Status : int8_t { kOk = 0, kHeld = 1, kReset = 2, kInvalid = 3 } status = Status::kOk;
 };
 
 struct BankState {
   bool initialized = false;
+  bool have_valid = false;  // at least one valid output exists
   std::array<State, kNumCoordinates> coordinate;
   BankOutputs last;  // repeated when an input is not finite
 };
@@ -67,8 +70,8 @@ void bounds(const AdmittanceConfig& c, double fz, Vector12& lo, Vector12& hi);
 void reset(BankState& s, const Vector12& q, const Vector12& qd);
 
 // One tick of all 12 coordinates: (state, inputs) -> (state, outputs). Initializes on the first
-// call. A non-finite input leaves the state untouched and repeats the last valid output with
-// status kHeld.
+// call. A non-finite input, or a finite one so extreme that the step overflows, leaves the state
+// untouched and repeats the last valid output with status kHeld (kInvalid before any).
 BankOutputs step(const AdmittanceConfig& c, BankState& s, const BankInputs& in);
 
 }  // namespace qm::admittance

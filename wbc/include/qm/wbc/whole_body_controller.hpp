@@ -64,14 +64,19 @@ struct WbcInputs {
   admittance::Vector12 q0{};                  // trunk reference (first 6 used)
   admittance::EndEffectorTarget ee_target;
   // swing feet: desired position, velocity, acceleration (world) for feet not in stance
-  std::array<Eigen::Vector3d, kNumFeet> swing_position{}, swing_velocity{}, swing_acceleration{};
+  std::array<Eigen::Vector3d, kNumFeet> swing_position = zeros(), swing_velocity = zeros(),
+                                        swing_acceleration = zeros();
+  // Eigen's default constructor leaves values uninitialized; {} would not zero them.
+  static std::array<Eigen::Vector3d, kNumFeet> zeros() {
+    return {Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()};
+  }
 };
 
 struct WbcOutput {
   bool ok = false;
   std::array<double, kNumJoints> tau{};     // joint torques (eq. 17)
   model::VectorNv vdot = model::VectorNv::Zero();
-  std::array<Eigen::Vector3d, kNumFeet> foot_force{};  // world [N], zero for swing feet
+  std::array<Eigen::Vector3d, kNumFeet> foot_force = WbcInputs::zeros();  // world [N], zero for swing feet
   model::Vector6 stance_wrench = model::Vector6::Zero();  // J_st,b^T F_st
   admittance::Vector12 tau_d{};             // cI: the impedance command used (ours: unused)
   double solve_time_us = 0;
