@@ -5,12 +5,16 @@ target_link_libraries(qm_sim PUBLIC qm_common mujoco::mujoco)
 
 qm_add_gtest(mujoco_sim_test SOURCES test/mujoco_sim_test.cpp test/disturbance_schedule_test.cpp LIBS qm_sim)
 
+# The simulator's LCM messages (SIM_TRUTH, DISTURBANCE), for the sim HAL and the virtual robot.
+add_library(qm_sim_messages src/sim_messages.cpp)
+target_link_libraries(qm_sim_messages PUBLIC qm_sim qm_lcmtypes)
+
 # The virtual CAN robot: this physics behind the buses of hal/CAN_PROTOCOL.md.
 add_library(qm_virtual_robot_lib src/virtual_robot.cpp)
 target_include_directories(qm_virtual_robot_lib PUBLIC include)
 target_link_libraries(qm_virtual_robot_lib PUBLIC qm_sim qm_can)
 add_executable(qm_virtual_robot src/virtual_robot_main.cpp)
-target_link_libraries(qm_virtual_robot PRIVATE qm_virtual_robot_lib qm_process CLI11::CLI11)
+target_link_libraries(qm_virtual_robot PRIVATE qm_virtual_robot_lib qm_sim_messages qm_process CLI11::CLI11)
 
 # qm_render: headless OSMesa pictures of logged poses (tools/experiments/render.py).
 pkg_check_modules(OSMESA IMPORTED_TARGET osmesa)

@@ -23,6 +23,7 @@
 #include "qm/hal/hal_config.hpp"
 #include "qm/hal/sim_backend.hpp"
 #include "qm/sim/disturbance_schedule.hpp"
+#include "qm/sim/sim_messages.hpp"
 
 namespace qm::hal {
 namespace {
@@ -62,34 +63,6 @@ void to_message(const RobotSample& s, int64_t seq, uint32_t clamped, HalState st
   }
   m.clamped_mask = int32_t(clamped);
   m.hal_state = int8_t(state);
-}
-
-void to_message(const sim::TruthSample& t, int64_t seq, qm::sim_truth_t& m) {
-  m.seq = seq;
-  m.utime = std::llround(t.time * 1e6);
-  for (int i = 0; i < 3; ++i) {
-    m.base_position[i] = t.base_position[i];
-    m.base_linear_velocity[i] = t.base_linear_velocity[i];
-    m.base_angular_velocity[i] = t.base_angular_velocity[i];
-    m.ee_position[i] = t.ee_position[i];
-    m.disturbance_force[i] = t.disturbance_force[i];
-    m.disturbance_torque[i] = t.disturbance_torque[i];
-  }
-  for (int i = 0; i < 4; ++i) {
-    m.base_orientation_wxyz[i] = t.base_orientation_wxyz[i];
-    m.ee_orientation_wxyz[i] = t.ee_orientation_wxyz[i];
-  }
-  for (int f = 0; f < kNumFeet; ++f) {
-    for (int i = 0; i < 3; ++i) {
-      m.foot_position[f][i] = t.foot_position[f][i];
-      m.foot_velocity[f][i] = t.foot_velocity[f][i];
-      m.foot_force[f][i] = t.foot_force[f][i];
-    }
-    m.foot_contact[f] = t.foot_contact[f] ? 1 : 0;
-  }
-  for (int i = 0; i < kNumJoints; ++i) m.joint_torque[i] = t.joint_torque[i];
-  for (std::size_t i = 0; i < t.qpos.size() && i < 25; ++i) m.qpos[i] = t.qpos[i];
-  for (std::size_t i = 0; i < t.qvel.size() && i < 24; ++i) m.qvel[i] = t.qvel[i];
 }
 
 class HalProcess {
@@ -196,7 +169,7 @@ class HalProcess {
     lcm_.publish(channel::kRobotState, &state_msg_);
     if (SimulationAccess* s = backend_->simulation()) {
       s->read_truth(truth_);
-      to_message(truth_, seq, truth_msg_);
+      sim::to_message(truth_, seq, truth_msg_);
       lcm_.publish(channel::kSimTruth, &truth_msg_);
     }
   }
@@ -270,17 +243,7 @@ class HalProcess {
   }
 
   void on_disturbance(const lcm::ReceiveBuffer*, const std::string&, const qm::disturbance_t* m) {
-    sim::Disturbance d;
-    d.id = m->id;
-    d.body = m->body;
-    d.site = m->site;
-    for (int i = 0; i < 3; ++i) {
-      d.force[i] = m->force[i];
-      d.torque[i] = m->torque[i];
-    }
-    d.body_frame = m->frame == qm::disturbance_t::FRAME_BODY;
-    d.start = m->start_time;
-    d.duration = m->duration;
+    const sim::Disturbance d = sim::from_message(*m);
     try {
       backend_->simulation()->add_disturbance(d);
       heartbeat_.increment_counter(c_dist_ok_);
