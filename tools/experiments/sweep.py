@@ -114,8 +114,8 @@ def main(argv=None):
                         k, total, body, f, mu, mode, outcome_cell(m), r["wall_s"]), flush=True)
     (out / "sweep.json").write_text(json.dumps(rows, indent=1, default=str) + "\n")
     md = ("Sweep: push along x for 2 s from t = 3 s; friction = floor = controllers' mu. Cells: peak deviation "
-          "while pushed; fell / foot slip / overshoot after release (%% of peak) / exits from the ±2 %% band / "
-          "2 %% settling time after release.\n" + table(points, forces, frictions, modes))
+          "while pushed; fell / foot slip / overshoot after release (% of peak) / exits from the ±2 % band / "
+          "2 % settling time after release.\n" + table(points, forces, frictions, modes))
     md += "\n%d runs in %.0f s wall.\n" % (total, time.monotonic() - t_start)
     (out / "sweep.md").write_text(md)
     print(md)
