@@ -19,9 +19,7 @@ int main(int argc, char** argv) {
   auto config = admittance::load_admittance_config(Config::load(source + "/config/admittance.toml"));
   NominalPose pose = load_nominal_pose(Config::load(source + "/config/robot.toml"));
   model::RobotModel m(source + "/robots/scene.xml");
-  model::GeneralizedState s;
-  s.base_position = Eigen::Vector3d(pose.base_position[0], pose.base_position[1], pose.base_position[2]);
-  for (int i = 0; i < kNumJoints; ++i) s.q[i] = pose.joint_positions[i];
+  model::GeneralizedState s = model::standing_state(pose);
   m.update(s);
   admittance::EndEffectorTarget target;
   target.position = m.ee_position();

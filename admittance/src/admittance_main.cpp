@@ -29,20 +29,11 @@ namespace {
 using model::GeneralizedState;
 using model::RobotModel;
 
-GeneralizedState nominal_state(const NominalPose& p) {
-  GeneralizedState s;
-  s.base_position = Eigen::Vector3d(p.base_position[0], p.base_position[1], p.base_position[2]);
-  s.base_orientation = Eigen::Quaterniond(p.base_orientation_wxyz[0], p.base_orientation_wxyz[1],
-                                          p.base_orientation_wxyz[2], p.base_orientation_wxyz[3]);
-  for (int i = 0; i < kNumJoints; ++i) s.q[i] = p.joint_positions[i];
-  return s;
-}
-
 class AdmittanceProcess {
  public:
   AdmittanceProcess(const AdmittanceConfig& config, const NominalPose& nominal, const std::string& model_path,
                     lcm::LCM& lcm, const std::string& name)
-      : config_(config), model_(model_path), lcm_(lcm), heartbeat_(lcm, name), nominal_(nominal_state(nominal)) {
+      : config_(config), model_(model_path), lcm_(lcm), heartbeat_(lcm, name), nominal_(model::standing_state(nominal)) {
     c_held_ = heartbeat_.add_counter("held_ticks");
     c_saturated_ = heartbeat_.add_counter("saturated_ticks");
     c_resets_ = heartbeat_.add_counter("resets");

@@ -14,13 +14,7 @@ using model::RobotModel;
 const std::string kSource = QM_SOURCE_DIR;
 
 GeneralizedState nominal() {
-  NominalPose p = load_nominal_pose(Config::load(kSource + "/config/robot.toml"));
-  GeneralizedState s;
-  s.base_position = Eigen::Vector3d(p.base_position[0], p.base_position[1], p.base_position[2]);
-  s.base_orientation = Eigen::Quaterniond(p.base_orientation_wxyz[0], p.base_orientation_wxyz[1],
-                                          p.base_orientation_wxyz[2], p.base_orientation_wxyz[3]);
-  for (int i = 0; i < kNumJoints; ++i) s.q[i] = p.joint_positions[i];
-  return s;
+  return model::standing_state(load_nominal_pose(Config::load(kSource + "/config/robot.toml")));
 }
 
 EndEffectorTarget target_at(const RobotModel& m) {

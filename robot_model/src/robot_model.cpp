@@ -8,6 +8,15 @@
 
 namespace qm::model {
 
+GeneralizedState standing_state(const NominalPose& p) {
+  GeneralizedState s;
+  s.base_position = Eigen::Vector3d(p.base_position[0], p.base_position[1], p.base_position[2]);
+  s.base_orientation = Eigen::Quaterniond(p.base_orientation_wxyz[0], p.base_orientation_wxyz[1],
+                                          p.base_orientation_wxyz[2], p.base_orientation_wxyz[3]);
+  for (int i = 0; i < kNumJoints; ++i) s.q[i] = p.joint_positions[i];
+  return s;
+}
+
 namespace {
 
 int require_id(const mjModel* m, int type, const std::string& name, const char* what,

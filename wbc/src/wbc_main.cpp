@@ -41,12 +41,7 @@ class WbcProcess {
     c_damp_ = heartbeat_.add_counter("damping_requests");
     c_bad_ = heartbeat_.add_counter("non_finite_inputs");
     ft_in_ee_ = relative_site_pose(model_, "wrist_ft", "end_effector");
-    GeneralizedState s;
-    s.base_position = Eigen::Vector3d(nominal.base_position[0], nominal.base_position[1], nominal.base_position[2]);
-    s.base_orientation = Eigen::Quaterniond(nominal.base_orientation_wxyz[0], nominal.base_orientation_wxyz[1],
-                                            nominal.base_orientation_wxyz[2], nominal.base_orientation_wxyz[3]);
-    for (int i = 0; i < kNumJoints; ++i) s.q[i] = nominal.joint_positions[i];
-    model_.update_kinematics(s);
+    model_.update_kinematics(model::standing_state(nominal));
     inputs_.ee_target.position = model_.ee_position();
     inputs_.ee_target.orientation = Eigen::Quaterniond(model_.ee_rotation());
     for (int i = 0; i < 6; ++i) inputs_.q0[i] = model_.admittance_position()[i];

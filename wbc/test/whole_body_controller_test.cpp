@@ -134,10 +134,7 @@ TEST(WholeBodyController, TracksTheProxyExactlyWhenNoLimitIsActive) {
   // At rest at the nominal pose, with the proxy on the robot: level 2 (eq. 11) must hold exactly,
   // so a sign or index error in the tracking task cannot pass.
   RobotModel m(kSource + "/robots/scene.xml");
-  NominalPose pose = load_nominal_pose(Config::load(kSource + "/config/robot.toml"));
-  GeneralizedState s;
-  s.base_position = Eigen::Vector3d(pose.base_position[0], pose.base_position[1], pose.base_position[2]);
-  for (int i = 0; i < kNumJoints; ++i) s.q[i] = pose.joint_positions[i];
+  GeneralizedState s = model::standing_state(load_nominal_pose(Config::load(kSource + "/config/robot.toml")));
   m.update(s);
   WholeBodyController wbc(config(Mode::kOurs));
   WbcInputs in;

@@ -65,6 +65,7 @@
 #include <Eigen/Geometry>
 
 #include "qm/common/joint_order.hpp"
+#include "qm/common/robot_config.hpp"
 
 struct mjModel_;
 struct mjData_;
@@ -103,6 +104,9 @@ struct GeneralizedState {
 
   VectorNv velocity() const;  // v in the order of the header comment
 };
+
+// The nominal standing configuration of config/robot.toml, at rest.
+GeneralizedState standing_state(const NominalPose& pose);
 
 class RobotModel {
  public:
