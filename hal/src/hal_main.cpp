@@ -135,7 +135,12 @@ class HalProcess {
       heartbeat_.record_loop_time_us((work_end - work_start) * 1e-3);
       if (config_.mode == LoopMode::kRealtime) {
         deadline += period_ns;
-        if (work_end > deadline) heartbeat_.add_overrun();
+        if (work_end > deadline) {
+          heartbeat_.add_overrun();
+          // Late by more than a whole period (a stall): skip the missed ticks rather than run
+          // them back to back, which would age the command by ticks nobody could answer.
+          if (work_end > deadline + period_ns) deadline = work_end + period_ns;
+        }
       }
       heartbeat_.maybe_publish();
       if (duration_ticks_ >= 0 && seq_ >= duration_ticks_) break;
