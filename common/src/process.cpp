@@ -90,8 +90,10 @@ int HeartbeatPublisher::add_counter(const std::string& name) {
   return msg_.num_counters - 1;
 }
 
+bool HeartbeatPublisher::due() const { return monotonic_ns() - last_publish_ns_ >= period_ns_; }
+
 void HeartbeatPublisher::maybe_publish() {
-  if (monotonic_ns() - last_publish_ns_ >= period_ns_) publish_now();
+  if (due()) publish_now();
 }
 
 void HeartbeatPublisher::publish_now() {

@@ -125,7 +125,6 @@ class HalProcess {
           report(fault_, qm::heartbeat_t::STATE_DEGRADED);
         }
       }
-      update_backend_counters();
       clamped_ = w.clamped_mask;
       if (clamped_) heartbeat_.increment_counter(c_clamped_);
       ++seq_;
@@ -142,6 +141,8 @@ class HalProcess {
           if (work_end > deadline + period_ns) deadline = work_end + period_ns;
         }
       }
+      // The backend's counters (named, built on each call) only travel in heartbeats.
+      if (heartbeat_.due()) update_backend_counters();
       heartbeat_.maybe_publish();
       if (duration_ticks_ >= 0 && seq_ >= duration_ticks_) break;
     }

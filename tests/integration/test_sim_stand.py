@@ -2,6 +2,7 @@
 from the log the supervisor recorded."""
 
 import os
+import re
 import signal
 import tomllib
 
@@ -78,9 +79,19 @@ def test_realtime_loop_stands_and_reports_its_timing(tmp_path):
     assert max(abs(t.base_position[2] - z0) for t in truth) < 0.02
     hal = log.heartbeats("hal")[-1]
     assert hal.ticks == 2000
-    # Realtime counts late ticks instead of waiting; the figures are reported, not asserted.
-    assert hal.overruns >= 0 and hal.latency_p50_us >= 0
-    assert "overruns" in run.stderr and "latency" in run.stderr
+    # Realtime counts late ticks instead of waiting; their number is reported, not asserted. What
+    # must hold: the controller answered every state once, and the HAL measured those answers.
+    cmd_seqs = [c.seq for c in log.channel("JOINT_CMD")]
+    assert len(cmd_seqs) == len(set(cmd_seqs))
+    assert set(range(0, 2000)) <= set(cmd_seqs)
+    # The heartbeat's latency window can be empty in the final one; the run-wide figure the HAL
+    # prints at exit counts every answer that came in time for its tick.
+
+    measured = re.search(r"state-to-command latency \[us\] p50 ([0-9.]+) .*\(n=(\d+)\)", run.stderr)
+    assert measured, run.stderr[-2000:]
+    assert float(measured.group(1)) > 0 and int(measured.group(2)) > 1000
+    assert max(h.latency_p50_us for h in log.heartbeats("hal")) > 0
+    assert "overruns" in run.stderr
 
 
 def test_stale_commands_put_the_hal_in_damping(tmp_path):

@@ -205,7 +205,7 @@ class WbcProcess {
           damping_requested_ = true;
           heartbeat_.increment_counter(c_damp_);
           std::fprintf(stderr, "qm_wbc: %d QP failures in a row: asking the HAL for damping\n", consecutive_failures_);
-          heartbeat_.set_state(qm::heartbeat_t::STATE_DEGRADED, why + "; damping requested");
+          heartbeat_.set_state(qm::heartbeat_t::STATE_DEGRADED, "QP failed repeatedly: damping requested");
         }
       } else {
         // The last valid torques, with damping so that a stale feed-forward cannot run away.
@@ -216,7 +216,8 @@ class WbcProcess {
           cmd_.kd[i] = config_.fallback_kd[i];
         }
         if (heartbeat_.counter(c_fail_) <= 20) std::fprintf(stderr, "qm_wbc: %s\n", why.c_str());
-        heartbeat_.set_state(qm::heartbeat_t::STATE_DEGRADED, why);
+        // A fixed text: a status that changed every failing tick would publish a heartbeat per tick.
+        heartbeat_.set_state(qm::heartbeat_t::STATE_DEGRADED, "QP failing: last valid torques with damping");
       }
     }
     lcm_.publish(channel::kJointCommand, &cmd_);

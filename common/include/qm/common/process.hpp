@@ -58,6 +58,9 @@ class HeartbeatPublisher {
   // every wait loop, so a process blocked on its inputs still shows it is alive.
   void maybe_publish();
   void publish_now();
+  // True when the next maybe_publish() will publish: refresh counters that are costly to gather
+  // only then, not on every tick.
+  bool due() const;
 
  private:
   lcm::LCM& lcm_;
