@@ -4,8 +4,13 @@
   <include file="aliengo_kinova.xml"/>
 
   <!-- 1 kHz physics, the control rate. Semi-implicit Euler is enough: the joint damping is
-       small and the controllers run at the same rate. Pyramidal friction cones. -->
-  <option timestep="0.001" integrator="Euler" cone="pyramidal" gravity="0 0 -9.81"/>
+       small and the controllers run at the same rate.
+       Elliptic friction cones with impratio 100: MuJoCo's soft contacts let a foot creep under a
+       steady tangential force well inside the cone. With pyramidal cones a standing robot's feet
+       crept 67-90 mm during a 50 N push at |f_x| / f_z = 0.25 on a mu = 1 floor (noslip
+       iterations did not help); with these settings the same run creeps under 1 mm (measured
+       with `./qm experiment ee_push`). -->
+  <option timestep="0.001" integrator="Euler" cone="elliptic" impratio="100" gravity="0 0 -9.81"/>
 
   <visual>
     <headlight ambient="0.4 0.4 0.4" diffuse="0.6 0.6 0.6" specular="0 0 0"/>
