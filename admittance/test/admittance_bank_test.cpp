@@ -41,11 +41,11 @@ TEST(AdmittanceBank, BadConfigurationIsRefusedNamingTheValue) {
   EXPECT_EQ(refusal("trunk_z = [-400.0, 400.0]", "trunk_z = [900.0, 800.0]"),
             "admittance.toml: bounds.trunk_z: lower bound above upper bound");
   EXPECT_EQ(refusal("period = 0.001", "period = 0.0"), "admittance.toml: admittance.period: must be positive");
-  EXPECT_EQ(refusal("Mo = [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]\nDo = [200.0",
-                    "Mo = [10.0, -1.0, 10.0, 10.0, 10.0, 10.0]\nDo = [200.0"),
+  EXPECT_EQ(refusal("Mo = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]\nDo = [41.0",
+                    "Mo = [1.0, -1.0, 1.0, 1.0, 1.0, 1.0]\nDo = [41.0"),
             "admittance.toml: gains.arm.Mo: must not be negative, got -1.000000");
-  EXPECT_EQ(refusal("Ks = [20000.0, 20000.0, 20000.0, 20000.0, 20000.0, 20000.0]\nDs = [10.0",
-                    "Ks = [20000.0, 20000.0, 20000.0, 20000.0, -5.0, 20000.0]\nDs = [10.0"),
+  EXPECT_EQ(refusal("Ks = [370.8, 1296.0, 760.0, 102.0, 35.88, 2.32]\nDs = [0.1854",
+                    "Ks = [370.8, 1296.0, 760.0, 102.0, -5.0, 2.32]\nDs = [0.1854"),
             "admittance.toml: gains.arm.Ks: must not be negative, got -5.000000");
   EXPECT_EQ(refusal("arm_torque_limit = [20.0,", "arm_torque_limit = [-20.0,"),
             "admittance.toml: bounds.arm_torque_limit: limits must not be negative");
