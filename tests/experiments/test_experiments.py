@@ -16,15 +16,15 @@ BUILD = Path(os.environ.get("QM_BUILD_DIR", SOURCE / "build"))
 TOOL = SOURCE / "tools" / "experiments" / "experiment.py"
 PORTS = {"ee_push": 7880, "trunk_push_stance": 7884}  # +1 per mode
 
-# What fails for ours, measured (docs/experiments.md, "Findings"): with the paper's friction
-# coefficient mu = 0.1 in the controllers, the stance can resist at most mu * m g = 0.1 * 27.4 kg
-# * 9.81 = 26.9 N horizontally; the 50 N push (on the trunk directly, or on the end-effector
-# through an arm that does not saturate in this pose) exceeds it by 23 N for 2 s, the trunk is
-# pushed over its feet and the robot falls in both modes. The assertions below are the
-# contract; this marker only keeps CI green while the lead decides, and fails (strict) as soon as
-# ours passes.
-FINDING = ("ours falls in both paper scenarios: 50 N exceeds the stance's friction budget "
-           "mu*m*g = 26.9 N at mu = 0.1 (docs/experiments.md, Findings)")
+# What fails for ours, measured (docs/experiments.md, "Findings"): in trunk_push_stance the push
+# is not saturating at the scenario's mu = 0.3 (the paper's 0.1 cannot be stood at all, finding
+# 1), the trunk's stiff tracking holds it within ~0.65 mm, and the +-2 % band is then ~13 um
+# wide: ours rings through it (overshoot ~13 % of the peak, 4 band exits; cI 7 %, 1 exit). The
+# assertions below are the contract; this marker keeps CI green while that is open, and fails
+# (strict) as soon as ours passes there.
+FINDING = ("trunk_push_stance: unsaturated at mu = 0.3, sub-millimetre response, ours rings "
+           "through a ~13 um band (docs/experiments.md, Findings)")
+EXPECTED_TO_FAIL = {"trunk_push_stance"}
 
 
 @pytest.fixture(scope="module", params=sorted(PORTS))
@@ -51,7 +51,7 @@ def test_both_modes_run_and_are_reported(experiment):
                     "max_foot_slip_m", "fell", "max_ground_fx_over_fz", "arm_joints"):
             assert key in m, "%s: %s has no %s" % (name, mode, key)
         assert len(m["arm_joints"]) == 6
-        assert m["peak_deviation_m"] > 0.001, "the push moved the robot"
+        assert m["peak_deviation_m"] > 10 * max(m["pre_push_offset_m"] or 0.0, 1e-5), "the push moved the robot"
     assert result["metrics"]["ours"]["max_proxy_separation_arm_rad"] is not None
     table = (out / "table.md").read_text()
     assert "| metric | ours | cI |" in table and "Acceptance" in table
@@ -63,9 +63,10 @@ def test_both_modes_run_and_are_reported(experiment):
                 assert (out / ("render_%s_%s.png" % (mode, moment))).stat().st_size > 10000
 
 
-@pytest.mark.xfail(strict=True, reason=FINDING)
-def test_ours_meets_the_acceptance(experiment):
+def test_ours_meets_the_acceptance(experiment, request):
     name, out, r = experiment
+    if name in EXPECTED_TO_FAIL:
+        request.applymarker(pytest.mark.xfail(strict=True, reason=FINDING))
     assert r.returncode == 0, r.stderr[-4000:]
     acc = json.loads((out / "metrics.json").read_text())["acceptance_ours"]
     failed = ["%s = %s (bound %s)" % (k, v["value"], v["bound"]) for k, v in acc.items() if not v["pass"]]

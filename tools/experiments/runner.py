@@ -68,6 +68,30 @@ def _config_with_mu(src, dst, section, mu):
     return Path(dst)
 
 
+def _robot_config_with_arm(arm, run_dir):
+    """Copies of config/robot.toml and config/hal_sim.toml whose nominal arm joints are `arm`
+    (the scenario's start pose and the controllers' target); paths made absolute."""
+    arm = [float(a) for a in arm]
+    if len(arm) != 6:
+        raise SystemExit("[target] arm_joint_positions needs 6 angles, got %d" % len(arm))
+    src = SOURCE / "config" / "robot.toml"
+    text = src.read_text()
+    start = text.index("joint_positions = [")
+    end = text.index("]", start) + 1
+    legs = tomllib.loads(text)["nominal"]["joint_positions"][:12]
+    joints = ", ".join(repr(v) for v in legs + arm)
+    text = text[:start] + "joint_positions = [%s]  # arm: the scenario's [target]" % joints + text[end:]
+    robot = Path(run_dir) / "robot.toml"
+    robot.write_text(text)
+    hal = (SOURCE / "config" / "hal_sim.toml").read_text()
+    hal = re.sub(r'(?m)^scene\s*=.*$', 'scene = "%s"' % (SOURCE / "robots" / "scene.xml"), hal)
+    hal = re.sub(r'(?m)^robot_config\s*=.*$', 'robot_config = "%s"' % robot, hal)
+    hal_path = Path(run_dir) / "hal_sim.toml"
+    hal_path.write_text(hal)
+    return {"${QM_SOURCE_DIR}/config/robot.toml": str(robot),
+            "${QM_SOURCE_DIR}/config/hal_sim.toml": str(hal_path)}
+
+
 def derive_run_launch(scn, mode, run_dir, observer=True):
     """The shipped sim_wbc_<mode>_lockstep launch with the scenario's settings: the HAL gets
     --duration, --friction, --disturbances and --stats; the controllers get configs whose mu is
@@ -89,9 +113,17 @@ def derive_run_launch(scn, mode, run_dir, observer=True):
         shipped = tomllib.loads((SOURCE / "config" / cfg).read_text())[section]["mu"]
         if abs(shipped - mu) > 1e-12:
             subst["${QM_SOURCE_DIR}/config/" + cfg] = str(_config_with_mu(SOURCE / "config" / cfg, run_dir / cfg, section, mu))
+    arm = scn.get("target", {}).get("arm_joint_positions")
+    if arm is not None:
+        subst.update(_robot_config_with_arm(arm, run_dir))
     dist = write_disturbances(scn, run_dir / "disturbances.toml")
+    state = s.get("state", "estimator")
+    if state not in ("estimator", "truth"):
+        raise SystemExit("[scenario] state must be \"estimator\" or \"truth\", not %r" % state)
     for p in launch["process"]:
         p["args"] = [subst.get(a, a) for a in p.get("args", [])]
+        if p["name"] == "estimator" and state == "truth":
+            p["args"].append("--truth")
         if p["name"] == "hal":
             p["args"] += ["--duration", repr(float(s["duration"])), "--friction", repr(float(s["floor_friction"])),
                           "--disturbances", str(dist), "--stats", str(run_dir / "hal_stats.json")]
