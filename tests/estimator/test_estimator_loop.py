@@ -70,9 +70,14 @@ def check_answers_every_state(log, ticks):
     answered = [e.seq for e in log.channel("BASE_STATE")]
     assert len(answered) == len(set(answered)), "a state was answered twice"
     assert set(answered) <= states
-    # The answer to the very last state may come after the run stopped; every other one is there
-    # unless the estimator reports it lost.
+    # The answers to the last states may come after the run stopped (the HAL ends the run when
+    # its last tick is sent; a descheduled estimator is then a few states behind): a tail after
+    # the last answer, up to 50 ms long, is not a loss. Every other state is answered unless the
+    # estimator reports it lost.
     missing = sorted(set(range(ticks)) - set(answered))
+    tail = [k for k in missing if k > max(answered)]
+    assert len(tail) <= 50, "the estimator stopped %d states behind the HAL" % len(tail)
+    missing = [k for k in missing if k <= max(answered)]
     missed = counter(log.heartbeats("estimator")[-1], "missed_states")
     assert len(missing) <= missed, "%d ROBOT_STATE seqs without BASE_STATE (estimator missed %d), first %s" % (
         len(missing), missed, missing[:10])
