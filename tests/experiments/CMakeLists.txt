@@ -1,2 +1,4 @@
 # The paper's experiments (issue 6) through the real command: both scenarios, both modes.
 qm_add_pytest(experiments ${CMAKE_CURRENT_SOURCE_DIR}/test_experiments.py RUN_SERIAL TIMEOUT 900)
+# How a scenario becomes a launch file (no processes run).
+qm_add_pytest(experiment_runner ${CMAKE_CURRENT_SOURCE_DIR}/test_runner.py TIMEOUT 120)

@@ -1,0 +1,92 @@
+"""tools/experiments/runner.py: how a scenario becomes a launch file, without running it. The
+derived launch and config copies are read back and checked against the scenario."""
+
+import copy
+import os
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+SOURCE = Path(os.environ.get("QM_SOURCE_DIR", Path(__file__).resolve().parents[2]))
+BUILD = Path(os.environ.get("QM_BUILD_DIR", SOURCE / "build"))
+sys.path.insert(0, str(SOURCE / "tools" / "experiments"))
+import runner  # noqa: E402
+
+runner.setup_paths(BUILD)
+
+
+@pytest.fixture
+def scenario():
+    return copy.deepcopy(runner.load_scenario("ee_push")[1])
+
+
+def derive(scn, mode, tmp_path):
+    launch = runner.derive_run_launch(scn, mode, tmp_path)
+    return tomllib.loads(Path(launch).read_text())
+
+
+def args_of(launch, name):
+    return [p for p in launch["process"] if p["name"] == name][0]["args"]
+
+
+def test_truth_state_gives_the_estimator_truth(scenario, tmp_path):
+    scenario["scenario"]["state"] = "truth"
+    assert "--truth" in args_of(derive(scenario, "ours", tmp_path), "estimator")
+    scenario["scenario"]["state"] = "estimator"
+    assert "--truth" not in args_of(derive(scenario, "ours", tmp_path), "estimator")
+
+
+def test_unknown_state_is_refused_by_name(scenario, tmp_path):
+    scenario["scenario"]["state"] = "oracle"
+    with pytest.raises(SystemExit, match="oracle"):
+        derive(scenario, "ours", tmp_path)
+
+
+def test_controller_mu_reaches_both_controllers_and_the_hal_gets_the_floor(scenario, tmp_path):
+    scenario["scenario"]["controller_mu"] = 0.45
+    scenario["scenario"]["floor_friction"] = 0.7
+    launch = derive(scenario, "ci", tmp_path)
+    wbc = args_of(launch, "wbc")
+    wbc_cfg = Path(wbc[wbc.index("--config") + 1])
+    adm_cfg = Path(wbc[wbc.index("--admittance") + 1])
+    assert tomllib.loads(wbc_cfg.read_text())["wbc"]["mu"] == 0.45
+    assert tomllib.loads(adm_cfg.read_text())["admittance"]["mu"] == 0.45
+    hal = args_of(launch, "hal")
+    assert float(hal[hal.index("--friction") + 1]) == 0.7
+    # cI keeps the observer, so the commanded force of eq. (4) is in its log.
+    assert "admittance" in [p["name"] for p in launch["process"]]
+
+
+def test_arm_start_pose_reaches_the_hal_and_the_controllers(scenario, tmp_path):
+    arm = [3.9, 2.8, 1.1, 4.1, 1.5, 1.3]
+    scenario["target"]["arm_joint_positions"] = arm
+    launch = derive(scenario, "ours", tmp_path)
+    for name in ("admittance", "wbc"):
+        a = args_of(launch, name)
+        robot = tomllib.loads(Path(a[a.index("--robot") + 1]).read_text())
+        assert robot["nominal"]["joint_positions"][12:] == arm
+        shipped = tomllib.loads((SOURCE / "config" / "robot.toml").read_text())["nominal"]
+        assert robot["nominal"]["joint_positions"][:12] == shipped["joint_positions"][:12]
+        assert robot["nominal"]["base_position"] == shipped["base_position"]
+    hal = args_of(launch, "hal")
+    hal_cfg = tomllib.loads(Path(hal[hal.index("--config") + 1]).read_text())
+    assert Path(hal_cfg["sim"]["scene"]).is_file(), "the copy's scene path still resolves"
+    assert tomllib.loads(Path(hal_cfg["sim"]["robot_config"]).read_text())["nominal"]["joint_positions"][12:] == arm
+
+
+def test_arm_start_pose_needs_six_angles(scenario, tmp_path):
+    scenario["target"]["arm_joint_positions"] = [1.0, 2.0]
+    with pytest.raises(SystemExit, match="6 angles"):
+        derive(scenario, "ours", tmp_path)
+
+
+def test_without_overrides_the_shipped_configs_are_used(scenario, tmp_path):
+    shipped_mu = tomllib.loads((SOURCE / "config" / "wbc.toml").read_text())["wbc"]["mu"]
+    scenario["scenario"]["controller_mu"] = shipped_mu
+    scenario["target"].pop("arm_joint_positions", None)
+    wbc = args_of(derive(scenario, "ours", tmp_path), "wbc")
+    # The supervisor expands ${QM_SOURCE_DIR}; untouched arguments keep it.
+    assert wbc[wbc.index("--robot") + 1] == "${QM_SOURCE_DIR}/config/robot.toml"
+    assert wbc[wbc.index("--config") + 1] == "${QM_SOURCE_DIR}/config/wbc.toml"
