@@ -1,7 +1,8 @@
-"""The paper's two experiments (config/scenarios/ee_push.toml, trunk_push_stance.toml) run by the
-real experiment command (tools/experiments/experiment.py, what `./qm experiment <name>` calls),
-for both modes, in lockstep under the supervisor. Asserts that each run is reported completely
-and, for mode ours, issue 6's acceptance; cI is reported, never judged."""
+"""The paper's experiments (config/scenarios/ee_push, trunk_push_stance and
+trunk_push_stance_short) run by the real experiment command (tools/experiments/experiment.py,
+what `./qm experiment <name>` calls), for both modes, in lockstep under the supervisor. Asserts
+that each run is reported completely and, for mode ours, issue 6's acceptance; cI is reported,
+never judged."""
 
 import json
 import os
@@ -14,17 +15,21 @@ import pytest
 SOURCE = Path(os.environ.get("QM_SOURCE_DIR", Path(__file__).resolve().parents[2]))
 BUILD = Path(os.environ.get("QM_BUILD_DIR", SOURCE / "build"))
 TOOL = SOURCE / "tools" / "experiments" / "experiment.py"
-PORTS = {"ee_push": 7880, "trunk_push_stance": 7884}  # +1 per mode
+PORTS = {"ee_push": 7880, "trunk_push_stance": 7884, "trunk_push_stance_short": 7886}  # +1 per mode
 
-# What fails for ours, measured (docs/experiments.md, "Findings"): in trunk_push_stance the push
-# is not saturating at the scenario's mu = 0.3 (the paper's 0.1 cannot be stood at all, finding
-# 1), the trunk's stiff tracking holds it within ~0.65 mm, and the +-2 % band is then ~13 um
-# wide: ours rings through it (overshoot ~13 % of the peak, 4 band exits; cI 7 %, 1 exit). The
-# assertions below are the contract; this marker keeps CI green while that is open, and fails
-# (strict) as soon as ours passes there.
-FINDING = ("trunk_push_stance: unsaturated at mu = 0.3, sub-millimetre response, ours rings "
-           "through a ~13 um band (docs/experiments.md, Findings)")
-EXPECTED_TO_FAIL = {"trunk_push_stance"}
+# What fails for ours, measured (docs/experiments.md, "Findings"). The assertions below are the
+# contract; these markers keep CI green while it is open, and fail (strict) as soon as ours
+# passes there.
+EXPECTED_TO_FAIL = {
+    # Unsaturated at mu = 0.3 (the paper's 0.1 cannot be stood for 2 s, finding 1): the trunk's
+    # stiff tracking holds it within ~0.65 mm and the +-2 % band is ~13 um wide; ours rings
+    # through it (overshoot ~13 % of the peak, 4 band exits; cI 7 %, 1 exit).
+    "trunk_push_stance": "sub-millimetre unsaturated response, ours rings through a ~13 um band (finding 4)",
+    # The paper's mu = 0.1 with a 0.25 s push: ours stands and returns without overshoot (cI
+    # falls), but the paper's overdamped trunk proxy (Do 700, Ko 500: slow pole 0.71 1/s) takes
+    # 6.7 s to settle into the 2 % band, not 3 s.
+    "trunk_push_stance_short": "ours returns monotonically but settles in 6.7 s > 3 s (finding 4)",
+}
 
 
 @pytest.fixture(scope="module", params=sorted(PORTS))
@@ -66,7 +71,7 @@ def test_both_modes_run_and_are_reported(experiment):
 def test_ours_meets_the_acceptance(experiment, request):
     name, out, r = experiment
     if name in EXPECTED_TO_FAIL:
-        request.applymarker(pytest.mark.xfail(strict=True, reason=FINDING))
+        request.applymarker(pytest.mark.xfail(strict=True, reason=EXPECTED_TO_FAIL[name]))
     assert r.returncode == 0, r.stderr[-4000:]
     acc = json.loads((out / "metrics.json").read_text())["acceptance_ours"]
     failed = ["%s = %s (bound %s)" % (k, v["value"], v["bound"]) for k, v in acc.items() if not v["pass"]]

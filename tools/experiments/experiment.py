@@ -38,6 +38,7 @@ def fmt(v, unit=""):
 
 ROWS = [
     ("peak deviation while pushed", "peak_deviation_m", 1e3, " mm"),
+    ("max deviation after release", "max_error_after_release_m", 1e3, " mm"),
     ("pre-push offset from target", "pre_push_offset_m", 1e3, " mm"),
     ("overshoot after release", "overshoot_pct", 1, " %"),
     ("±2 % band (of peak)", "band_m", 1e3, " mm"),
@@ -91,9 +92,10 @@ def table(name, scn, metrics, acc):
     return "\n".join(out) + "\n"
 
 
-def override_scenario(scn, duration=None, force=None, floor_friction=None, controller_mu=None):
+def override_scenario(scn, duration=None, force=None, floor_friction=None, controller_mu=None,
+                      push_duration=None):
     """The scenario with some settings replaced (None: keep). force scales every disturbance's
-    force vector to this magnitude."""
+    force vector to this magnitude; push_duration sets how long each disturbance acts."""
     s = scn["scenario"]
     if duration is not None:
         s["duration"] = float(duration)
@@ -105,6 +107,17 @@ def override_scenario(scn, duration=None, force=None, floor_friction=None, contr
         for d in scn["disturbance"]:
             n = sum(v * v for v in d["force"]) ** 0.5
             d["force"] = [float(force) * v / n for v in d["force"]]
+    if push_duration is not None:
+        if not push_duration > 0:
+            raise SystemExit("--push-duration must be positive, got %r" % push_duration)
+        for d in scn["disturbance"]:
+            d["duration"] = float(push_duration)
+    changed = ["%s %s" % (k, v) for k, v in (("duration", duration), ("force", force), ("floor friction", floor_friction),
+                                             ("controller mu", controller_mu), ("push duration", push_duration))
+               if v is not None]
+    if changed:
+        # Titles and tables name what the command line changed, so a figure never claims the file's numbers.
+        s["description"] = s.get("description", "") + " [overridden: " + ", ".join(changed) + "]"
     return scn
 
 
@@ -174,6 +187,7 @@ def main(argv=None):
     ap.add_argument("--modes", help="comma-separated subset of the scenario's modes")
     ap.add_argument("--duration", type=float, help="override the simulated duration [s]")
     ap.add_argument("--force", type=float, help="override the disturbance's force magnitude along its direction [N]")
+    ap.add_argument("--push-duration", type=float, help="override how long the disturbance acts [s]")
     ap.add_argument("--floor-friction", type=float, help="override the floor's friction in the simulator")
     ap.add_argument("--controller-mu", type=float, help="override the controllers' friction coefficient")
     ap.add_argument("--no-render", action="store_true", help="skip the robot renders")
@@ -195,7 +209,7 @@ def main(argv=None):
 
     def override(scn):
         return override_scenario(scn, duration=args.duration, force=args.force, floor_friction=args.floor_friction,
-                                 controller_mu=args.controller_mu)
+                                 controller_mu=args.controller_mu, push_duration=args.push_duration)
 
     t0 = time.monotonic()
     _, ok = run_experiment(args.scenario, args.out, args.build_dir, args.port,
