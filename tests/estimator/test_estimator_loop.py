@@ -74,6 +74,7 @@ def check_answers_every_state(log, ticks):
     # its last tick is sent; a descheduled estimator is then a few states behind): a tail after
     # the last answer, up to 50 ms long, is not a loss. Every other state is answered unless the
     # estimator reports it lost.
+    assert answered, "the estimator answered no state"
     missing = sorted(set(range(ticks)) - set(answered))
     tail = [k for k in missing if k > max(answered)]
     assert len(tail) <= 50, "the estimator stopped %d states behind the HAL" % len(tail)

@@ -17,18 +17,18 @@ BUILD = Path(os.environ.get("QM_BUILD_DIR", SOURCE / "build"))
 TOOL = SOURCE / "tools" / "experiments" / "experiment.py"
 PORTS = {"ee_push": 7880, "trunk_push_stance": 7884, "trunk_push_stance_short": 7886}  # +1 per mode
 
-# What fails for ours, measured (docs/experiments.md, "Findings"). The assertions below are the
-# contract; these markers keep CI green while it is open, and fail (strict) as soon as ours
-# passes there.
-EXPECTED_TO_FAIL = {
+# What fails for ours, measured (docs/experiments.md, "Findings"): the criteria that fail, exactly.
+# The test asserts this set, so a regression elsewhere (a fall, a torque over its limit) still
+# fails it, and so does ours passing one of these (then update this table and the docs).
+EXPECTED_FAILURES = {
     # Unsaturated at mu = 0.3 (the paper's 0.1 cannot be stood for 2 s, finding 1): the trunk's
     # stiff tracking holds it within ~0.65 mm and the +-2 % band is ~13 um wide; ours rings
     # through it (overshoot ~13 % of the peak, 4 band exits; cI 7 %, 1 exit).
-    "trunk_push_stance": "sub-millimetre unsaturated response, ours rings through a ~13 um band (finding 4)",
+    "trunk_push_stance": {"overshoot_pct", "band_exits"},
     # The paper's mu = 0.1 with a 0.25 s push: ours stands and returns without overshoot (cI
     # falls), but the paper's overdamped trunk proxy (Do 700, Ko 500: slow pole 0.71 1/s) takes
     # 6.7 s to settle into the 2 % band, not 3 s.
-    "trunk_push_stance_short": "ours returns monotonically but settles in 6.7 s > 3 s (finding 4)",
+    "trunk_push_stance_short": {"settling_time_s"},
 }
 
 
@@ -68,13 +68,15 @@ def test_both_modes_run_and_are_reported(experiment):
                 assert (out / ("render_%s_%s.png" % (mode, moment))).stat().st_size > 10000
 
 
-def test_ours_meets_the_acceptance(experiment, request):
+def test_ours_meets_the_acceptance(experiment):
     name, out, r = experiment
-    if name in EXPECTED_TO_FAIL:
-        request.applymarker(pytest.mark.xfail(strict=True, reason=EXPECTED_TO_FAIL[name]))
     assert r.returncode == 0, r.stderr[-4000:]
     acc = json.loads((out / "metrics.json").read_text())["acceptance_ours"]
-    failed = ["%s = %s (bound %s)" % (k, v["value"], v["bound"]) for k, v in acc.items() if not v["pass"]]
+    failed = {k for k, v in acc.items() if not v["pass"]}
+    report = "; ".join("%s = %s (bound %s)" % (k, acc[k]["value"], acc[k]["bound"]) for k in sorted(failed))
     # No fall; arm torques within limits at every tick; after release overshoot <= 5 % of the
-    # peak, at most one exit from the +-2 % band, settled within 3 s.
-    assert not failed, "%s, mode ours: %s" % (name, "; ".join(failed))
+    # peak, at most one exit from the +-2 % band, settled within 3 s. Where a criterion is known
+    # to fail (EXPECTED_FAILURES), exactly those fail.
+    expected = EXPECTED_FAILURES.get(name, set())
+    assert failed == expected, "%s, mode ours: failed {%s}, expected {%s}: %s" % (
+        name, ", ".join(sorted(failed)), ", ".join(sorted(expected)), report)

@@ -90,3 +90,32 @@ def test_without_overrides_the_shipped_configs_are_used(scenario, tmp_path):
     # The supervisor expands ${QM_SOURCE_DIR}; untouched arguments keep it.
     assert wbc[wbc.index("--robot") + 1] == "${QM_SOURCE_DIR}/config/robot.toml"
     assert wbc[wbc.index("--config") + 1] == "${QM_SOURCE_DIR}/config/wbc.toml"
+
+
+def test_a_relative_run_folder_gives_paths_that_resolve_from_anywhere(scenario, tmp_path, monkeypatch):
+    scenario["target"]["arm_joint_positions"] = [3.9, 2.8, 1.1, 4.1, 1.5, 1.3]
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "rel" / "ours").mkdir(parents=True)
+    launch = derive(scenario, "ours", Path("rel") / "ours")
+    hal = args_of(launch, "hal")
+    hal_cfg_path = Path(hal[hal.index("--config") + 1])
+    assert hal_cfg_path.is_absolute()
+    monkeypatch.chdir("/")
+    robot_config = Path(tomllib.loads(hal_cfg_path.read_text())["sim"]["robot_config"])
+    assert robot_config.is_absolute() and robot_config.is_file()
+
+
+def test_the_default_state_is_the_estimator(scenario, tmp_path):
+    scenario["scenario"].pop("state", None)
+    assert "--truth" not in args_of(derive(scenario, "ours", tmp_path), "estimator")
+
+
+def test_the_arm_array_is_found_in_its_section_across_lines_and_comments():
+    text = ("[other]\njoint_positions = [9]\n[nominal]\nbase = [1]\njoint_positions = [\n"
+            "  1, 2,  # a comment with [brackets] ]\n  3,\n]  # rad\nafter = 2\n")
+    start, end = runner._array_span(text, "nominal", "joint_positions", "t")
+    assert text[start:end] == "joint_positions = [\n  1, 2,  # a comment with [brackets] ]\n  3,\n]  # rad"
+    with pytest.raises(SystemExit, match="not closed"):
+        runner._array_span("[nominal]\njoint_positions = [1, 2\n", "nominal", "joint_positions", "t")
+    with pytest.raises(SystemExit, match="no 'joint_positions"):
+        runner._array_span("[nominal]\nx = 1\n[o]\njoint_positions = [1]\n", "nominal", "joint_positions", "t")

@@ -96,8 +96,10 @@ def push_response(a, m, jac, force, t_on=3.0, t_off=5.0, t_end=8.0, dt=1e-3):
         ys.append((jac @ x[:n])[0])
     y = np.array(ys)
     pushed, after = y[(t >= t_on) & (t < t_off)], y[t >= t_off]
-    peak = np.max(np.abs(pushed))
-    overshoot = max(0.0, -np.sign(pushed[np.argmax(np.abs(pushed))]) * np.min(after * np.sign(pushed[-1]))) / peak
+    i_peak = np.argmax(np.abs(pushed))
+    peak, sign = abs(pushed[i_peak]), np.sign(pushed[i_peak])
+    # As tools/experiments/metrics.py: the largest excursion past the target against the peak's sign.
+    overshoot = max(0.0, float(np.max(-sign * after))) / peak
     outside = np.nonzero(np.abs(after) > 0.02 * peak)[0]
     settle = (outside[-1] + 1) * dt if len(outside) else 0.0
     return peak, 100 * overshoot, settle, len(outside) == len(after) or settle >= t_end - t_off - dt

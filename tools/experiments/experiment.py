@@ -97,6 +97,10 @@ def override_scenario(scn, duration=None, force=None, floor_friction=None, contr
     """The scenario with some settings replaced (None: keep). force scales every disturbance's
     force vector to this magnitude; push_duration sets how long each disturbance acts."""
     s = scn["scenario"]
+    for label, v in (("--duration", duration), ("--force", force), ("--floor-friction", floor_friction),
+                     ("--controller-mu", controller_mu), ("--push-duration", push_duration)):
+        if v is not None and not v > 0:
+            raise SystemExit("%s must be positive, got %r" % (label, v))
     if duration is not None:
         s["duration"] = float(duration)
     if floor_friction is not None:
@@ -106,12 +110,16 @@ def override_scenario(scn, duration=None, force=None, floor_friction=None, contr
     if force is not None:
         for d in scn["disturbance"]:
             n = sum(v * v for v in d["force"]) ** 0.5
+            if not n > 0:
+                raise SystemExit("--force: a disturbance has no force direction to scale (force = %s)" % d["force"])
             d["force"] = [float(force) * v / n for v in d["force"]]
     if push_duration is not None:
-        if not push_duration > 0:
-            raise SystemExit("--push-duration must be positive, got %r" % push_duration)
         for d in scn["disturbance"]:
             d["duration"] = float(push_duration)
+    for d in scn["disturbance"]:
+        if float(d["start"]) + float(d["duration"]) >= float(s["duration"]):
+            raise SystemExit("the push (from %g s for %g s) must end before the run does (%g s): nothing would "
+                             "measure the release" % (float(d["start"]), float(d["duration"]), float(s["duration"])))
     changed = ["%s %s" % (k, v) for k, v in (("duration", duration), ("force", force), ("floor friction", floor_friction),
                                              ("controller mu", controller_mu), ("push duration", push_duration))
                if v is not None]
@@ -182,7 +190,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("scenario", nargs="?", help="name in config/scenarios/ or a path to a scenario TOML")
     ap.add_argument("--build-dir", default=str(SOURCE / "build"))
-    ap.add_argument("--out", help="results folder (default results/<name>)")
+    ap.add_argument("--out", help="results folder (default results/<name>, or results/<name>_overridden when "
+                                  "an option below changes the scenario)")
     ap.add_argument("--port", type=int, default=7870, help="LCM UDP port of the first mode's run (+1 per mode)")
     ap.add_argument("--modes", help="comma-separated subset of the scenario's modes")
     ap.add_argument("--duration", type=float, help="override the simulated duration [s]")
@@ -211,8 +220,14 @@ def main(argv=None):
         return override_scenario(scn, duration=args.duration, force=args.force, floor_friction=args.floor_friction,
                                  controller_mu=args.controller_mu, push_duration=args.push_duration)
 
+    overridden = any(v is not None for v in (args.duration, args.force, args.floor_friction, args.controller_mu,
+                                             args.push_duration))
+    out = args.out
+    if out is None and overridden:
+        # Never overwrite a scenario's own results with a variation of it.
+        out = str(SOURCE / "results" / (Path(args.scenario).stem + "_overridden"))
     t0 = time.monotonic()
-    _, ok = run_experiment(args.scenario, args.out, args.build_dir, args.port,
+    _, ok = run_experiment(args.scenario, out, args.build_dir, args.port,
                            args.modes.split(",") if args.modes else None, render=not args.no_render,
                            observer=not args.no_observer, scn_override=override)
     print("[experiment] wall time %.1f s" % (time.monotonic() - t0))

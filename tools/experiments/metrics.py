@@ -201,10 +201,15 @@ def compute(scn, S, mode, arm_limit=None):
         M["max_proxy_separation_trunk_x_m"] = M["max_proxy_separation_arm_rad"] = None
 
     # Trunk force: the WBC's stance force on the trunk along x against the friction bound mu f_z,
-    # and what the ground really gave (SIM_TRUTH foot forces).
+    # and what the ground really gave (SIM_TRUTH foot forces). From 0.5 s before the push on: the
+    # first ticks of a run, while the robot settles onto its feet and the WBC takes over, carry a
+    # start-up transient (|f_x| / f_z = 0.29 in every run) that has nothing to do with the push.
     mu = float(s["controller_mu"])
-    if S["has_dbg"]:
-        fx = S["stance_wrench"][:, 0]
+    win = S["t"] >= t_on - 0.5
+    if not np.any(win):
+        win = np.ones_like(S["t"], dtype=bool)  # the run ended before the push: use all of it
+    if S["has_dbg"] and np.any(np.isfinite(np.where(win, S["stance_wrench"][:, 0], np.nan))):
+        fx = np.where(win, S["stance_wrench"][:, 0], np.nan)
         fz = S["stance_fz"]
         bound = mu * fz
         ratio = np.abs(fx) / np.maximum(bound, 1e-9)
@@ -212,8 +217,8 @@ def compute(scn, S, mode, arm_limit=None):
         M["friction_bound_at_peak_N"] = _f(bound[np.nanargmax(np.abs(fx))], 3)
         M["max_fx_over_bound"] = _f(np.nanmax(ratio), 4)
         M["at_friction_bound_s"] = _f(np.sum(ratio >= 0.99) * 1e-3, 4)
-    gx = S["foot_force"][:, :, 0].sum(axis=1)
-    gz = S["foot_force"][:, :, 2].sum(axis=1)
+    gx = S["foot_force"][win, :, 0].sum(axis=1)
+    gz = S["foot_force"][win, :, 2].sum(axis=1)
     M["max_ground_fx_N"] = _f(np.max(np.abs(gx)), 3)
     M["max_ground_fx_over_fz"] = _f(np.max(np.abs(gx) / np.maximum(gz, 1e-9)), 4)
 

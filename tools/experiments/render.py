@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 SOURCE = Path(__file__).resolve().parents[2]
-IN_VIEW_M = 2.0  # trunk within this distance of the start (horizontally and in height): in the picture
+IN_VIEW_M = 2.0  # trunk within this distance of where it started: in the fixed camera's picture
 
 
 def read_ppm(path):
@@ -32,10 +32,10 @@ def moments(scn, S, M):
         after = min(t_end, float(M["fell_time_s"]) + 0.5)
     # A robot that fell may then be thrown out of the fixed camera's view (a diverging simulation
     # moves it by kilometres): show the last moment it is still near where it stood.
-    in_view = np.nonzero((np.linalg.norm(S["base_pos"][:, :2], axis=1) < IN_VIEW_M) &
-                         (np.abs(S["base_pos"][:, 2]) < IN_VIEW_M))[0]
+    moved = S["base_pos"] - S["base_pos"][0]
+    in_view = np.nonzero((np.linalg.norm(moved, axis=1) < IN_VIEW_M))[0]  # NaN compares False: out of view
     if in_view.size:
-        after = min(after, float(S["t"][in_view[-1]]))
+        after = max(float(peak), min(after, float(S["t"][in_view[-1]])))
     return [("before", max(0.0, t_on - 0.5)), ("peak", peak), ("after", after)]
 
 

@@ -68,25 +68,70 @@ def _config_with_mu(src, dst, section, mu):
     return Path(dst)
 
 
+def _replace_key(text, key, value, where):
+    """text with the one line `key = ...` replaced by `key = value`; refuses anything else."""
+    out, n = re.subn(r"(?m)^%s\s*=.*$" % re.escape(key), "%s = %s" % (key, value), text)
+    if n != 1:
+        raise SystemExit("%s: expected one '%s = ...' line, found %d" % (where, key, n))
+    return out
+
+
+def _array_span(text, section, key, where):
+    """(start, end) of `key = [ ... ]` in [section] of a TOML text, the array possibly over several
+    lines with comments; end is the end of the line of the closing bracket."""
+    m = re.search(r"(?m)^\[%s\]\s*$" % re.escape(section), text)
+    k = re.compile(r"(?m)^%s\s*=\s*\[" % re.escape(key)).search(text, m.end()) if m else None
+    nxt = re.compile(r"(?m)^\[").search(text, m.end()) if m else None
+    if not k or (nxt and k.start() > nxt.start()):
+        raise SystemExit("%s: no '%s = [' in [%s]" % (where, key, section))
+    depth, i = 0, k.end() - 1
+    while i < len(text):
+        c = text[i]
+        if c == "#":
+            i = text.find("\n", i)
+            if i < 0:
+                break
+        elif c == "[":
+            depth += 1
+        elif c == "]":
+            depth -= 1
+            if depth == 0:
+                eol = text.find("\n", i)
+                return k.start(), (len(text) if eol < 0 else eol)
+        i += 1
+    raise SystemExit("%s: '%s = [' in [%s] is not closed" % (where, key, section))
+
+
 def _robot_config_with_arm(arm, run_dir):
     """Copies of config/robot.toml and config/hal_sim.toml whose nominal arm joints are `arm`
-    (the scenario's start pose and the controllers' target); paths made absolute."""
-    arm = [float(a) for a in arm]
+    (the scenario's start pose and the controllers' target), with absolute paths. The copy of
+    robot.toml is parsed back and must equal the shipped one but for the six arm angles."""
+    try:
+        arm = [float(a) for a in arm]
+    except (TypeError, ValueError):
+        raise SystemExit("[target] arm_joint_positions must be 6 numbers [rad], got %r" % (arm,))
     if len(arm) != 6:
         raise SystemExit("[target] arm_joint_positions needs 6 angles, got %d" % len(arm))
+    run_dir = Path(run_dir).resolve()
     src = SOURCE / "config" / "robot.toml"
     text = src.read_text()
-    start = text.index("joint_positions = [")
-    end = text.index("]", start) + 1
-    legs = tomllib.loads(text)["nominal"]["joint_positions"][:12]
+    shipped = tomllib.loads(text)
+    legs = shipped["nominal"]["joint_positions"][:12]
+    start, end = _array_span(text, "nominal", "joint_positions", src)
     joints = ", ".join(repr(v) for v in legs + arm)
     text = text[:start] + "joint_positions = [%s]  # arm: the scenario's [target]" % joints + text[end:]
-    robot = Path(run_dir) / "robot.toml"
+    written = tomllib.loads(text)
+    expected = dict(shipped["nominal"], joint_positions=legs + arm)
+    if written["nominal"] != expected or {k: v for k, v in written.items() if k != "nominal"} != \
+            {k: v for k, v in shipped.items() if k != "nominal"}:
+        raise SystemExit("%s: rewriting [nominal] joint_positions changed more than the arm" % src)
+    robot = run_dir / "robot.toml"
     robot.write_text(text)
-    hal = (SOURCE / "config" / "hal_sim.toml").read_text()
-    hal = re.sub(r'(?m)^scene\s*=.*$', 'scene = "%s"' % (SOURCE / "robots" / "scene.xml"), hal)
-    hal = re.sub(r'(?m)^robot_config\s*=.*$', 'robot_config = "%s"' % robot, hal)
-    hal_path = Path(run_dir) / "hal_sim.toml"
+    hal_src = SOURCE / "config" / "hal_sim.toml"
+    hal = hal_src.read_text()
+    hal = _replace_key(hal, "scene", '"%s"' % (SOURCE / "robots" / "scene.xml"), hal_src)
+    hal = _replace_key(hal, "robot_config", '"%s"' % robot, hal_src)
+    hal_path = run_dir / "hal_sim.toml"
     hal_path.write_text(hal)
     return {"${QM_SOURCE_DIR}/config/robot.toml": str(robot),
             "${QM_SOURCE_DIR}/config/hal_sim.toml": str(hal_path)}
@@ -100,7 +145,11 @@ def derive_run_launch(scn, mode, run_dir, observer=True):
     commanded force tau_d of eq. (4) (the same function of the same state the ci WBC uses)."""
     from stack import LAUNCH_DIR, write_launch
     s = scn["scenario"]
-    run_dir = Path(run_dir)
+    state = s.get("state", "estimator")
+    if state not in ("estimator", "truth"):
+        raise SystemExit("[scenario] state must be \"estimator\" or \"truth\", not %r" % state)
+    # Absolute, because the config copies name each other and are read from other directories.
+    run_dir = Path(run_dir).resolve()
     launch = tomllib.loads((LAUNCH_DIR / ("sim_wbc_%s_lockstep.toml" % mode)).read_text())
     if mode == "ci" and observer:
         ours = tomllib.loads((LAUNCH_DIR / "sim_wbc_ours_lockstep.toml").read_text())
@@ -117,9 +166,9 @@ def derive_run_launch(scn, mode, run_dir, observer=True):
     if arm is not None:
         subst.update(_robot_config_with_arm(arm, run_dir))
     dist = write_disturbances(scn, run_dir / "disturbances.toml")
-    state = s.get("state", "estimator")
-    if state not in ("estimator", "truth"):
-        raise SystemExit("[scenario] state must be \"estimator\" or \"truth\", not %r" % state)
+    names = [p["name"] for p in launch["process"]]
+    if state == "truth" and "estimator" not in names:
+        raise SystemExit("state = \"truth\": the launch file has no process named 'estimator' (%s)" % names)
     for p in launch["process"]:
         p["args"] = [subst.get(a, a) for a in p.get("args", [])]
         if p["name"] == "estimator" and state == "truth":
