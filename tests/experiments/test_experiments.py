@@ -1,4 +1,4 @@
-"""The paper's experiments (config/scenarios/ee_push, trunk_push_stance and
+"""The paper's experiments (config/scenarios/ee_push, ee_push_short, trunk_push_stance and
 trunk_push_stance_short) run by the real experiment command (tools/experiments/experiment.py,
 what `./qm experiment <name>` calls), for both modes, in lockstep under the supervisor. Asserts
 that each run is reported completely and, for mode ours, issue 6's acceptance; cI is reported,
@@ -15,7 +15,8 @@ import pytest
 SOURCE = Path(os.environ.get("QM_SOURCE_DIR", Path(__file__).resolve().parents[2]))
 BUILD = Path(os.environ.get("QM_BUILD_DIR", SOURCE / "build"))
 TOOL = SOURCE / "tools" / "experiments" / "experiment.py"
-PORTS = {"ee_push": 7880, "trunk_push_stance": 7884, "trunk_push_stance_short": 7886}  # +1 per mode
+PORTS = {"ee_push": 7880, "ee_push_short": 7882, "trunk_push_stance": 7884,
+         "trunk_push_stance_short": 7886}  # +1 per mode
 
 # What fails for ours, measured (docs/experiments.md, "Findings"): the criteria that fail, exactly.
 # The test asserts this set, so a regression elsewhere (a fall, a torque over its limit) still
