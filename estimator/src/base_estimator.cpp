@@ -170,8 +170,8 @@ StepReport BaseEstimator::step(const EstimatorInput& in) {
     }
     const Eigen::Vector3d p0(config_.initial_xy.x(), config_.initial_xy.y(), z / kNumFeet);
     // The initial velocity is the one the feet imply (all feet on the ground at start): the
-    // estimator may start while the robot is still settling, and with the IMU-dominant tuning
-    // a wrong initial velocity would last.
+    // estimator may start while the robot is still settling, and with the accelerometer trusted
+    // as it is (config/estimator.toml) a wrong initial velocity would be slow to decay.
     Eigen::Vector3d v0 = Eigen::Vector3d::Zero();
     for (int f = 0; f < kNumFeet; ++f) v0 -= model_.foot_jacobian(f) * model_.velocity();
     v0 /= kNumFeet;

@@ -138,8 +138,9 @@ TEST(BaseEstimator, PersistentOrientationChangeIsEventuallyAccepted) {
 
 TEST(BaseEstimator, LostSamplesAreBridgedByTheLegs) {
   // 40 states lost early, while the stand controller settles (the trunk sags, accelerating):
-  // predicting through the gap with the held IMU acceleration leaves a velocity error that the
-  // IMU-dominant tuning keeps for minutes; bridged by the legs, the estimate stays accurate.
+  // predicting through the gap with the held IMU acceleration leaves a velocity error that a
+  // filter trusting its accelerometer keeps for a long time; bridged by the legs, the estimate
+  // stays accurate.
   StandingSim sim;
   BaseEstimator est(default_config());
   est.set_gait({Gait::kStand});
