@@ -9,7 +9,7 @@
        steady tangential force well inside the cone. With pyramidal cones a standing robot's feet
        crept 67-90 mm during a 50 N push at |f_x| / f_z = 0.25 on a mu = 1 floor (noslip
        iterations did not help); with these settings the feet move 0.7-2.1 mm in the same
-       pushes (measured with `./qm experiment`, tables in docs/experiments.md). -->
+       pushes (measured: `./qm experiment ee_push`, `trunk_push_stance`). -->
   <option timestep="0.001" integrator="Euler" cone="elliptic" impratio="100" gravity="0 0 -9.81"/>
 
   <visual>

@@ -69,6 +69,16 @@ def test_both_modes_run_and_are_reported(experiment):
                 assert (out / ("render_%s_%s.png" % (mode, moment))).stat().st_size > 10000
 
 
+def test_ee_push_short_still_commands_beyond_the_arm_limit(experiment):
+    """The scenario exists to exercise Fig. 5's saturation: the commanded torque of eq. (4) at
+    joint 2 must exceed the 20 N m limit (measured: 35 N m), or it tests nothing."""
+    name, out, r = experiment
+    if name != "ee_push_short":
+        pytest.skip("only ee_push_short is about arm saturation")
+    joint2 = json.loads((out / "metrics.json").read_text())["metrics"]["ours"]["arm_joints"][1]
+    assert joint2["max_commanded_tau_d_Nm"] > joint2["limit_Nm"], joint2
+
+
 def test_ours_meets_the_acceptance(experiment):
     name, out, r = experiment
     assert r.returncode == 0, r.stderr[-4000:]

@@ -119,3 +119,18 @@ def test_the_arm_array_is_found_in_its_section_across_lines_and_comments():
         runner._array_span("[nominal]\njoint_positions = [1, 2\n", "nominal", "joint_positions", "t")
     with pytest.raises(SystemExit, match="no 'joint_positions"):
         runner._array_span("[nominal]\nx = 1\n[o]\njoint_positions = [1]\n", "nominal", "joint_positions", "t")
+
+
+def test_config_values_are_replaced_once_and_written_as_toml_strings(tmp_path):
+    text = "[sim]\nscene = \"../robots/scene.xml\"\n  robot_config = \"robot.toml\"  # start pose\n"
+    path = tmp_path / 'odd \\dir "x"' / "robot.toml"
+    out = runner._replace_key(text, "robot_config", runner._toml_string(path), "t")
+    assert tomllib.loads(out)["sim"] == {"scene": "../robots/scene.xml", "robot_config": str(path)}
+    with pytest.raises(SystemExit, match="expected one 'floor_friction"):
+        runner._replace_key(text, "floor_friction", "1.0", "t")
+
+
+def test_a_section_header_may_carry_a_comment_and_keys_may_be_indented():
+    text = "[nominal]  # the start pose\n  joint_positions = [1, 2]\n"
+    start, end = runner._array_span(text, "nominal", "joint_positions", "t")
+    assert text[start:end].strip() == "joint_positions = [1, 2]"

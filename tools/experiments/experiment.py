@@ -190,8 +190,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("scenario", nargs="?", help="name in config/scenarios/ or a path to a scenario TOML")
     ap.add_argument("--build-dir", default=str(SOURCE / "build"))
-    ap.add_argument("--out", help="results folder (default results/<name>, or results/<name>_overridden when "
-                                  "an option below changes the scenario)")
+    ap.add_argument("--out", help="results folder (default results/<name>; with the options below, a folder "
+                                  "named after them, e.g. results/ee_push_force80_push0.5)")
     ap.add_argument("--port", type=int, default=7870, help="LCM UDP port of the first mode's run (+1 per mode)")
     ap.add_argument("--modes", help="comma-separated subset of the scenario's modes")
     ap.add_argument("--duration", type=float, help="override the simulated duration [s]")
@@ -220,12 +220,16 @@ def main(argv=None):
         return override_scenario(scn, duration=args.duration, force=args.force, floor_friction=args.floor_friction,
                                  controller_mu=args.controller_mu, push_duration=args.push_duration)
 
-    overridden = any(v is not None for v in (args.duration, args.force, args.floor_friction, args.controller_mu,
-                                             args.push_duration))
     out = args.out
-    if out is None and overridden:
-        # Never overwrite a scenario's own results with a variation of it.
-        out = str(SOURCE / "results" / (Path(args.scenario).stem + "_overridden"))
+    if out is None:
+        # Never overwrite a scenario's own results with a variation of it: the folder names it.
+        parts = ["%s%g" % (k, v) for k, v in (("duration", args.duration), ("force", args.force),
+                                              ("floor", args.floor_friction), ("mu", args.controller_mu),
+                                              ("push", args.push_duration)) if v is not None]
+        if args.modes:
+            parts.append(args.modes.replace(",", "+"))
+        if parts:
+            out = str(SOURCE / "results" / "_".join([runner.load_scenario(args.scenario)[0]] + parts))
     t0 = time.monotonic()
     _, ok = run_experiment(args.scenario, out, args.build_dir, args.port,
                            args.modes.split(",") if args.modes else None, render=not args.no_render,

@@ -206,8 +206,9 @@ def compute(scn, S, mode, arm_limit=None):
     # start-up transient (|f_x| / f_z = 0.29 in every run) that has nothing to do with the push.
     mu = float(s["controller_mu"])
     win = S["t"] >= t_on - 0.5
-    if not np.any(win):
-        win = np.ones_like(S["t"], dtype=bool)  # the run ended before the push: use all of it
+    for k in ("max_stance_fx_N", "friction_bound_at_peak_N", "max_fx_over_bound", "at_friction_bound_s",
+              "max_ground_fx_N", "max_ground_fx_over_fz"):
+        M[k] = None  # stays None when the run ended before the push
     if S["has_dbg"] and np.any(np.isfinite(np.where(win, S["stance_wrench"][:, 0], np.nan))):
         fx = np.where(win, S["stance_wrench"][:, 0], np.nan)
         fz = S["stance_fz"]
@@ -217,10 +218,11 @@ def compute(scn, S, mode, arm_limit=None):
         M["friction_bound_at_peak_N"] = _f(bound[np.nanargmax(np.abs(fx))], 3)
         M["max_fx_over_bound"] = _f(np.nanmax(ratio), 4)
         M["at_friction_bound_s"] = _f(np.sum(ratio >= 0.99) * 1e-3, 4)
-    gx = S["foot_force"][win, :, 0].sum(axis=1)
-    gz = S["foot_force"][win, :, 2].sum(axis=1)
-    M["max_ground_fx_N"] = _f(np.max(np.abs(gx)), 3)
-    M["max_ground_fx_over_fz"] = _f(np.max(np.abs(gx) / np.maximum(gz, 1e-9)), 4)
+    if np.any(win):
+        gx = S["foot_force"][win, :, 0].sum(axis=1)
+        gz = S["foot_force"][win, :, 2].sum(axis=1)
+        M["max_ground_fx_N"] = _f(np.max(np.abs(gx)), 3)
+        M["max_ground_fx_over_fz"] = _f(np.max(np.abs(gx) / np.maximum(gz, 1e-9)), 4)
 
     # Foot slip: horizontal distance of each foot from where it started.
     fp = S["foot_pos"][:, :, :2]

@@ -68,9 +68,13 @@ def _config_with_mu(src, dst, section, mu):
     return Path(dst)
 
 
+def _toml_string(path):
+    return '"%s"' % str(path).replace("\\", "\\\\").replace('"', '\\"')
+
+
 def _replace_key(text, key, value, where):
     """text with the one line `key = ...` replaced by `key = value`; refuses anything else."""
-    out, n = re.subn(r"(?m)^%s\s*=.*$" % re.escape(key), "%s = %s" % (key, value), text)
+    out, n = re.subn(r"(?m)^[ \t]*%s\s*=.*$" % re.escape(key), lambda _: "%s = %s" % (key, value), text)
     if n != 1:
         raise SystemExit("%s: expected one '%s = ...' line, found %d" % (where, key, n))
     return out
@@ -79,9 +83,9 @@ def _replace_key(text, key, value, where):
 def _array_span(text, section, key, where):
     """(start, end) of `key = [ ... ]` in [section] of a TOML text, the array possibly over several
     lines with comments; end is the end of the line of the closing bracket."""
-    m = re.search(r"(?m)^\[%s\]\s*$" % re.escape(section), text)
-    k = re.compile(r"(?m)^%s\s*=\s*\[" % re.escape(key)).search(text, m.end()) if m else None
-    nxt = re.compile(r"(?m)^\[").search(text, m.end()) if m else None
+    m = re.search(r"(?m)^[ \t]*\[%s\][ \t]*(#.*)?$" % re.escape(section), text)
+    k = re.compile(r"(?m)^[ \t]*%s\s*=\s*\[" % re.escape(key)).search(text, m.end()) if m else None
+    nxt = re.compile(r"(?m)^[ \t]*\[").search(text, m.end()) if m else None
     if not k or (nxt and k.start() > nxt.start()):
         raise SystemExit("%s: no '%s = [' in [%s]" % (where, key, section))
     depth, i = 0, k.end() - 1
@@ -129,8 +133,8 @@ def _robot_config_with_arm(arm, run_dir):
     robot.write_text(text)
     hal_src = SOURCE / "config" / "hal_sim.toml"
     hal = hal_src.read_text()
-    hal = _replace_key(hal, "scene", '"%s"' % (SOURCE / "robots" / "scene.xml"), hal_src)
-    hal = _replace_key(hal, "robot_config", '"%s"' % robot, hal_src)
+    hal = _replace_key(hal, "scene", _toml_string(SOURCE / "robots" / "scene.xml"), hal_src)
+    hal = _replace_key(hal, "robot_config", _toml_string(robot), hal_src)
     hal_path = run_dir / "hal_sim.toml"
     hal_path.write_text(hal)
     return {"${QM_SOURCE_DIR}/config/robot.toml": str(robot),
