@@ -59,8 +59,15 @@ def test_both_modes_run_and_are_reported(experiment):
         assert len(m["arm_joints"]) == 6
         assert m["peak_deviation_m"] > 10 * max(m["pre_push_offset_m"] or 0.0, 1e-5), "the push moved the robot"
     assert result["metrics"]["ours"]["max_proxy_separation_arm_rad"] is not None
+    # The report lists the gains the runs used: the paper's impedance along x in both modes, and
+    # the scenario's friction coefficient in the WBC and the admittance (the config copies).
+    gains = result["gains"]
+    assert gains["impedance K_d (x, y, z, rx, ry, rz)"][0] == 2000.0
+    assert gains["impedance D_d (x, y, z, rx, ry, rz)"][0] == 20.0
+    mu = result["settings"]["scenario"]["controller_mu"]
+    assert gains["WBC mu (friction pyramids)"] == mu and gains["admittance mu (trunk x, y bounds)"] == mu
     table = (out / "table.md").read_text()
-    assert "| metric | ours | cI |" in table and "Acceptance" in table
+    assert "| metric | ours | cI |" in table and "Acceptance" in table and "| arm Do (ours only) |" in table
     for png in ("response.png", "arm_joints.png", "trunk_force.png"):
         assert (out / png).stat().st_size > 10000, png
     if (BUILD / "bin" / "qm_render").exists():

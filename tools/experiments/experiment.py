@@ -3,8 +3,8 @@
 (ours, ci) under the supervisor, keeps each run's LCM log, and writes results/<name>/:
 
   <mode>/run.lcmlog          the recorded log (and launch.toml, disturbances.toml, hal_stats.json)
-  metrics.json               every metric of every mode, the acceptance of ours, timings
-  table.md                   the same as markdown tables (printed too)
+  metrics.json               every metric of every mode, the acceptance of ours, timings, gains
+  table.md                   the same as markdown tables (printed too), with every gain used
   response.png               Fig. 4 / 6a: response along x, ours (actual, proxy) and cI
   arm_joints.png             Fig. 5: joints 2 and 3, angle and torques against the limit
   trunk_force.png            Fig. 6b, c: stance force on the trunk against the friction bound
@@ -92,6 +92,42 @@ def table(name, scn, metrics, acc):
     return "\n".join(out) + "\n"
 
 
+def gains_used(run_dir):
+    """Every gain of a run, read from the config files its launch file passed to the WBC (and so
+    the copies with the scenario's mu when there are any): {label: value}."""
+    import tomllib
+    launch = tomllib.loads((Path(run_dir) / "launch.toml").read_text())
+    wbc_args = [p for p in launch["process"] if p["name"] == "wbc"][0]["args"]
+
+    def load(flag):
+        path = wbc_args[wbc_args.index(flag) + 1].replace("${QM_SOURCE_DIR}", str(SOURCE))
+        return tomllib.loads(Path(path).read_text())
+
+    wbc, adm = load("--config"), load("--admittance")
+    g = {"WBC mu (friction pyramids)": wbc["wbc"]["mu"],
+         "WBC arm torque limit [N m]": wbc["limits"]["arm_torque_limit"],
+         "WBC swing kp, kd": [wbc["swing"]["kp"], wbc["swing"]["kd"]],
+         "WBC regularization weight": wbc["wbc"]["regularization_weight"],
+         "impedance K_d (x, y, z, rx, ry, rz)": adm["impedance"]["stiffness"],
+         "impedance D_d (x, y, z, rx, ry, rz)": adm["impedance"]["damping"],
+         "admittance mu (trunk x, y bounds)": adm["admittance"]["mu"],
+         "admittance arm bound [N m]": adm["bounds"]["arm_torque_limit"],
+         "admittance trunk z bound [N]": adm["bounds"]["trunk_z"],
+         "admittance trunk rotation bound [N m]": adm["bounds"]["trunk_rotation"],
+         "admittance trunk tau_f": adm["admittance"]["trunk_force_estimate"]}
+    for body in ("trunk", "arm"):
+        for k in ("Mo", "Do", "Ko", "Ms", "Ks", "Ds", "Ls"):
+            g["%s %s%s" % (body, k, " (ours only)" if k in ("Mo", "Do", "Ko") else "")] = adm["gains"][body][k]
+    return g
+
+
+def gains_table(gains):
+    def show(v):
+        return ", ".join("%g" % x for x in v) if isinstance(v, list) else ("%g" % v if isinstance(v, float) else str(v))
+    return "\n".join(["Gains (from the config files this run used; the same for both modes except where marked):", "",
+                      "| gain | value |", "|---|---|"] + ["| %s | %s |" % (k, show(v)) for k, v in gains.items()]) + "\n"
+
+
 def override_scenario(scn, duration=None, force=None, floor_friction=None, controller_mu=None,
                       push_duration=None):
     """The scenario with some settings replaced (None: keep). force scales every disturbance's
@@ -158,12 +194,14 @@ def run_experiment(name_or_path, out_dir=None, build_dir=None, port=7870, modes=
         metrics[mode] = metrics_mod.compute(scn, S, mode)
         metrics[mode]["timing"] = timings[mode]
     acc = metrics_mod.acceptance(scn, metrics["ours"]) if "ours" in metrics else None
-    result = {"scenario": name, "settings": scn, "metrics": metrics,
+    gains = gains_used(out / modes[0])
+    result = {"scenario": name, "settings": scn, "gains": gains, "metrics": metrics,
               "acceptance_ours": {k: {"pass": bool(ok), "value": v, "bound": b} for k, (ok, v, b) in acc.items()} if acc else None}
     (out / "metrics.json").write_text(json.dumps(result, indent=2, default=str) + "\n")
     md = table(name, scn, metrics, acc)
     md += "\nTimings: " + ", ".join("%s %.1f s wall for %s ticks (real-time factor %s, %s lockstep timeouts)" % (
         m, t["wall_s"], t["ticks"], fmt(t["real_time_factor"]), t["lockstep_timeouts"]) for m, t in timings.items()) + "\n"
+    md += "\n" + gains_table(gains)
     (out / "table.md").write_text(md)
     if not quiet:
         print()
