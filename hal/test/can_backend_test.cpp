@@ -17,13 +17,19 @@ using namespace qm::hal;
 
 namespace {
 
-// A HAL-side bus that also delivers frames handed to it by the test (junk on the wire).
+// A HAL-side bus that also delivers frames handed to it by the test (junk on the wire), and that
+// the test can take down (as `ip link set vcan0 down` does: every call fails with ENETDOWN).
 class InjectingBus final : public can::CanBus {
  public:
   explicit InjectingBus(std::unique_ptr<can::CanBus> inner) : CanBus(inner->interface()), inner_(std::move(inner)) {}
   int fd() const override { return inner_->fd(); }
-  can::IoStatus send(const can::Frame& f) override { return inner_->send(f); }
+  can::IoStatus send(const can::Frame& f) override {
+    if (down_) return went_down();
+    ++sent_;
+    return inner_->send(f);
+  }
   can::IoStatus receive(can::Frame& f) override {
+    if (down_) return went_down();
     if (!injected_.empty()) {
       f = injected_.front();
       injected_.pop_front();
@@ -31,10 +37,24 @@ class InjectingBus final : public can::CanBus {
     }
     return inner_->receive(f);
   }
-  bool reopen() override { return false; }
+  bool reopen() override {
+    if (down_) {
+      last_error_ = "still down";
+      return false;
+    }
+    ++reopened_;
+    return true;
+  }
   std::deque<can::Frame> injected_;
+  std::atomic<bool> down_{false};
+  std::atomic<int> reopened_{0};
+  std::atomic<long> sent_{0};
 
  private:
+  can::IoStatus went_down() {
+    last_error_ = "Network is down";
+    return can::IoStatus::kDown;
+  }
   std::unique_ptr<can::CanBus> inner_;
 };
 
@@ -140,6 +160,43 @@ TEST(CanBackend, AKilledMotorIsNamedWithinThreeTicksAndDampingLatches) {
   // Killed after step 100; its replies to exchanges 101, 102, 103 are missing.
   EXPECT_GE(detected, 101);
   EXPECT_LE(detected, 104);
+}
+
+TEST(CanBackend, ABusGoingDownIsNamedAtOnceTheSafeStateLatchesAndTheBusIsReopened) {
+  Rig rig;
+  rig.backend->activate();
+  RobotSample s;
+  rig.backend->read(s);
+  for (int k = 0; k < 20; ++k) {
+    ASSERT_EQ(rig.backend->write(rig.stand(s)).fault, "") << "tick " << k;
+    rig.backend->read(s);
+  }
+  InjectingBus* bus = rig.hal_buses[1];
+  bus->down_ = true;
+  WriteResult w = rig.backend->write(rig.stand(s));
+  ASSERT_TRUE(w.ok) << "a bus going down is a fault, not the end of the HAL";
+  EXPECT_NE(w.fault.find("(" + bus->interface() + ") down: Network is down"), std::string::npos) << w.fault;
+  EXPECT_NE(w.fault.find("safe state (damping)"), std::string::npos) << w.fault;
+  EXPECT_TRUE(rig.backend->read(s)) << "the other buses still give a sample";
+
+  // The interface comes back: the backend reopens it on its retry period (bounded wait) and uses
+  // it again, but the safe state stays latched until the HAL is restarted.
+  bus->down_ = false;
+  const long sent_before = bus->sent_;
+  const int64_t deadline = monotonic_ns() + 3'000'000'000LL;
+  while (bus->reopened_ == 0 && monotonic_ns() < deadline) {
+    w = rig.backend->write(rig.stand(s));
+    rig.backend->read(s);
+  }
+  ASSERT_EQ(bus->reopened_, 1) << "not reopened within 3 s (retry period " << rig.hal.layout.bus_retry_ms << " ms)";
+  w = rig.backend->write(rig.stand(s));
+  EXPECT_GT(bus->sent_, sent_before) << "the reopened bus carries frames again";
+  EXPECT_NE(w.fault.find("down: Network is down"), std::string::npos) << "latched: " << w.fault;
+  for (auto& [name, v] : rig.backend->counters()) {
+    if (name == "bus_down_events") {
+      EXPECT_EQ(v, 1);
+    }
+  }
 }
 
 TEST(CanBackend, MalformedFramesAreCountedAndDropped) {
