@@ -10,4 +10,4 @@ add_executable(qm_bench_robot_model bench/bench_robot_model.cpp)
 target_link_libraries(qm_bench_robot_model PRIVATE qm_robot_model)
 target_compile_definitions(qm_bench_robot_model PRIVATE QM_SOURCE_DIR="${QM_SOURCE_DIR}")
 
-qm_add_gtest(robot_model_no_alloc_test SOURCES test/no_alloc_test.cpp LIBS qm_robot_model)
+qm_add_gtest(robot_model_no_alloc_test SOURCES test/no_alloc_test.cpp LIBS qm_robot_model qm_allocation_counter)

@@ -22,4 +22,4 @@ target_link_libraries(qm_wbc PRIVATE qm_wbc_messages qm_process CLI11::CLI11 muj
 
 # Benchmark (not a test): the controller alone on the states of a recorded run.
 add_executable(qm_bench_wbc bench/bench_wbc.cpp)
-target_link_libraries(qm_bench_wbc PRIVATE qm_wbc_messages CLI11::CLI11 mujoco::mujoco)
+target_link_libraries(qm_bench_wbc PRIVATE qm_wbc_messages qm_allocation_counter CLI11::CLI11 mujoco::mujoco)

@@ -1,6 +1,7 @@
 // qm_bench_wbc: the whole-body controller alone, both modes, on the states of a recorded run
 // (ROBOT_STATE, BASE_STATE and PROXY of an LCM log, e.g. from sim_wbc_ours_lockstep). Prints the
-// per-tick time of WholeBodyController::compute (tasks + hierarchy), median / p99 / max.
+// per-tick time of WholeBodyController::compute (tasks + hierarchy), median / p99 / max, and the
+// heap allocations it makes per tick (this binary counts them; the 1 kHz path should make none).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -9,6 +10,7 @@
 #include <CLI/CLI.hpp>
 #include <lcm/lcm-cpp.hpp>
 
+#include "qm/common/allocation_counter.hpp"
 #include "qm/common/robot_config.hpp"
 #include "qm/wbc/message_inputs.hpp"
 
@@ -79,6 +81,7 @@ int main(int argc, char** argv) {
       in.ee_target.orientation = Eigen::Quaterniond(m.ee_rotation());
       for (int i = 0; i < 6; ++i) in.q0[i] = m.admittance_position()[i];
       std::vector<double> us;
+      std::vector<long> allocations;
       int failures = 0, hot = 0, levels = 0;
       for (const Tick* t : usable) {
         model::GeneralizedState g;
@@ -86,9 +89,16 @@ int main(int argc, char** argv) {
         wbc::copy_proxy(t->proxy, in);
         m.update(g);
         in.ee_wrench_world = wbc::end_effector_wrench(m, ft, t->state);
+        long allocated = 0;
         const auto t0 = std::chrono::steady_clock::now();
-        wbc::WbcOutput out = controller.compute(m, in);
+        wbc::WbcOutput out = [&] {
+          AllocationCounter counter;
+          wbc::WbcOutput o = controller.compute(m, in);
+          allocated = counter.count();
+          return o;
+        }();
         us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+        allocations.push_back(allocated);
         failures += out.ok ? 0 : 1;
         for (const auto& r : controller.hqp().reports()) {
           hot += r.hot_started;
@@ -98,9 +108,11 @@ int main(int argc, char** argv) {
       std::vector<double> s = us;
       std::sort(s.begin(), s.end());
       auto pct = [&](double q) { return s[std::size_t(q * double(s.size() - 1) + 0.5)]; };
+      std::sort(allocations.begin(), allocations.end());
       std::printf("WBC mode %-4s on %zu recorded ticks: solve time median %.1f us, p99 %.1f us, max %.1f us; "
-                  "QP failures %d; hot-started QP levels %d of %d\n",
-                  wbc::mode_name(mode), s.size(), pct(0.5), pct(0.99), s.back(), failures, hot, levels);
+                  "QP failures %d; hot-started QP levels %d of %d; heap allocations per tick median %ld, max %ld\n",
+                  wbc::mode_name(mode), s.size(), pct(0.5), pct(0.99), s.back(), failures, hot, levels,
+                  allocations[allocations.size() / 2], allocations.back());
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "qm_bench_wbc: %s\n", e.what());
