@@ -5,6 +5,9 @@
 #include <iterator>
 #include <gtest/gtest.h>
 
+#include "qm/common/robot_config.hpp"
+#include "qm/robot_model/robot_model.hpp"
+
 namespace qm::admittance {
 namespace {
 
@@ -35,6 +38,23 @@ TEST(AdmittanceBank, ShippedConfigLoads) {
   EXPECT_DOUBLE_EQ(c.gains[kFirstArmCoordinate + 1].Ko, 30);
   EXPECT_DOUBLE_EQ(c.arm_torque_limit[1], 20);
   EXPECT_DOUBLE_EQ(c.ee_stiffness[0], 2000);
+}
+
+TEST(AdmittanceBank, TrackingInertiaIsTheModelsAndTheOtherTrackingGainsKeepThePapersRatios) {
+  // config/admittance.toml states Ms as the mass-matrix diagonal at the nominal pose and Ks, Ds,
+  // Ls as the paper's ratios to it; a change of the robot or of the pose must not leave them stale.
+  AdmittanceConfig c = shipped();
+  model::RobotModel m(std::string(QM_SOURCE_DIR) + "/robots/scene.xml");
+  m.update(model::standing_state(load_nominal_pose(Config::load(std::string(QM_SOURCE_DIR) + "/config/robot.toml"))));
+  for (int i = 0; i < kNumCoordinates; ++i) {
+    const bool trunk = i < kFirstArmCoordinate;
+    const int v = trunk ? i : 18 + (i - kFirstArmCoordinate);  // base dofs, then the arm's velocity indices
+    const Gains& g = c.gains[i];
+    EXPECT_NEAR(g.Ms, m.mass_matrix()(v, v), 0.005 * m.mass_matrix()(v, v)) << "coordinate " << i;
+    EXPECT_NEAR(g.Ks / g.Ms, 4000.0, 1e-6 * 4000.0) << "coordinate " << i;
+    EXPECT_NEAR(g.Ds / g.Ms, trunk ? 80.0 : 2.0, 1e-6 * 80.0) << "coordinate " << i;
+    EXPECT_NEAR(g.Ls / g.Ms, trunk ? 0.0 : 1.0, 1e-9) << "coordinate " << i;
+  }
 }
 
 TEST(AdmittanceBank, BadConfigurationIsRefusedNamingTheValue) {

@@ -134,3 +134,11 @@ def test_a_section_header_may_carry_a_comment_and_keys_may_be_indented():
     text = "[nominal]  # the start pose\n  joint_positions = [1, 2]\n"
     start, end = runner._array_span(text, "nominal", "joint_positions", "t")
     assert text[start:end].strip() == "joint_positions = [1, 2]"
+
+
+def test_a_key_is_replaced_only_in_its_section_keeping_its_comment():
+    text = "[wbc]\nmu = 0.1   # the paper's\n[other]\nmu = 7\n"
+    out = runner._replace_key(text, "mu", "0.3", "t", section="wbc")
+    assert out == "[wbc]\nmu = 0.3   # the paper's\n[other]\nmu = 7\n"
+    with pytest.raises(SystemExit, match=r"in \[absent\]|no \[absent\]"):
+        runner._replace_key(text, "mu", "0.3", "t", section="absent")

@@ -9,11 +9,11 @@ import math
 import os
 import signal
 import subprocess
-import time
 import tomllib
 from pathlib import Path
 
 from lcmlog import Decoder, LogReader
+from waiting import wait_for  # noqa: F401 (re-exported for the tests)
 
 SOURCE_DIR = Path(os.environ.get("QM_SOURCE_DIR", Path(__file__).resolve().parents[2]))
 BUILD_DIR = Path(os.environ.get("QM_BUILD_DIR", SOURCE_DIR / "build"))
@@ -131,17 +131,6 @@ def non_finite_fields(msg, prefix=""):
 
     visit(msg, prefix or type(msg).__name__)
     return bad
-
-
-def wait_for(predicate, timeout, what):
-    """Polls predicate() until true; fails naming `what` after timeout seconds."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(0.05)
-    raise AssertionError("timed out after %.0f s waiting for %s" % (timeout, what))
 
 
 def latest_heartbeat(log_path, process):

@@ -11,6 +11,8 @@ import threading
 import time
 from pathlib import Path
 
+from waiting import wait_for
+
 BUILD_DIR = Path(os.environ.get("QM_BUILD_DIR", Path(__file__).resolve().parents[2] / "build"))
 SUPERVISOR = BUILD_DIR / "bin" / "qm_supervisor"
 FIXTURE = BUILD_DIR / "bin" / "qm_test_heartbeat_process"
@@ -153,13 +155,7 @@ def wait_gone(pid, timeout=TIMEOUT_S):
 
 
 def wait_until(cond, timeout=TIMEOUT_S, what="condition"):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        v = cond()
-        if v:
-            return v
-        time.sleep(0.05)
-    raise AssertionError("timed out after %.0f s waiting for %s" % (timeout, what))
+    return wait_for(cond, timeout, what)
 
 
 _ports = itertools.count(0)

@@ -50,21 +50,35 @@ def write_disturbances(scn, path):
     return Path(path)
 
 
+def _section_span(text, section, where):
+    """(start, end) of the body of [section] in a TOML text: after its header line, up to the
+    next header or the end."""
+    m = re.search(r"(?m)^[ \t]*\[%s\][ \t]*(#.*)?$" % re.escape(section), text)
+    if not m:
+        raise SystemExit("%s: no [%s]" % (where, section))
+    nxt = re.compile(r"(?m)^[ \t]*\[").search(text, m.end())
+    return m.end(), (nxt.start() if nxt else len(text))
+
+
+def _replace_key(text, key, value, where, section=None):
+    """text with the value of the one line `key = ...` (in [section], or anywhere) replaced by
+    `value`, its comment and everything else kept byte for byte; refuses anything else."""
+    lo, hi = _section_span(text, section, where) if section else (0, len(text))
+    pattern = re.compile(r"(?m)^[ \t]*%s[ \t]*=[ \t]*([^#\n]*?)[ \t]*(#.*)?$" % re.escape(key))
+    found = list(pattern.finditer(text, lo, hi))
+    if len(found) != 1:
+        raise SystemExit("%s: expected one '%s = ...' line%s, found %d" % (
+            where, key, " in [%s]" % section if section else "", len(found)))
+    m = found[0]
+    return text[:m.start(1)] + value + text[m.end(1):]
+
+
 def _config_with_mu(src, dst, section, mu):
     """A copy of a config file with `mu` of [section] replaced (the rest byte for byte)."""
-    text = Path(src).read_text()
-    out, n, in_section = [], 0, False
-    for line in text.splitlines(keepends=True):
-        m = re.match(r"\s*\[([^\]]+)\]", line)
-        if m:
-            in_section = m.group(1).strip() == section
-        if in_section and re.match(r"\s*mu\s*=", line):
-            line = re.sub(r"(\s*mu\s*=\s*)[^#\s]+", lambda g: g.group(1) + repr(float(mu)), line, count=1)
-            n += 1
-        out.append(line)
-    if n != 1:
-        raise RuntimeError("%s: expected one 'mu' in [%s]" % (src, section))
-    Path(dst).write_text("".join(out))
+    text = _replace_key(Path(src).read_text(), "mu", repr(float(mu)), src, section)
+    if tomllib.loads(text)[section]["mu"] != float(mu):
+        raise SystemExit("%s: rewriting [%s] mu did not give %r" % (src, section, mu))
+    Path(dst).write_text(text)
     return Path(dst)
 
 
@@ -72,21 +86,12 @@ def _toml_string(path):
     return '"%s"' % str(path).replace("\\", "\\\\").replace('"', '\\"')
 
 
-def _replace_key(text, key, value, where):
-    """text with the one line `key = ...` replaced by `key = value`; refuses anything else."""
-    out, n = re.subn(r"(?m)^[ \t]*%s\s*=.*$" % re.escape(key), lambda _: "%s = %s" % (key, value), text)
-    if n != 1:
-        raise SystemExit("%s: expected one '%s = ...' line, found %d" % (where, key, n))
-    return out
-
-
 def _array_span(text, section, key, where):
     """(start, end) of `key = [ ... ]` in [section] of a TOML text, the array possibly over several
     lines with comments; end is the end of the line of the closing bracket."""
-    m = re.search(r"(?m)^[ \t]*\[%s\][ \t]*(#.*)?$" % re.escape(section), text)
-    k = re.compile(r"(?m)^[ \t]*%s\s*=\s*\[" % re.escape(key)).search(text, m.end()) if m else None
-    nxt = re.compile(r"(?m)^[ \t]*\[").search(text, m.end()) if m else None
-    if not k or (nxt and k.start() > nxt.start()):
+    lo, hi = _section_span(text, section, where)
+    k = re.compile(r"(?m)^[ \t]*%s\s*=\s*\[" % re.escape(key)).search(text, lo, hi)
+    if not k:
         raise SystemExit("%s: no '%s = [' in [%s]" % (where, key, section))
     depth, i = 0, k.end() - 1
     while i < len(text):
@@ -133,8 +138,11 @@ def _robot_config_with_arm(arm, run_dir):
     robot.write_text(text)
     hal_src = SOURCE / "config" / "hal_sim.toml"
     hal = hal_src.read_text()
-    hal = _replace_key(hal, "scene", _toml_string(SOURCE / "robots" / "scene.xml"), hal_src)
-    hal = _replace_key(hal, "robot_config", _toml_string(robot), hal_src)
+    hal = _replace_key(hal, "scene", _toml_string(SOURCE / "robots" / "scene.xml"), hal_src, "sim")
+    hal = _replace_key(hal, "robot_config", _toml_string(robot), hal_src, "sim")
+    written = tomllib.loads(hal)["sim"]
+    if written["robot_config"] != str(robot) or written["scene"] != str(SOURCE / "robots" / "scene.xml"):
+        raise SystemExit("%s: rewriting [sim] scene and robot_config gave %s" % (hal_src, written))
     hal_path = run_dir / "hal_sim.toml"
     hal_path.write_text(hal)
     return {"${QM_SOURCE_DIR}/config/robot.toml": str(robot),
