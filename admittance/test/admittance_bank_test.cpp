@@ -40,9 +40,10 @@ TEST(AdmittanceBank, ShippedConfigLoads) {
   EXPECT_DOUBLE_EQ(c.ee_stiffness[0], 2000);
 }
 
-TEST(AdmittanceBank, TrackingInertiaIsTheModelsAndTheOtherTrackingGainsKeepThePapersRatios) {
-  // config/admittance.toml states Ms as the mass-matrix diagonal at the nominal pose and Ks, Ds,
-  // Ls as the paper's ratios to it; a change of the robot or of the pose must not leave them stale.
+TEST(AdmittanceBank, TrackingInertiaIsTheModelsAndTheTrackingLoopIsCriticallyDamped) {
+  // config/admittance.toml states Ms as the mass-matrix diagonal at the nominal pose, Ks and Ls as
+  // the paper's ratios to it, and Ds as critical damping of the tracking loop the WBC imposes
+  // (e'' + Ds/Ms e' + Ks/Ms e = 0); a change of the robot or of the pose must not leave them stale.
   AdmittanceConfig c = shipped();
   model::RobotModel m(std::string(QM_SOURCE_DIR) + "/robots/scene.xml");
   m.update(model::standing_state(load_nominal_pose(Config::load(std::string(QM_SOURCE_DIR) + "/config/robot.toml"))));
@@ -52,7 +53,7 @@ TEST(AdmittanceBank, TrackingInertiaIsTheModelsAndTheOtherTrackingGainsKeepThePa
     const Gains& g = c.gains[i];
     EXPECT_NEAR(g.Ms, m.mass_matrix()(v, v), 0.005 * m.mass_matrix()(v, v)) << "coordinate " << i;
     EXPECT_NEAR(g.Ks / g.Ms, 4000.0, 1e-6 * 4000.0) << "coordinate " << i;
-    EXPECT_NEAR(g.Ds / g.Ms, trunk ? 80.0 : 2.0, 1e-6 * 80.0) << "coordinate " << i;
+    EXPECT_NEAR(g.Ds / (2.0 * std::sqrt(g.Ks * g.Ms)), 1.0, 1e-4) << "coordinate " << i;
     EXPECT_NEAR(g.Ls / g.Ms, trunk ? 0.0 : 1.0, 1e-9) << "coordinate " << i;
   }
 }
@@ -64,8 +65,8 @@ TEST(AdmittanceBank, BadConfigurationIsRefusedNamingTheValue) {
   EXPECT_EQ(refusal("Mo = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]\nDo = [41.0",
                     "Mo = [1.0, -1.0, 1.0, 1.0, 1.0, 1.0]\nDo = [41.0"),
             "admittance.toml: gains.arm.Mo: must not be negative, got -1.000000");
-  EXPECT_EQ(refusal("Ks = [370.8, 1296.0, 760.0, 102.0, 35.88, 2.32]\nDs = [0.1854",
-                    "Ks = [370.8, 1296.0, 760.0, 102.0, -5.0, 2.32]\nDs = [0.1854"),
+  EXPECT_EQ(refusal("Ks = [370.8, 1296.0, 760.0, 102.0, 35.88, 2.32]\nDs = [11.726",
+                    "Ks = [370.8, 1296.0, 760.0, 102.0, -5.0, 2.32]\nDs = [11.726"),
             "admittance.toml: gains.arm.Ks: must not be negative, got -5.000000");
   EXPECT_EQ(refusal("arm_torque_limit = [20.0,", "arm_torque_limit = [-20.0,"),
             "admittance.toml: bounds.arm_torque_limit: limits must not be negative");

@@ -22,13 +22,9 @@ PORTS = {"ee_push": 7880, "ee_push_short": 7882, "trunk_push_stance": 7884,
 # The test asserts this set, so a regression elsewhere (a fall, a torque over its limit) still
 # fails it, and so does ours passing one of these (then update this table and the docs).
 EXPECTED_FAILURES = {
-    # Unsaturated at mu = 0.3 (the paper's 0.1 cannot be stood for 2 s, finding 1): the trunk's
-    # stiff tracking holds it within ~0.65 mm and the +-2 % band is ~13 um wide; ours rings
-    # through it (overshoot ~13 % of the peak, 4 band exits; cI 7 %, 1 exit).
-    "trunk_push_stance": {"overshoot_pct", "band_exits"},
     # The paper's mu = 0.1 with a 0.25 s push: ours stands and returns without overshoot (cI
     # falls), but the paper's overdamped trunk proxy (Do 700, Ko 500: slow pole 0.71 1/s) takes
-    # 6.7 s to settle into the 2 % band, not 3 s.
+    # ~6.6 s to settle into the 2 % band, not 3 s.
     "trunk_push_stance_short": {"settling_time_s"},
 }
 
