@@ -2,9 +2,13 @@
 // (ROBOT_STATE, BASE_STATE and PROXY of an LCM log, e.g. from sim_wbc_ours_lockstep). Prints the
 // per-tick time of WholeBodyController::compute (tasks + hierarchy), median / p99 / max, and the
 // heap allocations it makes per tick (this binary counts them; the 1 kHz path should make none).
+// --dump writes every output so that a change to the controller can be checked against the
+// outputs before it with --compare (bit-identical is the aim of a change that only moves memory).
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <map>
 
 #include <CLI/CLI.hpp>
@@ -23,6 +27,9 @@ int main(int argc, char** argv) {
   app.add_option("--config", config_path, "config/wbc.toml")->required();
   app.add_option("--admittance", admittance_path, "config/admittance.toml")->required();
   app.add_option("--model", model_path, "robots/scene.xml")->required();
+  std::string dump_path, compare_path;
+  app.add_option("--dump", dump_path, "write every tick's outputs (raw doubles) to this file");
+  app.add_option("--compare", compare_path, "a --dump file of the same log: print the largest differences");
   CLI11_PARSE(app, argc, argv);
 
   struct Tick {
@@ -62,6 +69,27 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "qm_bench_wbc: no tick with ROBOT_STATE, BASE_STATE and PROXY in %s\n", log_path.c_str());
     return 2;
   }
+  // One record per tick and mode: ok, tau, vdot, foot forces, stance wrench.
+  constexpr std::size_t kRecord = 1 + kNumJoints + model::kNv + 3 * kNumFeet + 6;
+  auto record = [](const wbc::WbcOutput& o, double* r) {
+    *r++ = o.ok ? 1.0 : 0.0;
+    for (double t : o.tau) *r++ = t;
+    for (int i = 0; i < model::kNv; ++i) *r++ = o.vdot[i];
+    for (const auto& f : o.foot_force)
+      for (int i = 0; i < 3; ++i) *r++ = f[i];
+    for (int i = 0; i < 6; ++i) *r++ = o.stance_wrench[i];
+  };
+  std::vector<double> dumped, reference;
+  if (!compare_path.empty()) {
+    FILE* f = std::fopen(compare_path.c_str(), "rb");
+    if (!f) {
+      std::fprintf(stderr, "qm_bench_wbc: cannot read %s\n", compare_path.c_str());
+      return 2;
+    }
+    double buf[kRecord];
+    while (std::fread(buf, sizeof(double), kRecord, f) == kRecord) reference.insert(reference.end(), buf, buf + kRecord);
+    std::fclose(f);
+  }
   try {
     model::RobotModel m(model_path);
     std::array<double, kNumJoints> effort{};
@@ -83,6 +111,7 @@ int main(int argc, char** argv) {
       std::vector<double> us;
       std::vector<long> allocations;
       int failures = 0, hot = 0, levels = 0;
+      const std::size_t first_record = dumped.size() / kRecord;
       for (const Tick* t : usable) {
         model::GeneralizedState g;
         if (!wbc::to_generalized_state(t->state, t->base, g)) continue;
@@ -99,6 +128,8 @@ int main(int argc, char** argv) {
         }();
         us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
         allocations.push_back(allocated);
+        dumped.resize(dumped.size() + kRecord);
+        record(out, dumped.data() + dumped.size() - kRecord);
         failures += out.ok ? 0 : 1;
         for (const auto& r : controller.hqp().reports()) {
           hot += r.hot_started;
@@ -113,6 +144,38 @@ int main(int argc, char** argv) {
                   "QP failures %d; hot-started QP levels %d of %d; heap allocations per tick median %ld, max %ld\n",
                   wbc::mode_name(mode), s.size(), pct(0.5), pct(0.99), s.back(), failures, hot, levels,
                   allocations[allocations.size() / 2], allocations.back());
+      if (!reference.empty()) {
+        // Largest |difference| per quantity over this mode's ticks, and how many ticks differ at all.
+        const std::size_t n_ticks = dumped.size() / kRecord - first_record;
+        if (reference.size() < dumped.size()) {
+          std::fprintf(stderr, "qm_bench_wbc: %s has fewer ticks than this replay\n", compare_path.c_str());
+          return 2;
+        }
+        double d_tau = 0, d_vdot = 0, d_force = 0, d_ok = 0;
+        long differing = 0;
+        for (std::size_t t = first_record; t < first_record + n_ticks; ++t) {
+          const double* a = dumped.data() + t * kRecord;
+          const double* b = reference.data() + t * kRecord;
+          if (std::memcmp(a, b, kRecord * sizeof(double)) != 0) ++differing;
+          auto upd = [&](double& mx, std::size_t from, std::size_t count) {
+            for (std::size_t i = from; i < from + count; ++i) mx = std::max(mx, std::abs(a[i] - b[i]));
+          };
+          upd(d_ok, 0, 1);
+          upd(d_tau, 1, kNumJoints);
+          upd(d_vdot, 1 + kNumJoints, model::kNv);
+          upd(d_force, 1 + kNumJoints + model::kNv, 3 * kNumFeet + 6);
+        }
+        std::printf("  vs %s: ticks not bit-identical %ld of %zu; max |diff| tau %.3g, vdot %.3g, forces %.3g, ok %.0f\n",
+                    compare_path.c_str(), differing, n_ticks, d_tau, d_vdot, d_force, d_ok);
+      }
+    }
+    if (!dump_path.empty()) {
+      FILE* f = std::fopen(dump_path.c_str(), "wb");
+      if (!f || std::fwrite(dumped.data(), sizeof(double), dumped.size(), f) != dumped.size()) {
+        std::fprintf(stderr, "qm_bench_wbc: cannot write %s\n", dump_path.c_str());
+        return 2;
+      }
+      std::fclose(f);
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "qm_bench_wbc: %s\n", e.what());
