@@ -14,6 +14,11 @@ target_link_libraries(qm_wbc_lib PUBLIC qm_hqp qm_admittance_lib qm_robot_model)
 
 qm_add_gtest(whole_body_controller_test SOURCES test/whole_body_controller_test.cpp LIBS qm_wbc_lib mujoco::mujoco)
 
+# The 1 kHz path must not allocate: counted with the counting malloc, qpOASES's calls apart
+# (the test wraps them, so it needs qpOASES's headers).
+qm_add_gtest(wbc_no_alloc_test SOURCES test/no_alloc_test.cpp LIBS qm_wbc_lib qm_allocation_counter ${qpOASES_LIBRARY} ${CMAKE_DL_LIBS})
+target_include_directories(wbc_no_alloc_test SYSTEM PRIVATE ${qpOASES_INCLUDE_DIR})
+
 add_library(qm_wbc_messages src/message_inputs.cpp)
 target_link_libraries(qm_wbc_messages PUBLIC qm_wbc_lib qm_lcmtypes PRIVATE mujoco::mujoco)
 
