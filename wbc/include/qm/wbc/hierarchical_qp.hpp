@@ -11,6 +11,8 @@
 // optimum: higher equalities hold through Z, higher inequalities keep their own slack w_i*.
 // Each level keeps its qpOASES problem between calls and hot-starts it when the dimensions are
 // unchanged (same contact set), cold-starting otherwise or when the hot start fails.
+// After the first calls with the largest dimensions, solve() does not allocate on the heap
+// outside qpOASES (whose hot start and cold start allocate internally, see hierarchical_qp.cpp).
 #include <memory>
 #include <string>
 #include <vector>
@@ -70,13 +72,14 @@ class HierarchicalQp {
 
  private:
   struct LevelQp;
-  bool solve_level_qp(std::size_t k, bool with_slack, const Eigen::MatrixXd& AZ, const Eigen::VectorXd& residual0,
-                      const Eigen::MatrixXd& C, const Eigen::VectorXd& d, const Eigen::MatrixXd& C_acc,
-                      const Eigen::VectorXd& d_acc, const Eigen::VectorXd& x, const Eigen::MatrixXd& Z,
-                      Eigen::VectorXd& z, Eigen::VectorXd& w, LevelReport& rep);
+  struct Workspace;  // every matrix of a solve, kept between calls so that a tick does not allocate
+  struct LevelData;  // views of one level's data in the workspace
+  bool solve_level_qp(std::size_t k, bool with_slack, LevelData& level, const Eigen::VectorXd& x,
+                      LevelReport& rep);
   HqpOptions options_;
   std::vector<std::unique_ptr<LevelQp>> qps_, hard_qps_;
   std::vector<LevelReport> reports_;
+  std::unique_ptr<Workspace> ws_;
 };
 
 }  // namespace qm::wbc
