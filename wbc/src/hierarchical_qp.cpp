@@ -249,6 +249,7 @@ bool HierarchicalQp::solve_level_qp(std::size_t k, bool with_slack, LevelData& L
   // Fast options first; a cold start that fails with them is retried with the reliable set.
   auto make_qp = [&](bool reliable) {
     lq.qp = std::make_unique<qpOASES::SQProblem>(nv, nc);
+    rep.new_problem = true;
     qpOASES::Options o;
     if (reliable) o.setToReliable(); else o.setToMPC();
     o.printLevel = qpOASES::PL_NONE;

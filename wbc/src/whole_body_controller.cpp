@@ -57,6 +57,9 @@ namespace {
 
 double wrap_angle(double a) { return std::remainder(a, 2 * M_PI); }
 
+// Level and task indices of the hierarchy (see the header).
+enum LevelIndex { kDynamics, kLimits, kTracking, kArm, kTrunkWrench, kRegularization, kNumLevels };
+
 Task make_task(const char* name, int rows, int n) {
   Task t;
   t.name = name;
@@ -65,7 +68,37 @@ Task make_task(const char* name, int rows, int n) {
   return t;
 }
 
+Task make_inequality_task(const char* name, int rows, int n) {
+  Task t;
+  t.name = name;
+  t.C = Eigen::MatrixXd::Zero(rows, n);
+  t.d = Eigen::VectorXd::Zero(rows);
+  return t;
+}
+
+std::vector<Level> make_levels(Mode mode, int nc) {
+  const int nf = 3 * nc, n = kNv + nf;
+  std::vector<Level> levels(kNumLevels);
+  levels[kDynamics].tasks = {make_task("floating_base_dynamics", 6, n), make_task("stance_feet_still", nf, n)};
+  levels[kLimits].tasks = {make_inequality_task("torque_limits", 2 * kNumJoints, n),
+                           make_inequality_task("friction_pyramids", 5 * nc, n)};
+  levels[kTracking].tasks = {mode == Mode::kOurs ? make_task("proxy_tracking", kNumCoordinates, n)
+                                                 : make_task("trunk_pd", 6, n)};
+  for (int f = nc; f < kNumFeet; ++f) levels[kTracking].tasks.push_back(make_task("swing_foot", 3, n));
+  levels[kArm].tasks = {make_task("arm_dynamics", 6, n)};
+  levels[kTrunkWrench].tasks = {make_task("stance_wrench", 6, n)};
+  levels[kRegularization].tasks = {make_task("regularization", n, n)};
+  return levels;
+}
+
 }  // namespace
+
+WholeBodyController::WholeBodyController(const WbcConfig& config) : config_(config) {
+  for (Mode mode : {Mode::kOurs, Mode::kCi})
+    for (int nc = 0; nc <= kNumFeet; ++nc) level_sets_[int(mode)][nc] = make_levels(mode, nc);
+  for (int nc = 0; nc <= kNumFeet; ++nc) xi_[nc] = Eigen::VectorXd::Zero(kNv + 3 * nc);
+  levels_ = &level_sets_[int(config_.mode)][kNumFeet];
+}
 
 WbcOutput WholeBodyController::compute(const model::RobotModel& m, const WbcInputs& in) {
   const auto t0 = std::chrono::steady_clock::now();
@@ -79,41 +112,43 @@ WbcOutput WholeBodyController::compute(const model::RobotModel& m, const WbcInpu
   const model::MatrixNv& M = m.mass_matrix();
   const model::VectorNv& nle = m.bias();
   const model::VectorNv& v = m.velocity();
-  Eigen::MatrixXd Jst(nf, kNv);
-  Eigen::VectorXd Jdv_st(nf);
+  // At most 12 rows: on the stack, laid out as a 3 nc x 24 matrix.
+  Eigen::Matrix<double, Eigen::Dynamic, kNv, 0, 3 * kNumFeet, kNv> Jst(nf, kNv);
+  Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 3 * kNumFeet, 1> Jdv_st(nf);
   for (int i = 0; i < nc; ++i) {
     Jst.middleRows<3>(3 * i) = m.foot_jacobian(st[i]);
     Jdv_st.segment<3>(3 * i) = m.foot_jdot_v(st[i]);
   }
   const model::VectorNv JeFe = m.ee_jacobian().transpose() * in.ee_wrench_world;
 
-  levels_.assign(6, Level{});
+  std::vector<Level>& levels = level_sets_[int(config_.mode)][nc];
+  levels_ = &levels;
   // ---- level 1: physical consistency, contact, torque limits, friction ----
   {
-    Task eom = make_task("floating_base_dynamics", 6, n);
+    Task& eom = levels[kDynamics].tasks[0];
+    eom.A.setZero();
     eom.A.leftCols(kNv) = M.topRows<6>();
     eom.A.rightCols(nf) = -Jst.leftCols<6>().transpose();
     eom.b = -nle.head<6>() + JeFe.head<6>();
-    Task contact = make_task("stance_feet_still", nf, n);
+    Task& contact = levels[kDynamics].tasks[1];
+    contact.A.setZero();
     contact.A.leftCols(kNv) = Jst;
     contact.b = -Jdv_st;
 
-    Task limits;
-    limits.name = "torque_limits";
-    Eigen::MatrixXd Tj(kNumJoints, n);
+    // C = [Tj; -Tj], d = [lim - offset; lim + offset]
+    Task& limits = levels[kLimits].tasks[0];
+    auto Tj = limits.C.topRows(kNumJoints);
     Tj.leftCols(kNv) = M.bottomRows<kNumJoints>();
     Tj.rightCols(nf) = -Jst.rightCols<kNumJoints>().transpose();
-    Eigen::VectorXd offset = nle.tail<kNumJoints>() - JeFe.tail<kNumJoints>();
-    Eigen::VectorXd lim = Eigen::Map<const Eigen::VectorXd>(config_.torque_limit.data(), kNumJoints);
-    limits.C.resize(2 * kNumJoints, n);
-    limits.C << Tj, -Tj;
-    limits.d.resize(2 * kNumJoints);
-    limits.d << lim - offset, lim + offset;
+    limits.C.bottomRows(kNumJoints) = -Tj;
+    const Eigen::Matrix<double, kNumJoints, 1> offset = nle.tail<kNumJoints>() - JeFe.tail<kNumJoints>();
+    const Eigen::Map<const Eigen::Matrix<double, kNumJoints, 1>> lim(config_.torque_limit.data());
+    limits.d.head(kNumJoints) = lim - offset;
+    limits.d.tail(kNumJoints) = lim + offset;
 
-    Task friction;
-    friction.name = "friction_pyramids";
-    friction.C = Eigen::MatrixXd::Zero(5 * nc, n);
-    friction.d = Eigen::VectorXd::Zero(5 * nc);
+    Task& friction = levels[kLimits].tasks[1];
+    friction.C.setZero();
+    friction.d.setZero();
     const double mu = config_.mu;
     for (int i = 0; i < nc; ++i) {
       Eigen::Matrix<double, 5, 3> F;
@@ -122,8 +157,6 @@ WbcOutput WholeBodyController::compute(const model::RobotModel& m, const WbcInpu
     }
     // Table I's priority 1 as two levels: the equalities exactly (closed form), then the limits
     // in their null space, so that a limit that cannot be met costs slack, never physics.
-    levels_[0].tasks = {eom, contact};
-    levels_[1].tasks = {limits, friction};
   }
 
   // ---- level 2: compliant tracking with the position (or cI's trunk PD); swing feet ----
@@ -133,7 +166,8 @@ WbcOutput WholeBodyController::compute(const model::RobotModel& m, const WbcInpu
   const model::VectorAdm& Tdv = m.admittance_bias();
   {
     const int rows = config_.mode == Mode::kOurs ? kNumCoordinates : 6;
-    Task track = make_task(config_.mode == Mode::kOurs ? "proxy_tracking" : "trunk_pd", rows, n);
+    Task& track = levels[kTracking].tasks[0];
+    track.A.setZero();
     track.A.leftCols(kNv) = T.topRows(rows);
     for (int i = 0; i < rows; ++i) {
       const admittance::Gains& g = config_.tracking[i];
@@ -148,15 +182,15 @@ WbcOutput WholeBodyController::compute(const model::RobotModel& m, const WbcInpu
       }
       track.b[i] = a - Tdv[i];
     }
-    levels_[2].tasks.push_back(track);
+    int swing_task = 1;
     for (int f = 0; f < kNumFeet; ++f) {
       if (in.stance[f]) continue;
-      Task swing = make_task("swing_foot", 3, n);
+      Task& swing = levels[kTracking].tasks[swing_task++];
+      swing.A.setZero();
       swing.A.leftCols(kNv) = m.foot_jacobian(f);
       const Eigen::Vector3d vf = m.foot_jacobian(f) * v;
       swing.b = in.swing_acceleration[f] + config_.swing_kd * (in.swing_velocity[f] - vf) +
                 config_.swing_kp * (in.swing_position[f] - m.foot_position(f)) - m.foot_jdot_v(f);
-      levels_[2].tasks.push_back(swing);
     }
   }
 
@@ -168,38 +202,39 @@ WbcOutput WholeBodyController::compute(const model::RobotModel& m, const WbcInpu
     tau_o = out.tau_d;
   }
   {
-    Task base = make_task("stance_wrench", 6, n);
-    base.A.rightCols(nf) = Jst.leftCols<6>().transpose();
-    const Eigen::Vector3d rpy = y.segment<3>(3);
-    const Eigen::Matrix3d E = model::RobotModel::body_rate_from_rpy_rate(rpy);
-    const Eigen::Vector3d tau_rpy(tau_o[3], tau_o[4], tau_o[5]);
-    base.b << tau_o[0], tau_o[1], tau_o[2], E.transpose().partialPivLu().solve(tau_rpy);
-    Task arm = make_task("arm_dynamics", 6, n);
-    arm.A.leftCols(kNv) = M.bottomRows<6>();
-    for (int i = 0; i < 6; ++i) arm.b[i] = -nle[kNv - 6 + i] + JeFe[kNv - 6 + i] + tau_o[kFirstArmCoordinate + i];
     // Priority 3 as 3a (the arm's joint-space dynamics) then 3b (the trunk wrench): where the
     // arm's accelerations are still free (cI: no arm task at level 2) an equal-weight stack
     // realized the trunk wrench through the arm's inertial coupling M_ba, swinging the arm
     // against its torque limits (measured); in mode ours level 2 fixes the arm, so this changes
     // nothing there.
-    levels_[3].tasks = {arm};
-    levels_[4].tasks = {base};
+    Task& base = levels[kTrunkWrench].tasks[0];
+    base.A.setZero();
+    base.A.rightCols(nf) = Jst.leftCols<6>().transpose();
+    const Eigen::Vector3d rpy = y.segment<3>(3);
+    const Eigen::Matrix3d E = model::RobotModel::body_rate_from_rpy_rate(rpy);
+    const Eigen::Vector3d tau_rpy(tau_o[3], tau_o[4], tau_o[5]);
+    base.b << tau_o[0], tau_o[1], tau_o[2], E.transpose().partialPivLu().solve(tau_rpy);
+    Task& arm = levels[kArm].tasks[0];
+    arm.A.setZero();
+    arm.A.leftCols(kNv) = M.bottomRows<6>();
+    for (int i = 0; i < 6; ++i) arm.b[i] = -nle[kNv - 6 + i] + JeFe[kNv - 6 + i] + tau_o[kFirstArmCoordinate + i];
   }
   // ---- level 4: regularization ----
   {
-    Task reg = make_task("regularization", n, n);
+    Task& reg = levels[kRegularization].tasks[0];
     reg.A.setIdentity();
     reg.weight = config_.regularization_weight;
-    levels_[5].tasks = {reg};
   }
 
-  Eigen::VectorXd xi;
-  out.ok = hqp_.solve(levels_, n, xi);
+  Eigen::VectorXd& xi = xi_[nc];
+  out.ok = hqp_.solve(levels, n, xi);
   if (out.ok) {
     out.vdot = xi.head<kNv>();
-    const Eigen::VectorXd F = xi.tail(nf);
-    const Eigen::VectorXd tau = M.bottomRows<kNumJoints>() * out.vdot + nle.tail<kNumJoints>() -
-                                Jst.rightCols<kNumJoints>().transpose() * F - JeFe.tail<kNumJoints>();
+    const Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 3 * kNumFeet, 1> F = xi.tail(nf);
+    const Eigen::Matrix<double, kNumJoints, 1> tau = M.bottomRows<kNumJoints>() * out.vdot +
+                                                     nle.tail<kNumJoints>() -
+                                                     Jst.rightCols<kNumJoints>().transpose() * F -
+                                                     JeFe.tail<kNumJoints>();
     for (int i = 0; i < kNumJoints; ++i) out.tau[i] = tau[i];
     for (int i = 0; i < nc; ++i) out.foot_force[st[i]] = F.segment<3>(3 * i);
     out.stance_wrench = Jst.leftCols<6>().transpose() * F;

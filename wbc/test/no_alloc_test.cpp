@@ -118,7 +118,8 @@ WbcConfig config(Mode mode) {
 
 struct Counted {
   long outside_qpoases = 0, in_qpoases = 0;
-  bool any_qp = false;  // some level needed a QP (all in closed form otherwise)
+  bool any_qp = false;       // some level needed a QP (all in closed form otherwise)
+  bool new_problem = false;  // some level made a new qpOASES problem
 };
 
 // One tick, its allocations split into qpOASES's and the rest.
@@ -133,7 +134,10 @@ Counted counted_compute(WholeBodyController& wbc, const RobotModel& m, const Wbc
     c.outside_qpoases = counter.count() - g_qpoases_allocations;
     g_counter = nullptr;
   }
-  for (const LevelReport& r : wbc.hqp().reports()) c.any_qp = c.any_qp || r.status >= 0;
+  for (const LevelReport& r : wbc.hqp().reports()) {
+    c.any_qp = c.any_qp || r.status >= 0;
+    c.new_problem = c.new_problem || r.new_problem;
+  }
   return c;
 }
 
@@ -177,7 +181,7 @@ TEST_P(WbcAllocation, ComputeDoesNotAllocateAfterWarmUp) {
                                                                   {true, true, true, true},
                                                                   {true, false, true, true}}};
   constexpr int kTicksPerSet = 60, kWarmUp = 5, kRounds = 2;
-  int checked = 0, hot_started = 0;
+  int checked = 0, hot_started = 0, new_problem_ticks = 0;
   long qpoases_allocations = 0, qpoases_ticks = 0;
   int tick = 0;
   for (int round = 0; round < kRounds; ++round) {
@@ -220,10 +224,16 @@ TEST_P(WbcAllocation, ComputeDoesNotAllocateAfterWarmUp) {
         if (!c.any_qp) {
           EXPECT_EQ(c.in_qpoases, 0) << "tick " << tick;
         }
-        // The first ticks size the workspaces. On a change of the stance set the levels' QPs
-        // change size, and the levels that need one get a new qpOASES problem (its constructor
-        // allocates, and the cold start that follows allocates anyway): not counted either.
+        // The first ticks size the workspaces, and the first tick of a stance set the
+        // decompositions of its sizes. A level's QP that changed size (stance set) or comes
+        // back from the reliable options gets a new qpOASES problem, whose constructor
+        // allocates (and the cold start that follows allocates anyway): those ticks are counted
+        // apart, and must be few.
         if (tick < kWarmUp || k == 0) continue;
+        if (c.new_problem) {
+          ++new_problem_ticks;
+          continue;
+        }
         EXPECT_EQ(c.outside_qpoases, 0) << "tick " << tick << (c.any_qp ? " (with QPs)" : " (closed form)");
         ++checked;
       }
@@ -232,8 +242,10 @@ TEST_P(WbcAllocation, ComputeDoesNotAllocateAfterWarmUp) {
   // The walk must have gone through qpOASES, hot starts included, or the test proves little.
   EXPECT_GT(qpoases_allocations, 0) << "the qpOASES wrappers above were not called";
   EXPECT_GT(hot_started, checked);
-  std::printf("%s: %d ticks checked; qpOASES allocated %.1f per tick that needed it\n", mode_name(GetParam()),
-              checked, double(qpoases_allocations) / double(std::max(qpoases_ticks, 1L)));
+  EXPECT_LT(new_problem_ticks, checked / 10);
+  std::printf("%s: %d ticks checked, %d with a new qpOASES problem; qpOASES allocated %.1f per tick that needed it\n",
+              mode_name(GetParam()), checked, new_problem_ticks,
+              double(qpoases_allocations) / double(std::max(qpoases_ticks, 1L)));
 }
 
 // Levels of equalities only (no inequality, so never a QP) whose row counts change from call to

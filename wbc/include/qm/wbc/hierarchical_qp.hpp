@@ -48,6 +48,8 @@ struct LevelReport {
   int null_space_dim = 0;       // dimension of z at this level
   bool hot_started = false;
   bool used_reliable_options = false;  // the fast cold start failed and was redone
+  bool new_problem = false;  // a qpOASES problem was made (sizes changed, or back from the reliable
+                             // options): its constructor allocates, unlike every other tick
 };
 
 struct HqpOptions {

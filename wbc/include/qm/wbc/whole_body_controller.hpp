@@ -22,6 +22,7 @@
 // Torques (eq. 17): tau_j = M_j vdot + n_j - J_st,j^T F_st - J_e,j^T F_e.
 #include <array>
 #include <string>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -84,18 +85,23 @@ struct WbcOutput {
 
 class WholeBodyController {
  public:
-  explicit WholeBodyController(const WbcConfig& config) : config_(config) {}
-  // `model` must be updated (RobotModel::update) with the current state.
+  explicit WholeBodyController(const WbcConfig& config);
+  // `model` must be updated (RobotModel::update) with the current state. Does not allocate on
+  // the heap after the first ticks (outside qpOASES, see hierarchical_qp.hpp).
   WbcOutput compute(const model::RobotModel& model, const WbcInputs& in);
   const HierarchicalQp& hqp() const { return hqp_; }
-  const std::vector<Level>& levels() const { return levels_; }
+  const std::vector<Level>& levels() const { return *levels_; }  // of the last compute
   const WbcConfig& config() const { return config_; }
   void set_mode(Mode m) { config_.mode = m; }
 
  private:
   WbcConfig config_;
   HierarchicalQp hqp_;
-  std::vector<Level> levels_;
+  // The levels with their tasks sized, for each mode and number of stance feet: made once and
+  // filled every tick, so that neither a tick nor a change of the stance set allocates.
+  std::array<std::array<std::vector<Level>, kNumFeet + 1>, 2> level_sets_;
+  std::array<Eigen::VectorXd, kNumFeet + 1> xi_;  // the solution, per number of stance feet
+  const std::vector<Level>* levels_ = nullptr;
 };
 
 }  // namespace qm::wbc
