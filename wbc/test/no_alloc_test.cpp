@@ -18,6 +18,7 @@
 #include "qm/common/allocation_counter.hpp"
 #include "qm/common/robot_config.hpp"
 #include "qm/wbc/whole_body_controller.hpp"
+#include "shipped_wbc_config.hpp"
 
 namespace {
 
@@ -107,14 +108,7 @@ using model::RobotModel;
 
 const std::string kSource = QM_SOURCE_DIR;
 
-WbcConfig config(Mode mode) {
-  std::array<double, kNumJoints> effort;
-  for (int i = 0; i < kNumJoints; ++i) effort[i] = i < kFirstArmJoint ? (i % 3 == 2 ? 44.4 : 35.278) : 40.0;
-  WbcConfig c = load_wbc_config(Config::load(kSource + "/config/wbc.toml"),
-                                Config::load(kSource + "/config/admittance.toml"), effort);
-  c.mode = mode;
-  return c;
-}
+WbcConfig config(Mode mode) { return test_support::shipped_wbc_config(mode); }
 
 struct Counted {
   long outside_qpoases = 0, in_qpoases = 0;

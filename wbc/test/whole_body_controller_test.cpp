@@ -6,6 +6,7 @@
 #include <mujoco/mujoco.h>
 
 #include "qm/common/robot_config.hpp"
+#include "shipped_wbc_config.hpp"
 
 namespace qm::wbc {
 namespace {
@@ -16,14 +17,7 @@ using model::kNv;
 
 const std::string kSource = QM_SOURCE_DIR;
 
-WbcConfig config(Mode mode) {
-  std::array<double, kNumJoints> effort;
-  for (int i = 0; i < kNumJoints; ++i) effort[i] = i < kFirstArmJoint ? (i % 3 == 2 ? 44.4 : 35.278) : 40.0;
-  WbcConfig c = load_wbc_config(Config::load(kSource + "/config/wbc.toml"),
-                                Config::load(kSource + "/config/admittance.toml"), effort);
-  c.mode = mode;
-  return c;
-}
+WbcConfig config(Mode mode) { return test_support::shipped_wbc_config(mode); }
 
 GeneralizedState random_state(std::mt19937& rng) {
   std::uniform_real_distribution<double> U(-1, 1);
