@@ -110,7 +110,7 @@ int main(int argc, char** argv) {
       for (int i = 0; i < 6; ++i) in.q0[i] = m.admittance_position()[i];
       std::vector<double> us;
       std::vector<long> allocations;
-      int failures = 0, hot = 0, levels = 0;
+      int failures = 0, hot = 0, cold = 0, closed_form = 0;
       const std::size_t first_record = dumped.size() / kRecord;
       for (const Tick* t : usable) {
         model::GeneralizedState g;
@@ -132,8 +132,9 @@ int main(int argc, char** argv) {
         record(out, dumped.data() + dumped.size() - kRecord);
         failures += out.ok ? 0 : 1;
         for (const auto& r : controller.hqp().reports()) {
-          hot += r.hot_started;
-          levels += r.status >= 0;
+          hot += r.hot_starts;
+          cold += r.cold_starts;
+          closed_form += r.status == -1;
         }
       }
       std::vector<double> s = us;
@@ -141,8 +142,9 @@ int main(int argc, char** argv) {
       auto pct = [&](double q) { return s[std::size_t(q * double(s.size() - 1) + 0.5)]; };
       std::sort(allocations.begin(), allocations.end());
       std::printf("WBC mode %-4s on %zu recorded ticks: solve time median %.1f us, p99 %.1f us, max %.1f us; "
-                  "QP failures %d; hot-started QP levels %d of %d; heap allocations per tick median %ld, max %ld\n",
-                  wbc::mode_name(mode), s.size(), pct(0.5), pct(0.99), s.back(), failures, hot, levels,
+                  "QP failures %d; qpOASES hot starts %d, cold starts %d; levels solved in closed form %d; "
+                  "heap allocations per tick median %ld, max %ld\n",
+                  wbc::mode_name(mode), s.size(), pct(0.5), pct(0.99), s.back(), failures, hot, cold, closed_form,
                   allocations[allocations.size() / 2], allocations.back());
       if (!reference.empty()) {
         // Largest |difference| per quantity over this mode's ticks, and how many ticks differ at all.

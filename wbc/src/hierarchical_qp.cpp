@@ -270,18 +270,23 @@ bool HierarchicalQp::solve_level_qp(std::size_t k, bool with_slack, LevelData& L
     lq.H.emplace(nv, nv, nv, H.data());
     lq.A.emplace(nc, nv, nv, Ac.data());
     ret = lq.qp->hotstart(&*lq.H, g.data(), &*lq.A, lb.data(), ub.data(), lbA.data(), ubA.data(), nwsr);
-    if (ret != qpOASES::SUCCESSFUL_RETURN) {
+    if (ret == qpOASES::SUCCESSFUL_RETURN) {
+      ++rep.hot_starts;
+    } else {
       rep.hot_started = false;
       nwsr = options_.max_working_set_changes;
       ret = lq.qp->init(H.data(), g.data(), Ac.data(), lb.data(), ub.data(), lbA.data(), ubA.data(), nwsr);
+      ++rep.cold_starts;
     }
   } else {
     ret = lq.qp->init(H.data(), g.data(), Ac.data(), lb.data(), ub.data(), lbA.data(), ubA.data(), nwsr);
+    ++rep.cold_starts;
   }
   if (ret != qpOASES::SUCCESSFUL_RETURN && with_slack) {
     make_qp(true);
     nwsr = options_.max_working_set_changes;
     ret = lq.qp->init(H.data(), g.data(), Ac.data(), lb.data(), ub.data(), lbA.data(), ubA.data(), nwsr);
+    ++rep.cold_starts;
     rep.used_reliable_options = true;
   }
   rep.status = int(ret);

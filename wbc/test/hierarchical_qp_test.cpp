@@ -119,5 +119,29 @@ TEST(HierarchicalQp, HotStartsWhenTheStructureRepeats) {
   EXPECT_NEAR(x2[1], 2, 1e-7);
 }
 
+TEST(HierarchicalQp, CountsItsColdAndHotStarts) {
+  HierarchicalQp hqp;
+  std::vector<Level> levels(2);
+  levels[0].tasks = {inequality(row({0, 1}), vec(2))};
+  levels[1].tasks = {equality(row({0, 1}), vec(5)), equality(row({1, 0}), vec(3))};
+  Eigen::VectorXd x;
+  ASSERT_TRUE(hqp.solve(levels, 2, x));
+  EXPECT_EQ(hqp.reports()[0].cold_starts + hqp.reports()[0].hot_starts, 0);  // closed form
+  EXPECT_EQ(hqp.reports()[1].cold_starts, 1);
+  EXPECT_EQ(hqp.reports()[1].hot_starts, 0);
+  levels[1].tasks[1].b[0] = 4;
+  ASSERT_TRUE(hqp.solve(levels, 2, x));
+  EXPECT_EQ(hqp.reports()[1].cold_starts, 0);
+  EXPECT_EQ(hqp.reports()[1].hot_starts, 1);
+  // The lower inequality cannot hold: the hard QP (never used before: cold) fails and the level
+  // is solved again with slack (the same sizes as before: hot). Two QPs, both counted.
+  levels[0].tasks = {equality(row({1, 0}), vec(1))};
+  levels[1].tasks = {inequality(row({-1, 0}), vec(-3)), equality(row({0, 1}), vec(7))};
+  ASSERT_TRUE(hqp.solve(levels, 2, x));
+  EXPECT_EQ(hqp.reports()[1].cold_starts, 1);
+  EXPECT_EQ(hqp.reports()[1].hot_starts, 1);
+  EXPECT_EQ(hqp.reports()[1].status, 0);
+}
+
 }  // namespace
 }  // namespace qm::wbc

@@ -50,6 +50,9 @@ struct LevelReport {
   bool used_reliable_options = false;  // the fast cold start failed and was redone
   bool new_problem = false;  // a qpOASES problem was made (sizes changed, or back from the reliable
                              // options): its constructor allocates, unlike every other tick
+  int hot_starts = 0;   // qpOASES hotstart calls that succeeded at this level, this tick
+  int cold_starts = 0;  // qpOASES init calls (first tick, new sizes, a failed hot start, the hard
+                        // QP found infeasible and redone with slack)
 };
 
 struct HqpOptions {
