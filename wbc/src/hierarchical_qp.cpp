@@ -263,7 +263,6 @@ bool HierarchicalQp::solve_level_qp(std::size_t k, bool with_slack, LevelData& L
   if (!lq.qp || lq.nv != nv || lq.nc != nc) make_qp(false);
   qpOASES::int_t nwsr = options_.max_working_set_changes;
   qpOASES::returnValue ret;
-  rep.hot_started = lq.initialized;
   // The cold starts keep the plain-array init: with matrix objects qpOASES also disables the
   // all-zero rows of A, which would change the solution.
   if (lq.initialized) {
@@ -273,7 +272,6 @@ bool HierarchicalQp::solve_level_qp(std::size_t k, bool with_slack, LevelData& L
     if (ret == qpOASES::SUCCESSFUL_RETURN) {
       ++rep.hot_starts;
     } else {
-      rep.hot_started = false;
       nwsr = options_.max_working_set_changes;
       ret = lq.qp->init(H.data(), g.data(), Ac.data(), lb.data(), ub.data(), lbA.data(), ubA.data(), nwsr);
       ++rep.cold_starts;
@@ -424,27 +422,30 @@ bool HierarchicalQp::solve(const std::vector<Level>& levels, int n, Eigen::Vecto
       r -= rank;
     }
   }
-  // Residuals of every level at the final solution.
+  // Residuals of every level at the final solution, task by task (the stacked rows' norm is the
+  // root of the tasks' weighted squared norms), without stacking every level a second time.
   for (std::size_t k = 0; k < levels.size(); ++k) {
-    Index m_eq, m_in;
-    count_rows(levels[k], m_eq, m_in);
-    MatrixView A = ws.A.matrix(m_eq, n), C = ws.C.matrix(m_in, n);
-    VectorView b = ws.b.vector(m_eq), d = ws.d.vector(m_in);
-    stack(levels[k], A, b, C, d);
-    if (m_eq) {
-      VectorView Ax = ws.residual0.vector(m_eq);
-      Ax.noalias() = A * x;
-      reports_[k].equality_residual = (Ax - b).norm();
-    } else {
-      reports_[k].equality_residual = 0.0;
+    LevelReport& rep = reports_[k];
+    double squared = 0.0, violation = 0.0;
+    int active = 0;
+    for (const Task& t : levels[k].tasks) {
+      if (t.A.rows()) {
+        VectorView Ax = ws.residual0.vector(t.A.rows());
+        Ax.noalias() = t.A * x;
+        Ax -= t.b;
+        squared += t.weight * Ax.squaredNorm();
+      }
+      if (t.C.rows()) {
+        VectorView v = ws.product_in.vector(t.C.rows());
+        v.noalias() = t.C * x;
+        v -= t.d;
+        violation = std::max(violation, v.maxCoeff());
+        active += int((v.array() > -1e-7).count());
+      }
     }
-    if (m_in) {
-      VectorView v = ws.product_in.vector(m_in);
-      v.noalias() = C * x;
-      v -= d;
-      reports_[k].inequality_violation = std::max(0.0, v.maxCoeff());
-      reports_[k].active_inequalities = int((v.array() > -1e-7).count());
-    }
+    rep.equality_residual = std::sqrt(squared);
+    rep.inequality_violation = violation;
+    rep.active_inequalities = active;
   }
   return true;
 }

@@ -3,6 +3,8 @@
 #include <chrono>
 #include <cmath>
 
+#include "qm/common/angles.hpp"
+
 namespace qm::wbc {
 
 using admittance::kFirstArmCoordinate;
@@ -55,24 +57,19 @@ WbcConfig load_wbc_config(const Config& wbc, const Config& adm, const std::array
 
 namespace {
 
-double wrap_angle(double a) { return std::remainder(a, 2 * M_PI); }
-
 // Level and task indices of the hierarchy (see the header).
 enum LevelIndex { kDynamics, kLimits, kTracking, kArm, kTrunkWrench, kRegularization, kNumLevels };
 
-Task make_task(const char* name, int rows, int n) {
-  Task t;
-  t.name = name;
-  t.A = Eigen::MatrixXd::Zero(rows, n);
-  t.b = Eigen::VectorXd::Zero(rows);
-  return t;
-}
+enum class Rows { kEquality, kInequality };
 
-Task make_inequality_task(const char* name, int rows, int n) {
+// A task sized once (see make_levels), its rows A x = b or C x <= d.
+Task make_task(const char* name, int rows, int n, Rows kind = Rows::kEquality) {
   Task t;
   t.name = name;
-  t.C = Eigen::MatrixXd::Zero(rows, n);
-  t.d = Eigen::VectorXd::Zero(rows);
+  Eigen::MatrixXd& M = kind == Rows::kEquality ? t.A : t.C;
+  Eigen::VectorXd& v = kind == Rows::kEquality ? t.b : t.d;
+  M = Eigen::MatrixXd::Zero(rows, n);
+  v = Eigen::VectorXd::Zero(rows);
   return t;
 }
 
@@ -80,8 +77,8 @@ std::vector<Level> make_levels(Mode mode, int nc) {
   const int nf = 3 * nc, n = kNv + nf;
   std::vector<Level> levels(kNumLevels);
   levels[kDynamics].tasks = {make_task("floating_base_dynamics", 6, n), make_task("stance_feet_still", nf, n)};
-  levels[kLimits].tasks = {make_inequality_task("torque_limits", 2 * kNumJoints, n),
-                           make_inequality_task("friction_pyramids", 5 * nc, n)};
+  levels[kLimits].tasks = {make_task("torque_limits", 2 * kNumJoints, n, Rows::kInequality),
+                           make_task("friction_pyramids", 5 * nc, n, Rows::kInequality)};
   levels[kTracking].tasks = {mode == Mode::kOurs ? make_task("proxy_tracking", kNumCoordinates, n)
                                                  : make_task("trunk_pd", 6, n)};
   for (int f = nc; f < kNumFeet; ++f) levels[kTracking].tasks.push_back(make_task("swing_foot", 3, n));

@@ -111,10 +111,10 @@ TEST(HierarchicalQp, HotStartsWhenTheStructureRepeats) {
   levels[1].tasks = {equality(row({0, 1}), vec(5)), equality(row({1, 0}), vec(3))};
   Eigen::VectorXd x1, x2;
   ASSERT_TRUE(hqp.solve(levels, 2, x1));
-  EXPECT_FALSE(hqp.reports()[1].hot_started);
+  EXPECT_EQ(hqp.reports()[1].hot_starts, 0);
   levels[1].tasks[1].b[0] = 4;
   ASSERT_TRUE(hqp.solve(levels, 2, x2));
-  EXPECT_TRUE(hqp.reports()[1].hot_started);
+  EXPECT_EQ(hqp.reports()[1].hot_starts, 1);
   EXPECT_NEAR(x2[0], 4, 1e-7);
   EXPECT_NEAR(x2[1], 2, 1e-7);
 }

@@ -212,7 +212,7 @@ TEST_P(WbcAllocation, ComputeDoesNotAllocateAfterWarmUp) {
         WbcOutput out;
         const Counted c = counted_compute(wbc, m, in, out);
         ASSERT_TRUE(out.ok) << "tick " << tick;
-        for (const LevelReport& r : wbc.hqp().reports()) hot_started += r.hot_started;
+        for (const LevelReport& r : wbc.hqp().reports()) hot_started += r.hot_starts;
         qpoases_allocations += c.in_qpoases;
         qpoases_ticks += c.any_qp;
         if (!c.any_qp) {

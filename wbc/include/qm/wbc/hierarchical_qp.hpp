@@ -46,7 +46,6 @@ struct LevelReport {
   double inequality_violation = 0;  // max(0, max(C_p x - d_p)) at the final solution
   int active_inequalities = 0;  // rows of C_p with C x - d within 1e-7 of 0 or above
   int null_space_dim = 0;       // dimension of z at this level
-  bool hot_started = false;
   bool used_reliable_options = false;  // the fast cold start failed and was redone
   bool new_problem = false;  // a qpOASES problem was made (sizes changed, or back from the reliable
                              // options): its constructor allocates, unlike every other tick
