@@ -17,6 +17,14 @@ using namespace qm::hal;
 
 namespace {
 
+// The backend's counter of that name; a missing name fails the test instead of passing it.
+int64_t counter(const HardwareBackend& backend, const std::string& name) {
+  for (const auto& [n, v] : backend.counters())
+    if (n == name) return v;
+  ADD_FAILURE() << "no counter named " << name;
+  return -1;
+}
+
 // A HAL-side bus that also delivers frames handed to it by the test (junk on the wire), and that
 // the test can take down (as `ip link set vcan0 down` does: every call fails with ENETDOWN).
 class InjectingBus final : public can::CanBus {
@@ -135,6 +143,7 @@ TEST(CanBackend, BringsUpAndHoldsTheStand) {
   rig.vr->physics().read_truth(t);
   EXPECT_NEAR(t.base_position[2], rig.robot.sim.base_position[2], 0.02);
   for (int j = 0; j < kNumJoints; ++j) EXPECT_NEAR(s.q[j], rig.vr->physics().data()->qpos[7 + j], 2e-4);
+  ASSERT_FALSE(rig.backend->counters().empty());
   for (auto& [name, v] : rig.backend->counters()) {
     if (name != "saturated_commands") {
       EXPECT_EQ(v, 0) << name;
@@ -192,11 +201,7 @@ TEST(CanBackend, ABusGoingDownIsNamedAtOnceTheSafeStateLatchesAndTheBusIsReopene
   w = rig.backend->write(rig.stand(s));
   EXPECT_GT(bus->sent_, sent_before) << "the reopened bus carries frames again";
   EXPECT_NE(w.fault.find("down: Network is down"), std::string::npos) << "latched: " << w.fault;
-  for (auto& [name, v] : rig.backend->counters()) {
-    if (name == "bus_down_events") {
-      EXPECT_EQ(v, 1);
-    }
-  }
+  EXPECT_EQ(counter(*rig.backend, "bus_down_events"), 1);
 }
 
 TEST(CanBackend, MalformedFramesAreCountedAndDropped) {
@@ -220,11 +225,7 @@ TEST(CanBackend, MalformedFramesAreCountedAndDropped) {
     ASSERT_EQ(rig.backend->write(rig.stand(s)).fault, "");
     rig.backend->read(s);
   }
-  for (auto& [name, v] : rig.backend->counters()) {
-    if (name == "malformed_frames") {
-      EXPECT_EQ(v, 3);
-    }
-  }
+  EXPECT_EQ(counter(*rig.backend, "malformed_frames"), 3);
 }
 
 TEST(CanBackend, BringUpNamesTheSilentDevice) {

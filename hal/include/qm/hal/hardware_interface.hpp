@@ -10,6 +10,7 @@
 #include <array>
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -42,8 +43,9 @@ struct WriteResult {
   std::string error;          // why not ok: the backend cannot go on (the HAL stops)
   // Non-empty: the backend latched its safe state (damping on what still answers) because of
   // this fault (a device that stopped answering, a bus down); the HAL keeps running, publishes
-  // HAL_DAMPING and names the fault in its heartbeat.
-  std::string fault;
+  // HAL_DAMPING and names the fault in its heartbeat. A view of the backend's latched text
+  // (no copy at 1 kHz while faulted), valid until the next write() or deactivate().
+  std::string_view fault;
 };
 
 class SimulationAccess;  // disturbances and ground truth, only where the robot is simulated
