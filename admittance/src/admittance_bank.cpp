@@ -115,12 +115,7 @@ BankOutputs step(const AdmittanceConfig& c, BankState& s, const BankInputs& in) 
     out.saturated[i] = o.saturated;
     out.integral[i] = s.coordinate[i].a;
   }
-  bool finite_out = true;
-  for (int i = 0; i < kNumCoordinates; ++i) {
-    finite_out = finite_out && std::isfinite(out.p[i]) && std::isfinite(out.u[i]) && std::isfinite(out.u_dot[i]) &&
-                 std::isfinite(out.tau[i]) && std::isfinite(out.integral[i]);
-  }
-  if (!finite_out) {
+  if (!(finite(out.p) && finite(out.u) && finite(out.u_dot) && finite(out.tau) && finite(out.integral))) {
     s = before;  // an overflow must not poison the state
     return hold();
   }

@@ -18,6 +18,7 @@
 #include <qm/wbc_debug_t.hpp>
 
 #include "qm/admittance/commanded_force.hpp"
+#include "qm/common/angles.hpp"
 #include "qm/common/channels.hpp"
 #include "qm/common/clock.hpp"
 #include "qm/common/process.hpp"
@@ -163,7 +164,7 @@ class AdmittanceProcess {
       }
       // Yaw is continuous for the admittance: the model's yaw lives in (-pi, pi], and a jump of
       // 2 pi there would be a 2 pi error to every term of the law.
-      if (have_yaw_) in.q[5] = yaw_ + std::remainder(in.q[5] - yaw_, 2 * M_PI);
+      if (have_yaw_) in.q[5] = yaw_ + wrap_angle(in.q[5] - yaw_);
       yaw_ = in.q[5];
       have_yaw_ = true;
       // tau_f: the arm's measured joint torques; the trunk's per configuration.
@@ -187,7 +188,7 @@ class AdmittanceProcess {
       in.q0[i] = trunk_reference_[i];
       in.q0[kFirstArmCoordinate + i] = arm_reference_[i];
     }
-    if (have_yaw_) in.q0[5] = in.q[5] + std::remainder(in.q0[5] - in.q[5], 2 * M_PI);  // nearest turn
+    if (have_yaw_) in.q0[5] = in.q[5] + wrap_angle(in.q0[5] - in.q[5]);  // nearest turn
     const bool was_initialized = bank_.initialized;
     BankOutputs out = step(config_, bank_, in);
     if (!was_initialized && bank_.initialized) heartbeat_.increment_counter(c_resets_);
