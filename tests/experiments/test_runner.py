@@ -124,7 +124,8 @@ def test_the_arm_array_is_found_in_its_section_across_lines_and_comments():
 def test_config_values_are_replaced_once_and_written_as_toml_strings(tmp_path):
     text = "[sim]\nscene = \"../robots/scene.xml\"\n  robot_config = \"robot.toml\"  # start pose\n"
     path = tmp_path / 'odd \\dir "x"' / "robot.toml"
-    out = runner._replace_key(text, "robot_config", runner._toml_string(path), "t")
+    from stack import _toml_value  # what runner writes paths with
+    out = runner._replace_key(text, "robot_config", _toml_value(str(path)), "t")
     assert tomllib.loads(out)["sim"] == {"scene": "../robots/scene.xml", "robot_config": str(path)}
     with pytest.raises(SystemExit, match="expected one 'floor_friction"):
         runner._replace_key(text, "floor_friction", "1.0", "t")

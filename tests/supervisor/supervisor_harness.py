@@ -154,10 +154,6 @@ def wait_gone(pid, timeout=TIMEOUT_S):
     return False
 
 
-def wait_until(cond, timeout=TIMEOUT_S, what="condition"):
-    return wait_for(cond, timeout, what)
-
-
 _ports = itertools.count(0)
 
 

@@ -13,7 +13,7 @@ import pytest
 
 import lcmlog
 from lcmlog import Decoder, LogReader
-from supervisor_harness import BUILD_DIR, FIXTURE, TIMEOUT_S, next_url, wait_until
+from supervisor_harness import BUILD_DIR, FIXTURE, TIMEOUT_S, next_url, wait_for
 
 QMLOG = Path(__file__).resolve().parents[2] / "tools" / "log" / "qmlog.py"
 N = 500
@@ -38,11 +38,11 @@ def logger_log(tmp_path_factory):
     warm = subprocess.Popen([str(FIXTURE), "--name", "warm"], env=env, stdout=subprocess.DEVNULL)
     try:
         # lcm-logger flushes every 100 ms: once a heartbeat is in the file, it is subscribed.
-        wait_until(lambda: path.exists() and any(True for _ in LogReader(path)), what="lcm-logger to log")
+        wait_for(lambda: path.exists() and any(True for _ in LogReader(path)), TIMEOUT_S, "lcm-logger to log")
         pub = subprocess.run([str(FIXTURE), "--name", "pub", "--traffic-count", str(N), "--traffic-channel", "RT",
                               "--exit-after-traffic"], env=env, stdout=subprocess.DEVNULL, timeout=TIMEOUT_S)
         assert pub.returncode == 0
-        wait_until(lambda: (seqs_on(path, "RT") or [-1])[-1] == N - 1, what="all RT messages in the log")
+        wait_for(lambda: (seqs_on(path, "RT") or [-1])[-1] == N - 1, TIMEOUT_S, "all RT messages in the log")
     finally:
         warm.send_signal(signal.SIGINT)
         warm.wait(TIMEOUT_S)

@@ -9,7 +9,7 @@ import pytest
 
 from lcmlog import Decoder, LogReader
 from supervisor_harness import (FIXTURE, SUPERVISOR, TIMEOUT_S, SupervisorRun, fixture, next_url,
-                                pid_running, wait_gone, wait_until, write_launch)
+                                pid_running, wait_for, wait_gone, write_launch)
 
 
 @pytest.fixture
@@ -74,7 +74,7 @@ def test_killed_process_stops_the_others(run_dir, url, runs):
     victim, bystander = r.pid_of("victim"), r.pid_of("bystander")
     r.wait_up("victim", "bystander")
     # Once the (periodically flushed) log shows the victim's traffic, kill it.
-    wait_until(lambda: len(traffic_seqs(read_log(log)[0])) >= 50, what="victim traffic in the log")
+    wait_for(lambda: len(traffic_seqs(read_log(log)[0])) >= 50, TIMEOUT_S, "victim traffic in the log")
     os.kill(victim, signal.SIGKILL)
     rc = r.wait()
     assert_failed(r, rc, "process 'victim' was killed by signal 9")

@@ -175,19 +175,21 @@ def compute(scn, S, mode, arm_limit=None):
 
     # Arm torques: applied (SIM_TRUTH) and commanded by the WBC (JOINT_CMD), against the limit.
     joints = []
+    over = np.zeros(len(t), dtype=bool)  # any arm joint over its limit, per tick
     for i in range(6):
         lim = float(arm_limit[i])
         ap = np.abs(S["tau_applied"][:, ARM + i])
         cm = np.abs(S["tau_cmd"][:, ARM + i])
+        over_i = ap > lim + 1e-6
+        over |= over_i
         j = {"joint": i + 1, "limit_Nm": lim, "max_applied_Nm": _f(np.max(ap), 4),
              "max_wbc_cmd_Nm": _f(np.nanmax(cm), 4),
              "saturated_s": _f(np.sum(ap >= 0.999 * lim) * 1e-3, 4),
-             "over_limit_ticks": int(np.sum(ap > lim + 1e-6))}
+             "over_limit_ticks": int(np.sum(over_i))}
         if S["has_proxy"]:
             j["max_commanded_tau_d_Nm"] = _f(np.nanmax(np.abs(S["proxy_tau_d"][:, ARM_COORD + i])), 4)
         joints.append(j)
     M["arm_joints"] = joints
-    over = np.any(np.abs(S["tau_applied"][:, ARM:ARM + 6]) > np.asarray(arm_limit, dtype=float) + 1e-6, axis=1)
     M["first_arm_over_limit_s"] = _f(t[np.argmax(over)], 4) if np.any(over) else None
     M["arm_within_limits"] = all(j["over_limit_ticks"] == 0 for j in joints)
 

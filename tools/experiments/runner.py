@@ -82,10 +82,6 @@ def _config_with_mu(src, dst, section, mu):
     return Path(dst)
 
 
-def _toml_string(path):
-    return '"%s"' % str(path).replace("\\", "\\\\").replace('"', '\\"')
-
-
 def _array_span(text, section, key, where):
     """(start, end) of `key = [ ... ]` in [section] of a TOML text, the array possibly over several
     lines with comments; end is the end of the line of the closing bracket."""
@@ -138,8 +134,9 @@ def _robot_config_with_arm(arm, run_dir):
     robot.write_text(text)
     hal_src = SOURCE / "config" / "hal_sim.toml"
     hal = hal_src.read_text()
-    hal = _replace_key(hal, "scene", _toml_string(SOURCE / "robots" / "scene.xml"), hal_src, "sim")
-    hal = _replace_key(hal, "robot_config", _toml_string(robot), hal_src, "sim")
+    from stack import _toml_value
+    hal = _replace_key(hal, "scene", _toml_value(str(SOURCE / "robots" / "scene.xml")), hal_src, "sim")
+    hal = _replace_key(hal, "robot_config", _toml_value(str(robot)), hal_src, "sim")
     written = tomllib.loads(hal)["sim"]
     if written["robot_config"] != str(robot) or written["scene"] != str(SOURCE / "robots" / "scene.xml"):
         raise SystemExit("%s: rewriting [sim] scene and robot_config gave %s" % (hal_src, written))
