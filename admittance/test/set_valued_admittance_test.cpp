@@ -1,4 +1,5 @@
-// The properties ALGORITHM.md lists for the set-valued admittance, one test each.
+// The properties of the set-valued admittance (docs/algorithm.md, "Set-valued admittance"), one
+// test each.
 #include "qm/admittance/set_valued_admittance.hpp"
 
 #include <algorithm>

@@ -1,15 +1,12 @@
 """qm_admittance in the running stack (sim HAL, estimator, admittance, WBC mode ours; lockstep, so
 the WBC paces the loop on PROXY), pushed hard enough to saturate, and a replay of its log: every PROXY tick is recomputed from the inputs PROXY itself recorded, with a
-deliberately plain scalar transcription of ALGORITHM.md ("Set-valued admittance, discretized by
-implicit Euler") written here, independent of the C++ library."""
+deliberately plain scalar transcription of docs/algorithm.md ("Set-valued admittance", the discrete
+step) written here, independent of the C++ library."""
 
 import math
-import sys
 import tomllib
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "integration"))
-from stack import SOURCE_DIR, Log, run_stack  # noqa: E402
+from qmtools.stack import SOURCE_DIR, Log, run_stack
 
 CONFIG = tomllib.loads((SOURCE_DIR / "config" / "admittance.toml").read_text())
 NAMES = ["Mo", "Do", "Ko", "Ms", "Ks", "Ds", "Ls"]
@@ -21,7 +18,7 @@ def gains(i):
 
 
 def algorithm_step(state, m, i, T):
-    """One tick of coordinate i, transcribed line by line from ALGORITHM.md."""
+    """One tick of coordinate i, transcribed line by line from docs/algorithm.md ("Set-valued admittance")."""
     g = gains(i)
     Mo, Do, Ko, Ms, Ks, Ds, Ls = (g[n] for n in NAMES)
     p_prev, u_prev, a_prev, q_prev = state["p"], state["u"], state["a"], state["q"]

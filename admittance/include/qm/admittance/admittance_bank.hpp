@@ -1,5 +1,6 @@
 #pragma once
-// The 12 admittance coordinates of ALGORITHM.md, each an independent set-valued admittance:
+// The 12 admittance coordinates (docs/algorithm.md, "The bank of 12 coordinates and the set F"),
+// each an independent set-valued admittance:
 //   index 0..5   trunk x, y, z [m], roll, pitch, yaw [rad] (world frame, ZYX Euler)
 //   index 6..11  arm joints 1..6 [rad]
 // Generalized forces are [N] for x, y, z and [N m] for the rest. Bounds (the set F):
@@ -19,11 +20,12 @@ inline constexpr int kNumCoordinates = 12;
 inline constexpr int kFirstArmCoordinate = 6;
 using Vector12 = std::array<double, kNumCoordinates>;
 
-// Where the trunk's tau_f comes from (ALGORITHM.md: "base: not measurable, use 0 unless an
-// estimate exists"). tau_d includes gravity, so with kZero the trunk proxy is pushed by the
-// robot's weight; kStance uses the stance wrench of the WBC's latest solution, the force the
-// ground is asked to carry (falling back to kGravity before the first one); kGravity uses the
-// model's generalized gravity, i.e. assumes the ground carries exactly the weight.
+// Where the trunk's tau_f comes from (docs/algorithm.md, "The bank of 12 coordinates and the set
+// F": the force on the trunk is not measurable, so it is 0 unless an estimate exists). tau_d
+// includes gravity, so with kZero the trunk proxy is pushed by the robot's weight; kStance uses
+// the stance wrench of the WBC's latest solution, the force the ground is asked to carry
+// (falling back to kGravity before the first one); kGravity uses the model's generalized
+// gravity, i.e. assumes the ground carries exactly the weight.
 enum class TrunkForceEstimate { kZero, kGravity, kStance };
 
 struct AdmittanceConfig {

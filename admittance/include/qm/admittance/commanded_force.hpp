@@ -1,5 +1,5 @@
 #pragma once
-// The commanded generalized force tau_d of ALGORITHM.md ("Commanded force", paper eq. 4-6):
+// The commanded generalized force tau_d (docs/algorithm.md, "Commanded force"; paper eq. 4-6):
 //   F_imp = Lambda xddot_d + mu_c xdot_d - D_d (xdot - xdot_d) - K_d e
 //   tau_d = rows_{trunk, arm}( g(q) + J_e^T F_imp )
 // expressed on the 12 admittance coordinates. Pose error e = x - x_d with the orientation error

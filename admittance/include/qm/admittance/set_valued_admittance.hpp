@@ -1,7 +1,7 @@
 #pragma once
-// The set-valued admittance of one coordinate, discretized by implicit Euler: ALGORITHM.md,
+// The set-valued admittance of one coordinate, discretized by implicit Euler: docs/algorithm.md,
 // "Set-valued admittance", which is the definition this code is held to (the paper's eq. 9-10
-// mix two names for the proxy and have sign slips; the differences are noted where they matter).
+// mix two names for the proxy and have sign slips; that section says how this form differs).
 //
 // Per tick, with period T:
 //   1. free proxy (admittance Mo(p''-ddq0) + Do(p'-dq0) + Ko(p-q0) = tau_d - tau_f, implicit in p)
@@ -41,7 +41,7 @@ struct Outputs {
   int8_t saturated = 0;            // -1 at lo, +1 at hi, 0 inside
 };
 
-// Initialization of ALGORITHM.md: p = q, u = measured velocity, a = 0.
+// Initialization (docs/algorithm.md, "Set-valued admittance"): p = q, u = measured velocity, a = 0.
 State initial_state(double q, double qd);
 
 // One tick. `free_proxy` = true gives the comparison law without the set-valued feedback: the

@@ -42,11 +42,12 @@
 // End-effector operational space (6-D, same [linear; angular] world-aligned rows):
 //   Lambda = (J_e M^-1 J_e^T)^-1 (6x6 SPD; the floating base makes J_e full row rank).
 //   ee_coriolis() = mu(q, v) * xdot = Lambda (J_e M^-1 (n - g) - Jdot_e v), the operational-space
-//   Coriolis/centrifugal force at the current velocity (ALGORITHM.md's mu_c * xdot term, the
-//   standard dynamically consistent form; with a constant target xdot_d = 0 and it drops out).
+//   Coriolis/centrifugal force at the current velocity (the mu_c * xdot term of docs/algorithm.md,
+//   "Commanded force"; the standard dynamically consistent form; with a constant target
+//   xdot_d = 0 and it drops out).
 // Mass: total_mass() of the whole robot; com() its centre of mass, world frame.
 //
-// Admittance coordinates y (12, ALGORITHM.md), order:
+// Admittance coordinates y (12; docs/algorithm.md, "Admittance coordinates"), order:
 //   y[0:3]  trunk origin position x, y, z, world frame
 //   y[3:6]  trunk roll, pitch, yaw: ZYX Euler angles, R = Rz(yaw) Ry(pitch) Rx(roll), world;
 //           yaw, roll in (-pi, pi], pitch in [-pi/2, pi/2] (singular at |pitch| = pi/2)

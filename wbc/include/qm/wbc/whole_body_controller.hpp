@@ -1,5 +1,5 @@
 #pragma once
-// The whole-body controller of ALGORITHM.md ("Hierarchical QP", paper Table I, eq. 11-17) and
+// The whole-body controller of docs/algorithm.md ("Hierarchical QP"; paper Table I, eq. 11-17) and
 // the cI baseline, as two modes of one controller with the same gains.
 //
 // Decision variable xi = [vdot (24, v order of robot_model.hpp); F_st (3 per stance foot, world)].
