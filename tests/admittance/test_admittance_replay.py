@@ -4,9 +4,12 @@ deliberately plain scalar transcription of docs/algorithm.md ("Set-valued admitt
 step) written here, independent of the C++ library."""
 
 import math
+import sys
 import tomllib
+from pathlib import Path
 
-from qmtools.stack import SOURCE_DIR, Log, run_stack
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "integration"))
+from stack import SOURCE_DIR, Log, run_stack  # noqa: E402
 
 CONFIG = tomllib.loads((SOURCE_DIR / "config" / "admittance.toml").read_text())
 NAMES = ["Mo", "Do", "Ko", "Ms", "Ks", "Ds", "Ls"]
