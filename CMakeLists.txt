@@ -30,7 +30,8 @@ include(GoogleTest)
 
 # Paths the binaries and tests need, fixed at configure time so nothing depends on the cwd.
 set(QM_SOURCE_DIR ${CMAKE_SOURCE_DIR})
-set(QM_PYTHONPATH "${CMAKE_BINARY_DIR}/python:${CMAKE_SOURCE_DIR}/tools/log:${CMAKE_SOURCE_DIR}/tests:${CMAKE_SOURCE_DIR}/tests/integration")
+# The generated LCM types (package qm) and qmtools (python/; also installed editable in .deps/venv).
+set(QM_PYTHONPATH "${CMAKE_BINARY_DIR}/python:${CMAKE_SOURCE_DIR}/python")
 
 include(cmake/qm_test.cmake)
 

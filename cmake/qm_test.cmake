@@ -8,7 +8,7 @@ function(qm_add_gtest name)
 endfunction()
 
 # qm_add_pytest(<name> <file> [LABELS ...]): a pytest file run by the project's Python with the
-# generated LCM bindings and the log tools importable.
+# generated LCM bindings (package qm) and qmtools importable (QM_PYTHONPATH, the one place).
 function(qm_add_pytest name file)
   cmake_parse_arguments(ARG "RUN_SERIAL" "TIMEOUT" "LABELS" ${ARGN})
   if(NOT ARG_TIMEOUT)

@@ -4,12 +4,9 @@ deliberately plain scalar transcription of docs/algorithm.md ("Set-valued admitt
 step) written here, independent of the C++ library."""
 
 import math
-import sys
 import tomllib
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "integration"))
-from stack import SOURCE_DIR, Log, run_stack  # noqa: E402
+from qmtools.stack import SOURCE_DIR, Log, run_stack
 
 CONFIG = tomllib.loads((SOURCE_DIR / "config" / "admittance.toml").read_text())
 NAMES = ["Mo", "Do", "Ko", "Ms", "Ks", "Ds", "Ls"]

@@ -9,12 +9,8 @@ error < 0.05 m/s, orientation error < 1 degree -- over the whole run, standing 1
 
 import math
 import subprocess
-import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "integration"))
-
-from stack import BUILD_DIR, SOURCE_DIR, Log, run_stack  # noqa: E402
+from qmtools.stack import BUILD_DIR, SOURCE_DIR, Log, run_stack
 
 LAUNCH = "sim_estimator_lockstep"
 HORIZONTAL_MAX = 0.02

@@ -1,5 +1,5 @@
 """The paper's experiments (config/scenarios/ee_push, ee_push_short, trunk_push_stance and
-trunk_push_stance_short) run by the real experiment command (tools/experiments/experiment.py,
+trunk_push_stance_short) run by the real experiment command (qmtools/experiments/experiment.py,
 what `./qm experiment <name>` calls), for both modes, in lockstep under the supervisor. Asserts
 that each run is reported completely and, for mode ours, issue 6's acceptance; cI is reported,
 never judged."""
@@ -14,7 +14,7 @@ import pytest
 
 SOURCE = Path(os.environ.get("QM_SOURCE_DIR", Path(__file__).resolve().parents[2]))
 BUILD = Path(os.environ.get("QM_BUILD_DIR", SOURCE / "build"))
-TOOL = SOURCE / "tools" / "experiments" / "experiment.py"
+TOOL = "qmtools.experiments.experiment"  # python -m, as `./qm experiment` runs it
 PORTS = {"ee_push": 7880, "ee_push_short": 7882, "trunk_push_stance": 7884,
          "trunk_push_stance_short": 7886}  # +1 per mode
 
@@ -33,7 +33,7 @@ EXPECTED_FAILURES = {
 def experiment(request, tmp_path_factory):
     name = request.param
     out = tmp_path_factory.mktemp(name)
-    r = subprocess.run([sys.executable, str(TOOL), name, "--build-dir", str(BUILD), "--out", str(out),
+    r = subprocess.run([sys.executable, "-m", TOOL, name, "--build-dir", str(BUILD), "--out", str(out),
                         "--port", str(PORTS[name])], capture_output=True, text=True, timeout=800)
     print(r.stdout[-6000:])
     return name, out, r

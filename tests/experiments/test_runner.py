@@ -1,18 +1,18 @@
-"""tools/experiments/runner.py: how a scenario becomes a launch file, without running it. The
+"""qmtools.experiments.runner: how a scenario becomes a launch file, without running it. The
 derived launch and config copies are read back and checked against the scenario."""
 
 import copy
 import os
-import sys
 import tomllib
 from pathlib import Path
 
 import pytest
 
+from qmtools.experiments import runner
+from qmtools.toml_write import value as _toml_value
+
 SOURCE = Path(os.environ.get("QM_SOURCE_DIR", Path(__file__).resolve().parents[2]))
 BUILD = Path(os.environ.get("QM_BUILD_DIR", SOURCE / "build"))
-sys.path.insert(0, str(SOURCE / "tools" / "experiments"))
-import runner  # noqa: E402
 
 runner.setup_paths(BUILD)
 
@@ -124,7 +124,6 @@ def test_the_arm_array_is_found_in_its_section_across_lines_and_comments():
 def test_config_values_are_replaced_once_and_written_as_toml_strings(tmp_path):
     text = "[sim]\nscene = \"../robots/scene.xml\"\n  robot_config = \"robot.toml\"  # start pose\n"
     path = tmp_path / 'odd \\dir "x"' / "robot.toml"
-    from stack import _toml_value  # what runner writes paths with
     out = runner._replace_key(text, "robot_config", _toml_value(str(path)), "t")
     assert tomllib.loads(out)["sim"] == {"scene": "../robots/scene.xml", "robot_config": str(path)}
     with pytest.raises(SystemExit, match="expected one 'floor_friction"):

@@ -10,7 +10,7 @@ import subprocess
 
 import pytest
 
-from stack import (BUILD_DIR, SOURCE_DIR, Log, Run, derive_launch, kill, latest_heartbeat,
+from qmtools.stack import (BUILD_DIR, SOURCE_DIR, Log, Run, derive_launch, kill, latest_heartbeat,
                    lcm_url, non_finite_fields, run_stack, wait_for)
 
 NOMINAL = tomllib.loads((SOURCE_DIR / "config" / "robot.toml").read_text())["nominal"]

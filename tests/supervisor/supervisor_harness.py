@@ -11,7 +11,7 @@ import threading
 import time
 from pathlib import Path
 
-from waiting import wait_for
+from qmtools.stack import wait_for  # noqa: F401 (re-exported for the tests)
 
 BUILD_DIR = Path(os.environ.get("QM_BUILD_DIR", Path(__file__).resolve().parents[2] / "build"))
 SUPERVISOR = BUILD_DIR / "bin" / "qm_supervisor"

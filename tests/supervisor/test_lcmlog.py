@@ -1,5 +1,5 @@
-"""tools/log: lcmlog.py (reader, decoder) against logs written by the real lcm-logger, truncated
-and corrupt files, and the qmlog.py CLI."""
+"""qmtools.lcmlog (reader, decoder) against logs written by the real lcm-logger, truncated
+and corrupt files, and the qmtools.qmlog CLI (`./qm log`)."""
 
 import io
 import os
@@ -7,16 +7,16 @@ import shutil
 import signal
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
-import lcmlog
-from lcmlog import Decoder, LogReader
+from qmtools import lcmlog
+from qmtools.lcmlog import Decoder, LogReader
 from supervisor_harness import BUILD_DIR, FIXTURE, TIMEOUT_S, next_url, wait_for
 
-QMLOG = Path(__file__).resolve().parents[2] / "tools" / "log" / "qmlog.py"
+QMLOG = "qmtools.qmlog"  # python -m, as `./qm log` runs it
 N = 500
+BACKENDS = ("lcm", "python")  # lcm.EventLog with qm's checks, and qm's own parser
 
 
 def seqs_on(path, channel):
@@ -53,7 +53,9 @@ def logger_log(tmp_path_factory):
 
 def test_reads_lcm_logger_output(logger_log):
     reader = LogReader(logger_log)
+    assert reader.backend == "lcm", "the lcm wheel (tools/setup/python-requirements.txt) reads paths"
     events = list(reader)
+    assert events == list(LogReader(logger_log, backend="python"))
     assert not reader.truncated and reader.warning is None and reader.skipped_bytes == 0
     assert [e.event_number for e in events] == list(range(len(events)))
     assert all(a.timestamp <= b.timestamp for a, b in zip(events, events[1:]))
@@ -64,7 +66,8 @@ def test_reads_lcm_logger_output(logger_log):
     assert reader.events_read == len(events)
 
 
-def test_truncated_file(logger_log, tmp_path):
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_truncated_file(logger_log, tmp_path, backend):
     data = logger_log.read_bytes()
     full = list(LogReader(logger_log))
     last = full[-1]
@@ -73,20 +76,22 @@ def test_truncated_file(logger_log, tmp_path):
                       (len(data) - last_size // 2, "body")]:
         p = tmp_path / ("cut%d.lcmlog" % cut)
         p.write_bytes(data[:cut])
-        reader = LogReader(p)
+        reader = LogReader(p, backend=backend)
         events = list(reader)  # never raises
         assert reader.truncated, cut
         assert what in reader.warning and "truncated" in reader.warning
+        # Where the incomplete event starts.
+        assert "at byte %d " % (len(data) - last_size) in reader.warning, reader.warning
         assert events == full[:-1]
     # Cut exactly at an event boundary: a complete, shorter log.
     p = tmp_path / "boundary.lcmlog"
     p.write_bytes(data[:len(data) - last_size])
-    reader = LogReader(p)
+    reader = LogReader(p, backend=backend)
     assert list(reader) == full[:-1] and not reader.truncated
     # Empty file.
     p = tmp_path / "empty.lcmlog"
     p.write_bytes(b"")
-    reader = LogReader(p)
+    reader = LogReader(p, backend=backend)
     assert list(reader) == [] and not reader.truncated
 
 
@@ -103,10 +108,56 @@ def test_write_and_resync_after_garbage():
         (0, 100, "A", b"first"), (1, 200, "B", b"second"), (2, 300, "CHANNEL_WITH_A_LONG_NAME", b"")]
     assert reader.skipped_bytes == 10
     assert not reader.truncated
+    first = 28 + 1 + 5
+    assert reader.corrupt_regions == [(first, 10)]
+    assert "10 corrupt bytes" in reader.warning and "byte %d" % first in reader.warning
+
+
+def garbage_log():
+    """Events 0..5; between 1 and 2 plain garbage, between 3 and 4 a sync word followed by an
+    impossible header (lcm.EventLog stops there for good)."""
+    buf = io.BytesIO()
+    regions = []
+    for i in range(6):
+        if i == 2:
+            regions.append((buf.tell(), 7))
+            buf.write(b"garbage")
+        if i == 4:
+            regions.append((buf.tell(), 28))
+            buf.write(lcmlog._HEADER.pack(lcmlog.SYNC_WORD, 99, 99, -5, 3))
+        lcmlog.write_event(buf, i, 100 * i, "CH%d" % i, bytes([i]) * (i + 1))
+    return buf.getvalue(), regions
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_corrupt_regions_are_skipped_and_reported_with_their_offsets(tmp_path, backend):
+    data, regions = garbage_log()
+    p = tmp_path / "corrupt.lcmlog"
+    p.write_bytes(data)
+    reader = LogReader(p, backend=backend)
+    events = list(reader)
+    assert [(e.event_number, e.channel, e.data) for e in events] == [
+        (i, "CH%d" % i, bytes([i]) * (i + 1)) for i in range(6)]
+    assert reader.corrupt_regions == regions
+    assert reader.skipped_bytes == sum(n for _, n in regions)
+    assert not reader.truncated and "byte %d" % regions[0][0] in reader.warning
+    # Corrupt and then truncated: both reported.
+    p.write_bytes(data[:-2])
+    reader = LogReader(p, backend=backend)
+    assert len(list(reader)) == 5 and reader.truncated and reader.corrupt_regions == regions
+    assert "truncated" in reader.warning and "corrupt" in reader.warning
+
+
+def test_backends_are_chosen_by_source():
+    assert LogReader(io.BytesIO(b"")).backend == "python"
+    with pytest.raises(ValueError):
+        LogReader(io.BytesIO(b""), backend="lcm")
+    with pytest.raises(ValueError):
+        LogReader("x.lcmlog", backend="fast")
 
 
 def test_small_chunks_straddle_boundaries(logger_log):
-    assert list(LogReader(logger_log, chunk_size=7)) == list(LogReader(logger_log))
+    assert list(LogReader(logger_log, chunk_size=7, backend="python")) == list(LogReader(logger_log))
 
 
 def test_decoder_uses_fingerprint_not_channel():
@@ -122,7 +173,7 @@ def test_decoder_uses_fingerprint_not_channel():
 
 
 def qmlog(*args):
-    return subprocess.run([sys.executable, str(QMLOG), "--build-dir", str(BUILD_DIR), *map(str, args)],
+    return subprocess.run([sys.executable, "-m", QMLOG, "--build-dir", str(BUILD_DIR), *map(str, args)],
                           capture_output=True, text=True, timeout=TIMEOUT_S)
 
 

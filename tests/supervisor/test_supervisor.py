@@ -7,7 +7,7 @@ import subprocess
 
 import pytest
 
-from lcmlog import Decoder, LogReader
+from qmtools.lcmlog import Decoder, LogReader
 from supervisor_harness import (FIXTURE, SUPERVISOR, TIMEOUT_S, SupervisorRun, fixture, next_url,
                                 pid_running, wait_for, wait_gone, write_launch)
 

@@ -11,19 +11,13 @@ import json
 import math
 import os
 import shutil
-import sys
 import tomllib
-from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "integration"))
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools" / "candecode"))
-
-import candecode  # noqa: E402
-import guest  # noqa: E402
-from stack import BUILD_DIR, SOURCE_DIR, Log, write_launch  # noqa: E402
+import guest  # tests/vcan/guest.py, importable as pytest prepends the test file's folder
+from qmtools import candecode
+from qmtools.stack import BUILD_DIR, SOURCE_DIR, Log, write_launch
 
 SIM_SECONDS = 2.5
 KILL_AT = 1.5

@@ -6,7 +6,7 @@ import tomllib
 
 import pytest
 
-from stack import SOURCE_DIR, Log, run_stack
+from qmtools.stack import SOURCE_DIR, Log, run_stack
 
 NOMINAL = tomllib.loads((SOURCE_DIR / "config" / "robot.toml").read_text())["nominal"]
 PORTS = {"ours": 7851, "ci": 7853}

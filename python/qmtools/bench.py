@@ -22,17 +22,8 @@ import tempfile
 import tomllib
 from pathlib import Path
 
-SOURCE = Path(__file__).resolve().parents[2]
-
-
-def toml_value(v):
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    return "[" + ", ".join(toml_value(x) for x in v) + "]"
+from qmtools.paths import SOURCE_DIR as SOURCE
+from qmtools.stack import lcm_url, write_launch
 
 
 def run(build, launch_name, hal_args, port, tmp):
@@ -40,14 +31,10 @@ def run(build, launch_name, hal_args, port, tmp):
     for p in launch["process"]:
         if p["name"] == "hal":
             p["args"] = list(p["args"]) + hal_args
-    lines = ["[run]"] + ["%s = %s" % kv for kv in ((k, toml_value(v)) for k, v in launch["run"].items())]
-    for p in launch["process"]:
-        lines += ["[[process]]"] + ["%s = %s" % (k, toml_value(v)) for k, v in p.items()]
-    path = Path(tmp) / (launch_name + ".toml")
-    path.write_text("\n".join(lines) + "\n")
+    path = write_launch(launch, Path(tmp) / (launch_name + ".toml"))
     cmd = [str(Path(build) / "bin" / "qm_supervisor"), str(path), "--quiet",
            "--log", str(Path(tmp) / "bench.lcmlog"),
-           "--lcm-url", "udpm://239.255.76.67:%d?ttl=0" % port]
+           "--lcm-url", lcm_url(port)]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
     if r.returncode != 0:
         sys.exit("benchmark run failed (%d):\n%s" % (r.returncode, r.stderr[-3000:]))

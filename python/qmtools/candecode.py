@@ -2,9 +2,9 @@
 """qm CAN bus decoder: turns candump logs, or live SocketCAN buses, into readable frames of the
 protocols of hal/CAN_PROTOCOL.md (leg motors, arm actuators + wrist F/T, IMU).
 
-    candecode.py candump.log                      # a `candump -L` log (or candump's default format)
-    candecode.py --live vcan0 vcan4               # live buses (needs a kernel with SocketCAN)
-    candecode.py candump.log --bus leg_rf --summary
+    python -m qmtools.candecode candump.log       # a `candump -L` log (or candump's default format)
+    python -m qmtools.candecode --live vcan0 vcan4   # live buses (needs a kernel with SocketCAN)
+    python -m qmtools.candecode candump.log --bus leg_rf --summary
 
 The bus layout (which interface is which bus, motor ids, field ranges) comes from
 config/can_vcan.toml (--layout to choose another). Python only (stdlib), an implementation
@@ -12,7 +12,6 @@ independent of the C++ codecs, so it also cross-checks them in the vcan tests.
 """
 
 import argparse
-import os
 import re
 import socket
 import struct
@@ -21,7 +20,9 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-DEFAULT_LAYOUT = Path(__file__).resolve().parents[2] / "config" / "can_vcan.toml"
+from qmtools.paths import SOURCE_DIR
+
+DEFAULT_LAYOUT = SOURCE_DIR / "config" / "can_vcan.toml"
 BUS_NAMES = ["leg_rf", "leg_lf", "leg_rh", "leg_lh", "arm", "imu"]
 LEG_JOINTS = ["HAA", "HFE", "KFE"]
 LEGS = ["RF", "LF", "RH", "LH"]

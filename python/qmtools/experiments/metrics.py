@@ -12,18 +12,19 @@ Time series are indexed by tick (seq); t = seq * 1 ms. Definitions (docs/experim
 
 import math
 import tomllib
-from pathlib import Path
 
 import numpy as np
 
-SOURCE = Path(__file__).resolve().parents[2]
+from qmtools.paths import SOURCE_DIR
+
+SOURCE = SOURCE_DIR
 ARM = 12  # first arm joint in the HAL's joint order
 ARM_COORD = 6  # first arm coordinate of the admittance
 
 
 def load_series(log_path):
     """Numpy arrays of the channels the metrics and plots use, one row per tick."""
-    from lcmlog import Decoder, LogReader
+    from qmtools.lcmlog import Decoder, LogReader
     dec = Decoder()
     truth, cmd, proxy, dbg, hb = {}, {}, {}, {}, {}
     for ev in LogReader(log_path):

@@ -7,11 +7,9 @@ The same as `./qm experiment ee_push`."""
 import argparse
 import sys
 import time
-from pathlib import Path
 
-SOURCE = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(SOURCE / "tools" / "experiments"))
-import experiment  # noqa: E402
+from qmtools.experiments import experiment
+from qmtools.paths import SOURCE_DIR as SOURCE
 
 
 def main():

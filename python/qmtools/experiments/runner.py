@@ -1,25 +1,22 @@
 """Runs one scenario (config/scenarios/<name>.toml) for one controller mode under the real
-supervisor, in lockstep, and keeps its LCM log. Reuses tests/integration/stack.py."""
+supervisor, in lockstep, and keeps its LCM log (through qmtools.stack)."""
 
 import json
-import os
 import re
-import sys
 import time
 import tomllib
 from pathlib import Path
 
-SOURCE = Path(__file__).resolve().parents[2]
+from qmtools.paths import SOURCE_DIR, use_build_dir
+from qmtools.toml_write import value as _toml_value
+
+SOURCE = SOURCE_DIR
 SCENARIO_DIR = SOURCE / "config" / "scenarios"
 
 
 def setup_paths(build_dir):
-    """Makes the generated LCM types, the log tools and stack.py importable."""
-    os.environ["QM_BUILD_DIR"] = str(Path(build_dir).resolve())
-    os.environ.setdefault("QM_SOURCE_DIR", str(SOURCE))
-    for p in (Path(build_dir) / "python", SOURCE / "tools" / "log", SOURCE / "tests" / "integration"):
-        if str(p) not in sys.path:
-            sys.path.insert(0, str(p))
+    """Makes `build_dir` the build the runs use (its binaries and generated LCM types)."""
+    use_build_dir(build_dir)
 
 
 def load_scenario(name_or_path):
@@ -40,7 +37,6 @@ def load_scenario(name_or_path):
 
 
 def write_disturbances(scn, path):
-    from stack import _toml_value
     lines = []
     for d in scn["disturbance"]:
         lines.append("[[disturbance]]")
@@ -134,7 +130,6 @@ def _robot_config_with_arm(arm, run_dir):
     robot.write_text(text)
     hal_src = SOURCE / "config" / "hal_sim.toml"
     hal = hal_src.read_text()
-    from stack import _toml_value
     hal = _replace_key(hal, "scene", _toml_value(str(SOURCE / "robots" / "scene.xml")), hal_src, "sim")
     hal = _replace_key(hal, "robot_config", _toml_value(str(robot)), hal_src, "sim")
     written = tomllib.loads(hal)["sim"]
@@ -152,7 +147,7 @@ def derive_run_launch(scn, mode, run_dir, observer=True):
     the scenario's controller_mu (copies in run_dir, only when it differs from config/).
     observer: in mode ci, also run qm_admittance, whose PROXY the ci WBC ignores, to record the
     commanded force tau_d of eq. (4) (the same function of the same state the ci WBC uses)."""
-    from stack import LAUNCH_DIR, write_launch
+    from qmtools.stack import LAUNCH_DIR, write_launch
     s = scn["scenario"]
     state = s.get("state", "estimator")
     if state not in ("estimator", "truth"):
@@ -190,7 +185,7 @@ def derive_run_launch(scn, mode, run_dir, observer=True):
 
 def run(scn, mode, run_dir, port, observer=True):
     """Runs one mode; returns a dict with the log path, wall time and the HAL's loop figures."""
-    from stack import Run
+    from qmtools.stack import Run
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     launch = derive_run_launch(scn, mode, run_dir, observer)

@@ -1,22 +1,25 @@
 """Runs the real stack under the real supervisor (qm_supervisor, real processes, real LCM UDP
-multicast) and reads what it recorded. Shared by the integration tests of this folder.
+multicast) and reads what it recorded. Used by the integration tests (tests/*/) and the
+experiment runner.
 
-Each run gets its own LCM port, so that tests running side by side never hear each other.
+Each run gets its own LCM port, so that runs side by side never hear each other.
+The build is $QM_BUILD_DIR (read at import; tools given --build-dir call
+qmtools.paths.use_build_dir() before importing this module).
 """
 
-import json
 import math
 import os
 import signal
 import subprocess
+import time
 import tomllib
 from pathlib import Path
 
-from lcmlog import Decoder, LogReader
-from waiting import wait_for  # noqa: F401 (re-exported for the tests)
+from qmtools import toml_write
+from qmtools.lcmlog import Decoder, LogReader
+from qmtools.paths import SOURCE_DIR, build_dir
 
-SOURCE_DIR = Path(os.environ.get("QM_SOURCE_DIR", Path(__file__).resolve().parents[2]))
-BUILD_DIR = Path(os.environ.get("QM_BUILD_DIR", SOURCE_DIR / "build"))
+BUILD_DIR = build_dir()
 SUPERVISOR = BUILD_DIR / "bin" / "qm_supervisor"
 LAUNCH_DIR = SOURCE_DIR / "config" / "launch"
 
@@ -28,25 +31,21 @@ def lcm_url(port):
     return "udpm://239.255.76.67:%d?ttl=0" % port
 
 
-def _toml_value(v):
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)  # a JSON string of printable text is a valid TOML basic string
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError("cannot write %r as TOML" % (v,))
+def wait_for(predicate, timeout, what, poll=0.05):
+    """Polls predicate() until it returns something true and returns that; fails naming `what`
+    after timeout seconds (a bounded wait, never a bare sleep)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(poll)
+    raise AssertionError("timed out after %.0f s waiting for %s" % (timeout, what))
 
 
 def write_launch(launch, path):
     """Writes a parsed launch file (dict with 'run' and 'process') back as TOML."""
-    lines = ["[run]"] + ["%s = %s" % (k, _toml_value(v)) for k, v in launch.get("run", {}).items()]
-    for p in launch["process"]:
-        lines += ["", "[[process]]"] + ["%s = %s" % (k, _toml_value(v)) for k, v in p.items()]
-    Path(path).write_text("\n".join(lines) + "\n")
-    return Path(path)
+    return toml_write.write({"run": dict(launch.get("run", {})), "process": list(launch["process"])}, path)
 
 
 def derive_launch(name, tmp_path, extra_args=None):
@@ -94,7 +93,7 @@ LCM_INTERNAL_CHANNELS = {"LCM_SELF_TEST"}
 
 class Log:
     """The decoded messages of a log, by channel, in receive order (LCM's internal channels
-    left out)."""
+    left out); `reader.warning` says whether the log was truncated or corrupt."""
 
     def __init__(self, path):
         self.reader = LogReader(path)

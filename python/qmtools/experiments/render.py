@@ -8,7 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-SOURCE = Path(__file__).resolve().parents[2]
+from qmtools.paths import SOURCE_DIR
+
+SOURCE = SOURCE_DIR
 IN_VIEW_M = 2.0  # trunk within this distance of where it started: in the fixed camera's picture
 
 

@@ -13,7 +13,7 @@ K_imp's diagonal, the per-joint critical damping, the coupled system's slowest p
 response of the end-effector's x to the scenario's push (50 N along x for 2 s), for the gains in
 config/admittance.toml and for the paper's.
 
-    .deps/venv/bin/python tools/experiments/arm_proxy_analysis.py
+    .deps/venv/bin/python -m qmtools.experiments.arm_proxy_analysis
 
 The arm inertia I is the diagonal of the mass matrix at the nominal pose (the [gains.arm] Ms,
 which are that diagonal); off-diagonal inertia is neglected, so the figures are a guide for the
@@ -23,11 +23,12 @@ choice, not a prediction of the simulation (`./qm experiment ee_push` measures t
 import argparse
 import tomllib
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import numpy as np
 
-SOURCE = Path(__file__).resolve().parents[2]
+from qmtools.paths import SOURCE_DIR
+
+SOURCE = SOURCE_DIR
 ARM_JOINTS = ["j2n6s300_joint_%d" % i for i in range(1, 7)]
 END_EFFECTOR = "j2n6s300_end_effector"
 
@@ -98,7 +99,7 @@ def push_response(a, m, jac, force, t_on=3.0, t_off=5.0, t_end=8.0, dt=1e-3):
     pushed, after = y[(t >= t_on) & (t < t_off)], y[t >= t_off]
     i_peak = np.argmax(np.abs(pushed))
     peak, sign = abs(pushed[i_peak]), np.sign(pushed[i_peak])
-    # As tools/experiments/metrics.py: the largest excursion past the target against the peak's sign.
+    # As qmtools/experiments/metrics.py: the largest excursion past the target against the peak's sign.
     overshoot = max(0.0, float(np.max(-sign * after))) / peak
     outside = np.nonzero(np.abs(after) > 0.02 * peak)[0]
     settle = (outside[-1] + 1) * dt if len(outside) else 0.0

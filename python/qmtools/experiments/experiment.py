@@ -20,8 +20,7 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import runner  # noqa: E402
+from qmtools.experiments import runner
 
 SOURCE = runner.SOURCE
 
@@ -93,15 +92,16 @@ def table(name, scn, metrics, acc):
 
 
 def gains_used(run_dir):
-    """Every gain of a run, read from the config files its launch file passed to the WBC (and so
-    the copies with the scenario's mu when there are any): {label: value}."""
+    """Every gain of a run, read from the config files its launch file passed to the WBC (the
+    shipped ones and the overlays with the scenario's mu, merged as the WBC merges them):
+    {label: value}."""
     import tomllib
+    from qmtools.config import files_of, load_layered
     launch = tomllib.loads((Path(run_dir) / "launch.toml").read_text())
     wbc_args = [p for p in launch["process"] if p["name"] == "wbc"][0]["args"]
 
     def load(flag):
-        path = wbc_args[wbc_args.index(flag) + 1].replace("${QM_SOURCE_DIR}", str(SOURCE))
-        return tomllib.loads(Path(path).read_text())
+        return load_layered(files_of(wbc_args, flag, SOURCE))
 
     wbc, adm = load("--config"), load("--admittance")
     g = {"WBC mu (friction pyramids)": wbc["wbc"]["mu"],
@@ -169,8 +169,8 @@ def run_experiment(name_or_path, out_dir=None, build_dir=None, port=7870, modes=
                    quiet=False, scn_override=None):
     build_dir = Path(build_dir or SOURCE / "build")
     runner.setup_paths(build_dir)
-    import metrics as metrics_mod
-    import plots
+    from qmtools.experiments import metrics as metrics_mod
+    from qmtools.experiments import plots
     name, scn = runner.load_scenario(name_or_path)
     if scn_override:
         scn = scn_override(scn)
@@ -211,7 +211,7 @@ def run_experiment(name_or_path, out_dir=None, build_dir=None, port=7870, modes=
         plots.arm_joints(scn, series, metrics, out / "arm_joints.png")
         plots.trunk_force(scn, series, metrics, out / "trunk_force.png")
         if render:
-            import render as render_mod
+            from qmtools.experiments import render as render_mod
             try:
                 shots = render_mod.render_runs(scn, series, metrics, out, build_dir)
                 if not quiet and shots:
@@ -241,10 +241,10 @@ def main(argv=None):
     ap.add_argument("--no-observer", action="store_true",
                     help="mode ci: do not run qm_admittance as an observer (no commanded tau_d in the plots)")
     ap.add_argument("--list", action="store_true", help="list the scenarios")
-    ap.add_argument("--sweep", action="store_true", help="run the sweep instead (see tools/experiments/sweep.py)")
+    ap.add_argument("--sweep", action="store_true", help="run the sweep instead (see qmtools/experiments/sweep.py)")
     args, rest = ap.parse_known_args(argv)
     if args.sweep:
-        import sweep
+        from qmtools.experiments import sweep
         return sweep.main(["--build-dir", args.build_dir] + rest)
     if rest:
         ap.error("unrecognized arguments: %s" % " ".join(rest))

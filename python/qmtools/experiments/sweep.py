@@ -19,8 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import runner  # noqa: E402
+from qmtools.experiments import runner
 
 SOURCE = runner.SOURCE
 BODIES = {"ee": "ee_push", "trunk": "trunk_push_stance"}
@@ -75,7 +74,7 @@ def main(argv=None):
     ap.add_argument("--keep-logs", action="store_true")
     args = ap.parse_args(argv)
     runner.setup_paths(args.build_dir)
-    import metrics as metrics_mod
+    from qmtools.experiments import metrics as metrics_mod
     forces = [float(x) for x in args.forces.split(",")]
     frictions = [float(x) for x in args.frictions.split(",")]
     bodies = args.bodies.split(",")

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """qm log: inspect LCM logs (`./qm log summary <file>`, `./qm log dump <file> ...`).
 
-Invoked as: python tools/log/qmlog.py --build-dir <build> <subcommand> ...
+Invoked as: python -m qmtools.qmlog --build-dir <build> <subcommand> ...
 The messages are decoded with the generated qm.* Python types from <build>/python.
 """
 
@@ -11,8 +11,8 @@ import os
 import re
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from lcmlog import Decoder, LogReader  # noqa: E402
+from qmtools.lcmlog import Decoder, LogReader
+from qmtools.paths import build_dir, use_build_dir
 
 
 def _format_value(v, max_items=8):
@@ -76,9 +76,7 @@ def cmd_summary(args):
             rate = (n - 1) / ((t1 - t0) / 1e6) if n > 1 and t1 > t0 else float("nan")
             seq = "%d..%d" % (s0, s1) if s0 is not None else "-"
             print("%-*s  %10d  %10s  %-20s  %s" % (w, name, n, "-" if math.isnan(rate) else "%.1f" % rate, tname, seq))
-    if reader.skipped_bytes:
-        print("WARNING: %d corrupt bytes skipped" % reader.skipped_bytes)
-    if reader.warning:
+    if reader.warning:  # truncation and corrupt bytes skipped, with their byte offsets
         print("WARNING: " + reader.warning)
     return 0
 
@@ -121,7 +119,7 @@ def cmd_dump(args):
 
 def main(argv=None):
     p = argparse.ArgumentParser(prog="qm log", description="Inspect an LCM log written by `qm run` or lcm-logger.")
-    p.add_argument("--build-dir", default=os.environ.get("QM_BUILD_DIR", os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "build")),
+    p.add_argument("--build-dir", default=str(build_dir()),
                    help="build directory whose python/ holds the generated qm types (default: $QM_BUILD_DIR or build/)")
     sub = p.add_subparsers(dest="command", metavar="<command>")
     s = sub.add_parser("summary", help="channels, counts, rates, time span, first/last seq",
@@ -140,7 +138,7 @@ def main(argv=None):
     if not args.command:
         p.print_help()
         return 2
-    sys.path.insert(0, os.path.join(os.path.abspath(args.build_dir), "python"))
+    use_build_dir(args.build_dir)
     if not os.path.isfile(args.file):
         print("qmlog: no such file: %s" % args.file, file=sys.stderr)
         return 2
