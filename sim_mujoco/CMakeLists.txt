@@ -10,11 +10,12 @@ add_library(qm_sim_messages src/sim_messages.cpp)
 target_link_libraries(qm_sim_messages PUBLIC qm_sim qm_lcmtypes)
 
 # The virtual CAN robot: this physics behind the buses of hal/CAN_PROTOCOL.md.
-add_library(qm_virtual_robot_lib src/virtual_robot.cpp)
+add_library(qm_virtual_robot_lib src/virtual_robot.cpp src/virtual_robot_config.cpp)
 target_include_directories(qm_virtual_robot_lib PUBLIC include)
 target_link_libraries(qm_virtual_robot_lib PUBLIC qm_sim qm_can)
 add_executable(qm_virtual_robot src/virtual_robot_main.cpp)
 target_link_libraries(qm_virtual_robot PRIVATE qm_virtual_robot_lib qm_sim_messages qm_process CLI11::CLI11)
+qm_add_gtest(virtual_robot_config_test SOURCES test/virtual_robot_config_test.cpp LIBS qm_virtual_robot_lib)
 
 # qm_render: headless OSMesa pictures of logged poses (tools/experiments/render.py).
 pkg_check_modules(OSMESA IMPORTED_TARGET osmesa)

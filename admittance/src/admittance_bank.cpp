@@ -32,15 +32,17 @@ bool finite(const Vector12& v) {
 
 AdmittanceConfig load_admittance_config(const Config& c) {
   AdmittanceConfig a;
-  a.period = c.get_double("admittance.period", 0.001);
+  a.period = c.get_double("admittance.period", a.period);
   if (!(a.period > 0)) c.fail("admittance.period", "must be positive");
   a.mu = c.get_double("admittance.mu");
   if (a.mu < 0) c.fail("admittance.mu", "must not be negative");
-  std::string est = c.get_string("admittance.trunk_force_estimate", "gravity");
-  if (est == "zero") a.trunk_force = TrunkForceEstimate::kZero;
-  else if (est == "gravity") a.trunk_force = TrunkForceEstimate::kGravity;
-  else if (est == "stance") a.trunk_force = TrunkForceEstimate::kStance;
-  else c.fail("admittance.trunk_force_estimate", "must be \"stance\", \"gravity\" or \"zero\", got \"" + est + "\"");
+  if (c.has("admittance.trunk_force_estimate")) {
+    std::string est = c.get_string("admittance.trunk_force_estimate");
+    if (est == "zero") a.trunk_force = TrunkForceEstimate::kZero;
+    else if (est == "gravity") a.trunk_force = TrunkForceEstimate::kGravity;
+    else if (est == "stance") a.trunk_force = TrunkForceEstimate::kStance;
+    else c.fail("admittance.trunk_force_estimate", "must be \"stance\", \"gravity\" or \"zero\", got \"" + est + "\"");
+  }
 
   for (int i = 0; i < 6; ++i) {
     a.gains[i] = read_gains(c, "trunk", i);
@@ -66,6 +68,7 @@ AdmittanceConfig load_admittance_config(const Config& c) {
     if (a.ee_stiffness[i] < 0) c.fail("impedance.stiffness", "must not be negative");
     if (a.ee_damping[i] < 0) c.fail("impedance.damping", "must not be negative");
   }
+  c.reject_unknown_keys();
   return a;
 }
 

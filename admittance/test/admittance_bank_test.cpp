@@ -142,5 +142,15 @@ TEST(AdmittanceBank, AnOverflowingFiniteInputIsHeldWithoutPoisoningTheState) {
   }
 }
 
+
+TEST(AdmittanceBank, UnknownKeysAreRefusedNamingFileAndKey) {
+  EXPECT_EQ(refusal("period = 0.001", "perod = 0.001"),
+            "admittance.toml: admittance.perod: unknown key (did you mean 'admittance.period'?)");
+  EXPECT_EQ(refusal("[bounds]", "[bound]\ntrunk_z = [0.0, 1.0]\n[bounds]"),
+            "admittance.toml: bound: unknown key (did you mean 'bounds'?)");
+  EXPECT_EQ(refusal("[gains.arm]\n", "[gains.arm]\nMx = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]\n"),
+            "admittance.toml: gains.arm.Mx: unknown key (did you mean 'gains.arm.Mo'?)");
+}
+
 }  // namespace
 }  // namespace qm::admittance

@@ -317,9 +317,8 @@ void Config::reject_unknown_keys() const {
       std::size_t d = edit_distance(path, cand);
       if (d < best_d) best_d = d, best = cand;
     }
-    std::string last = path.substr(path.find_last_of('.') == std::string::npos ? 0 : path.find_last_of('.') + 1);
     std::string what = "unknown key";
-    if (!best.empty() && best_d <= std::max<std::size_t>(2, last.size() / 3)) {
+    if (!best.empty() && best_d <= std::max<std::size_t>(2, path.size() / 4)) {
       what += " (did you mean '" + best + "'?)";
     }
     fail(path, what);

@@ -14,6 +14,7 @@ NominalPose load_nominal_pose(const Config& c) {
   if (std::abs(std::sqrt(n) - 1.0) > 1e-6) {
     c.fail("nominal.base_orientation_wxyz", "must be a unit quaternion");
   }
+  c.reject_unknown_keys();
   return p;
 }
 

@@ -1,4 +1,5 @@
 #include "qm/common/config.hpp"
+#include "qm/common/robot_config.hpp"
 
 #include <cstdio>
 #include <fstream>
@@ -189,6 +190,19 @@ TEST(ConfigUnknownKeys, UnknownKeyOfAnOverlayNamesTheOverlay) {
   c.get_int("w.stale_ms");
   EXPECT_EQ(error_of([&] { c.reject_unknown_keys(); }),
             over + ": w.stale_mss: unknown key (did you mean 'w.stale_ms'?)");
+}
+
+
+TEST(RobotConfig, NominalPoseRefusesUnknownKeys) {
+  const std::string pose = "[nominal]\nbase_position=[0,0,0.4]\nbase_orientation_wxyz=[1,0,0,0]\n"
+                           "joint_positions=[0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0]\n";
+  EXPECT_EQ(load_nominal_pose(Config::parse(pose, "robot.toml")).base_position[2], 0.4);
+  EXPECT_EQ(error_of([&] { load_nominal_pose(Config::parse(pose + "joint_position = [0]\n", "robot.toml")); }),
+            "robot.toml: nominal.joint_position: unknown key (did you mean 'nominal.joint_positions'?)");
+  EXPECT_EQ(error_of([&] { load_nominal_pose(Config::parse(pose + "[nominl]\nx = 1\n", "robot.toml")); }),
+            "robot.toml: nominl: unknown key (did you mean 'nominal'?)");
+  // The shipped file.
+  EXPECT_NO_THROW(load_nominal_pose(Config::load(std::string(QM_SOURCE_DIR) + "/config/robot.toml")));
 }
 
 }  // namespace

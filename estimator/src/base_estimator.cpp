@@ -22,7 +22,7 @@ double positive(const Config& c, const std::string& key, bool allow_zero = false
 
 EstimatorConfig load_estimator_config(const Config& c) {
   EstimatorConfig e;
-  e.model_path = resolve_path(c.get_string("estimator.model"), c.origin());
+  e.model_path = resolve_path(c.get_string("estimator.model"), c.origin_of("estimator.model"));
   FilterNoise& n = e.noise;
   n.accel_noise = positive(c, "process.accel_noise_density");
   n.stance_foot_noise = positive(c, "process.stance_foot_noise_density");
@@ -60,6 +60,7 @@ EstimatorConfig load_estimator_config(const Config& c) {
   e.gap_dt = positive(c, "timing.gap_dt");
   if (!(e.gap_dt < e.max_dt)) c.fail("timing.gap_dt", "must be below timing.max_dt");
   e.gap_velocity_stddev = positive(c, "timing.gap_velocity_stddev");
+  c.reject_unknown_keys();
   return e;
 }
 

@@ -290,4 +290,10 @@ TEST(EstimatorConfig, AMissingModelIsRefusedNamingTheFile) {
   }
 }
 
+
+TEST(EstimatorConfig, UnknownKeysAreRefusedNamingFileAndKey) {
+  expect_refused("unknown_key", "gap_dt = 0.0015", "gap_dt = 0.0015\ngap_dtt = 0.002", "timing.gap_dtt: unknown key");
+  expect_refused("unknown_table", "[contact]", "[contacts]\nforce_on = 30.0\n[contact]", "contacts: unknown key (did you mean 'contact'?)");
+}
+
 }  // namespace

@@ -16,6 +16,7 @@
 #include "qm/sim/disturbance_schedule.hpp"
 #include "qm/sim/sim_messages.hpp"
 #include "qm/sim/virtual_robot.hpp"
+#include "qm/sim/virtual_robot_config.hpp"
 
 namespace {
 
@@ -49,10 +50,14 @@ class DisturbanceHandler {
 
 int main(int argc, char** argv) {
   CLI::App app{"qm_virtual_robot: the MuJoCo robot behind CAN buses, every device emulated frame for frame"};
-  std::string config_path, mode, name = "robot", disturbances;
+  std::vector<std::string> config_paths;
+  std::string mode, name = "robot", disturbances;
   std::vector<std::string> kills;
   double duration = 0, friction = -1;
-  app.add_option("--config", config_path, "virtual robot configuration (config/virtual_robot.toml)")->required();
+  app.add_option("--config", config_paths,
+                 "virtual robot configuration (config/virtual_robot.toml); repeat it to overlay files, "
+                 "later ones overriding earlier ones key by key")
+      ->required();
   app.add_option("--mode", mode, "lockstep | realtime, overrides the config");
   app.add_option("--name", name, "process name in heartbeats");
   app.add_option("--kill", kills, "DEVICE@SECONDS: the device goes silent at that simulated time (RF_KFE@1.5, ft@2, imu@2)");
@@ -62,19 +67,14 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   install_stop_signals();
   try {
-    Config c = Config::load(config_path);
-    VirtualRobotConfig vc;
-    std::string m = mode.empty() ? c.get_string("robot.mode", "lockstep") : mode;
-    if (m != "lockstep" && m != "realtime") c.fail("robot.mode", "'" + m + "' is neither 'lockstep' nor 'realtime'");
-    vc.lockstep = m == "lockstep";
-    vc.layout = can::load_can_layout(Config::load(resolve_path(c.get_string("robot.layout"), c.origin())));
-    vc.sim.scene_path = resolve_path(c.get_string("sim.scene"), c.origin());
-    vc.sim.physics_timestep = c.get_double("sim.physics_timestep", 0.001);
-    vc.sim.floor_friction = friction > 0 ? friction : c.get_double("sim.floor_friction", 1.0);
-    NominalPose pose = load_nominal_pose(Config::load(resolve_path(c.get_string("sim.robot_config"), c.origin())));
-    vc.sim.base_position = pose.base_position;
-    vc.sim.base_orientation_wxyz = pose.base_orientation_wxyz;
-    vc.sim.joint_positions = pose.joint_positions;
+    VirtualRobotConfig vc = load_virtual_robot_config(Config::load_layers(config_paths));
+    if (!mode.empty()) {
+      if (mode != "lockstep" && mode != "realtime") {
+        throw std::runtime_error("--mode: '" + mode + "' is neither 'lockstep' nor 'realtime'");
+      }
+      vc.lockstep = mode == "lockstep";
+    }
+    if (friction > 0) vc.sim.floor_friction = friction;
     if (!disturbances.empty()) vc.disturbances = load_disturbances(Config::load(disturbances));
     for (const std::string& k : kills) vc.kills.push_back(parse_device_kill(k));
 

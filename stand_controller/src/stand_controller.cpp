@@ -16,8 +16,9 @@ StandConfig load_stand_config(const Config& stand, const Config& robot) {
     if (c.kp[i] < 0) stand.fail("gains.kp", "negative gain for " + std::string(kJointNames[i]));
     if (c.kd[i] < 0) stand.fail("gains.kd", "negative gain for " + std::string(kJointNames[i]));
   }
-  c.ramp_time = stand.get_double("stand.ramp_time", 1.0);
+  c.ramp_time = stand.get_double("stand.ramp_time", c.ramp_time);
   if (!(c.ramp_time > 0)) stand.fail("stand.ramp_time", "must be positive");
+  stand.reject_unknown_keys();  // robot.toml: load_nominal_pose checks it
   return c;
 }
 

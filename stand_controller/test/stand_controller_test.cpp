@@ -55,5 +55,25 @@ TEST(StandController, BadGainsAreRefusedByName) {
   }
 }
 
+
+TEST(StandController, UnknownKeysAreRefusedByName) {
+  const std::string pose = "base_position=[0,0,0.4]\nbase_orientation_wxyz=[1,0,0,0]\n"
+                           "joint_positions=[0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0]\n";
+  const std::string gains = "[gains]\nkp=[1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1]\nkd=[1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1]\n";
+  auto error = [&](const std::string& stand, const std::string& robot) {
+    try {
+      load_stand_config(Config::parse(stand, "stand.toml"), Config::parse(robot, "robot.toml"));
+    } catch (const ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_EQ(error(gains + "[stand]\nramp_time = 2\n", "[nominal]\n" + pose), "");
+  EXPECT_EQ(error(gains + "[stand]\nramp_tme = 2\n", "[nominal]\n" + pose),
+            "stand.toml: stand.ramp_tme: unknown key (did you mean 'stand.ramp_time'?)");
+  EXPECT_EQ(error(gains, "[nominal]\n" + pose + "base_velocity = [0, 0, 0]\n"),
+            "robot.toml: nominal.base_velocity: unknown key");
+}
+
 }  // namespace
 }  // namespace qm::stand

@@ -21,10 +21,12 @@ const char* mode_name(Mode m) { return m == Mode::kOurs ? "ours" : "ci"; }
 
 WbcConfig load_wbc_config(const Config& wbc, const Config& adm, const std::array<double, kNumJoints>& effort) {
   WbcConfig c;
-  try {
-    c.mode = parse_mode(wbc.get_string("wbc.mode", "ours"));
-  } catch (const ConfigError& e) {
-    wbc.fail("wbc.mode", e.what());
+  if (wbc.has("wbc.mode")) {
+    try {
+      c.mode = parse_mode(wbc.get_string("wbc.mode"));
+    } catch (const ConfigError& e) {
+      wbc.fail("wbc.mode", e.what());
+    }
   }
   c.mu = wbc.get_double("wbc.mu");
   if (!(c.mu > 0)) wbc.fail("wbc.mu", "must be positive");
@@ -33,18 +35,21 @@ WbcConfig load_wbc_config(const Config& wbc, const Config& adm, const std::array
     c.torque_limit[i] = i < kFirstArmJoint ? effort[i] : std::min(effort[i], arm_limit[i - kFirstArmJoint]);
     if (!(c.torque_limit[i] > 0)) wbc.fail("limits.arm_torque_limit", "limits must be positive");
   }
-  c.swing_kp = wbc.get_double("swing.kp", 350);
-  c.swing_kd = wbc.get_double("swing.kd", 37);
+  c.swing_kp = wbc.get_double("swing.kp", c.swing_kp);
+  c.swing_kd = wbc.get_double("swing.kd", c.swing_kd);
   if (c.swing_kp < 0 || c.swing_kd < 0) wbc.fail("swing", "gains must not be negative");
-  c.regularization_weight = wbc.get_double("wbc.regularization_weight", 1e-6);
+  c.regularization_weight = wbc.get_double("wbc.regularization_weight", c.regularization_weight);
   if (!(c.regularization_weight > 0)) wbc.fail("wbc.regularization_weight", "must be positive");
-  c.max_failures_before_damping = int(wbc.get_int("failure.max_in_a_row", 5));
+  c.max_failures_before_damping = int(wbc.get_int("failure.max_in_a_row", c.max_failures_before_damping));
   if (c.max_failures_before_damping < 1) wbc.fail("failure.max_in_a_row", "must be at least 1");
   auto kd = wbc.get_doubles("failure.fallback_kd", kNumJoints);
   for (int i = 0; i < kNumJoints; ++i) {
     if (kd[i] < 0) wbc.fail("failure.fallback_kd", "gains must not be negative");
     c.fallback_kd[i] = kd[i];
   }
+  wbc.reject_unknown_keys();
+  // The whole of admittance.toml, checked as qm_admittance checks it (unknown keys too): the WBC
+  // takes the tracking gains and the impedance from it.
   admittance::AdmittanceConfig a = admittance::load_admittance_config(adm);
   c.tracking = a.gains;
   for (int i = 0; i < kNumCoordinates; ++i) {

@@ -1,5 +1,7 @@
 #include "qm/wbc/whole_body_controller.hpp"
 
+#include <fstream>
+#include <iterator>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -161,6 +163,36 @@ TEST(WholeBodyController, ConfigRefusesBadValuesByName) {
   } catch (const ConfigError& e) {
     EXPECT_EQ(std::string(e.what()), "w.toml: wbc.mu: must be positive");
   }
+}
+
+
+TEST(WholeBodyController, ConfigRefusesUnknownKeysOfBothFiles) {
+  std::array<double, kNumJoints> effort;
+  effort.fill(40);
+  auto text_of = [](const std::string& path) {
+    std::ifstream f(path);
+    return std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  };
+  auto error = [&](const Config& wbc, const Config& adm) {
+    try {
+      load_wbc_config(wbc, adm, effort);
+    } catch (const ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  std::string wbc_text = text_of(kSource + "/config/wbc.toml");
+  std::string adm_text = text_of(kSource + "/config/admittance.toml");
+  EXPECT_EQ(error(Config::parse(wbc_text, "wbc.toml"), Config::parse(adm_text, "admittance.toml")), "");
+  std::string bad = wbc_text;
+  bad.replace(bad.find("max_in_a_row"), 12, "max_in_row");
+  EXPECT_EQ(error(Config::parse(bad, "wbc.toml"), Config::parse(adm_text, "admittance.toml")),
+            "wbc.toml: failure.max_in_row: unknown key (did you mean 'failure.max_in_a_row'?)");
+  // admittance.toml is qm_admittance's file too: the WBC accepts all of it and nothing else.
+  bad = adm_text;
+  bad.replace(bad.find("[bounds]"), 8, "[bounds]\ntrunk_x = [0.0, 1.0]");
+  EXPECT_EQ(error(Config::parse(wbc_text, "wbc.toml"), Config::parse(bad, "admittance.toml")),
+            "admittance.toml: bounds.trunk_x: unknown key (did you mean 'bounds.trunk_z'?)");
 }
 
 }  // namespace

@@ -1,5 +1,7 @@
 #include "qm/hal/can/layout.hpp"
 
+#include <map>
+
 namespace qm::can {
 
 namespace {
@@ -20,7 +22,7 @@ CanLayout load_can_layout(const Config& c) {
       if (l.interfaces[a] == l.interfaces[b]) c.fail(key, "interface '" + l.interfaces[b] + "' is already bus " + kBusNames[a]);
     }
   }
-  l.leg_reply_id = uint32_t(c.get_int("legs.reply_id", 0));
+  l.leg_reply_id = uint32_t(c.get_int("legs.reply_id", l.leg_reply_id));
   auto ids = c.get_doubles("legs.motor_ids", 3);
   for (int i = 0; i < 3; ++i) {
     if (ids[i] < 1 || ids[i] > 0x7F || ids[i] != int(ids[i])) c.fail("legs.motor_ids", "ids must be whole numbers in 1..127");
@@ -33,12 +35,17 @@ CanLayout load_can_layout(const Config& c) {
   }
   auto models = c.get_strings("legs.models");
   if (models.size() != 3) c.fail("legs.models", "needs 3 model names (HAA, HFE, KFE)");
-  l.zero_at_start = c.get_bool("legs.zero_at_start", false);
-  std::vector<double> zero = l.zero_at_start ? c.get_doubles("legs.zero_position", 3) : std::vector<double>(3, 0.0);
-  for (int j = 0; j < kNumLegJoints; ++j) {
-    const std::string& name = models[j % 3];
+  l.zero_at_start = c.get_bool("legs.zero_at_start", l.zero_at_start);
+  // The zero pose is checked when given, used only with zero_at_start.
+  std::vector<double> zero(3, 0.0);
+  if (l.zero_at_start || c.has("legs.zero_position")) {
+    std::vector<double> z = c.get_doubles("legs.zero_position", 3);
+    if (l.zero_at_start) zero = z;
+  }
+  // Every [motor_model.*] is read and checked, also those no joint uses.
+  std::map<std::string, MotorModel> motor_models;
+  for (const std::string& name : c.keys("motor_model")) {
     std::string base = "motor_model." + name;
-    if (!c.has(base)) c.fail("legs.models", "no [motor_model." + name + "] table");
     MotorModel m;
     m.p = range(c, base + ".position");
     m.v = range(c, base + ".velocity");
@@ -46,7 +53,13 @@ CanLayout load_can_layout(const Config& c) {
     m.kd = range(c, base + ".kd");
     m.t = range(c, base + ".torque");
     if (m.kp.lo != 0 || m.kd.lo != 0) c.fail(base, "kp and kd ranges must start at 0");
-    l.leg_models[j] = m;
+    motor_models[name] = m;
+  }
+  for (int j = 0; j < kNumLegJoints; ++j) {
+    const std::string& name = models[j % 3];
+    auto model = motor_models.find(name);
+    if (model == motor_models.end()) c.fail("legs.models", "no [motor_model." + name + "] table");
+    l.leg_models[j] = model->second;
     l.leg_model_names[j] = name;
     l.zero_position[j] = zero[j % 3];
   }
@@ -65,6 +78,7 @@ CanLayout load_can_layout(const Config& c) {
   l.lockstep_grace_ms = pos("virtual_robot.lockstep_grace_ms", l.lockstep_grace_ms, 1);
   l.idle_stream_ms = pos("virtual_robot.idle_stream_ms", l.idle_stream_ms, 1);
   l.status_period_steps = pos("virtual_robot.status_period_steps", l.status_period_steps, 1);
+  c.reject_unknown_keys();
   return l;
 }
 

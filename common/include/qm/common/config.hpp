@@ -8,10 +8,11 @@
 //    its meaning and unit. A loader reads an optional key with the struct's current value as the
 //    fallback (`h.control_period = c.get_double("hal.control_period", h.control_period);`), never
 //    with a second literal. A key without a sensible default is required (no fallback).
-//  * Naming rule: a TOML key `table.key` is the field `key` of the struct that stands for `table`
-//    (a sub-struct named `table`, or the loader's struct itself when the whole file is that table);
-//    a field with no sub-struct of its own is named `table_key`. Units are in the comment, not the name,
-//    unless the TOML key carries them (`stale_ms`).
+//  * Naming rule: the TOML key `table.key` is the field `key` of the struct (or sub-struct) that
+//    stands for [table] (each config struct says which table is its own, e.g. [hal] for HalConfig),
+//    else the field `table_key`. Rename C++ fields, not TOML keys (launch files, scenarios and the
+//    Python tools use the keys). A few older fields that the process code uses still differ; their
+//    comment names their key.
 //  * Unknown keys are errors: every getter and has() records the key it looked at, and each
 //    top-level loader ends with reject_unknown_keys(). A loader that reads only part of a file
 //    shared with another process must still accept the rest (call the other reader, or tolerate()).

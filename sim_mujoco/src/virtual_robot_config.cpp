@@ -1,0 +1,27 @@
+#include "qm/sim/virtual_robot_config.hpp"
+
+#include "qm/common/robot_config.hpp"
+
+namespace qm::sim {
+
+VirtualRobotConfig load_virtual_robot_config(const Config& c) {
+  VirtualRobotConfig vc;
+  if (c.has("robot.mode")) {
+    std::string m = c.get_string("robot.mode");
+    if (m != "lockstep" && m != "realtime") c.fail("robot.mode", "'" + m + "' is neither 'lockstep' nor 'realtime'");
+    vc.lockstep = m == "lockstep";
+  }
+  vc.layout = can::load_can_layout(Config::load(resolve_path(c.get_string("robot.layout"), c.origin_of("robot.layout"))));
+  vc.sim.scene_path = resolve_path(c.get_string("sim.scene"), c.origin_of("sim.scene"));
+  vc.sim.physics_timestep = c.get_double("sim.physics_timestep", vc.sim.physics_timestep);
+  vc.sim.floor_friction = c.get_double("sim.floor_friction", vc.sim.floor_friction);
+  NominalPose pose =
+      load_nominal_pose(Config::load(resolve_path(c.get_string("sim.robot_config"), c.origin_of("sim.robot_config"))));
+  vc.sim.base_position = pose.base_position;
+  vc.sim.base_orientation_wxyz = pose.base_orientation_wxyz;
+  vc.sim.joint_positions = pose.joint_positions;
+  c.reject_unknown_keys();
+  return vc;
+}
+
+}  // namespace qm::sim
