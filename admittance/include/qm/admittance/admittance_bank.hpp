@@ -28,14 +28,15 @@ using Vector12 = std::array<double, kNumCoordinates>;
 // gravity, i.e. assumes the ground carries exactly the weight.
 enum class TrunkForceEstimate { kZero, kGravity, kStance };
 
+// config/admittance.toml; its own tables are [admittance] and [bounds] (config.hpp, naming rule).
 struct AdmittanceConfig {
-  double period = 0.001;                     // T [s]
-  std::array<Gains, kNumCoordinates> gains;  // per coordinate
-  std::array<double, 6> arm_torque_limit{};  // tau_max per arm joint [N m]
-  double mu = 0.1;                           // friction coefficient the controller assumes
-  std::array<double, 4> trunk_lo{}, trunk_hi{};  // z [N], roll, pitch, yaw [N m]
-  TrunkForceEstimate trunk_force = TrunkForceEstimate::kGravity;
-  std::array<double, 6> ee_stiffness{}, ee_damping{};  // K_d, D_d per Cartesian direction
+  double period = 0.001;                     // admittance.period: T [s]
+  std::array<Gains, kNumCoordinates> gains;  // [gains.trunk] and [gains.arm], one value per coordinate (required)
+  std::array<double, 6> arm_torque_limit{};  // bounds.arm_torque_limit: tau_max per arm joint [N m] (required)
+  double mu = 0.1;                           // admittance.mu (required): friction coefficient the controller assumes
+  std::array<double, 4> trunk_lo{}, trunk_hi{};  // bounds.trunk_z [N], bounds.trunk_rotation [N m] (required)
+  TrunkForceEstimate trunk_force = TrunkForceEstimate::kGravity;  // admittance.trunk_force_estimate
+  std::array<double, 6> ee_stiffness{}, ee_damping{};  // impedance.stiffness, .damping: K_d, D_d (required)
 };
 
 // Reads config/admittance.toml; refuses lo > hi, T <= 0, negative masses or gains, naming the

@@ -9,7 +9,7 @@
 //    fallback (`h.control_period = c.get_double("hal.control_period", h.control_period);`), never
 //    with a second literal. A key without a sensible default is required (no fallback).
 //  * Naming rule: the TOML key `table.key` is the field `key` of the struct (or sub-struct) that
-//    stands for [table] (each config struct says which table is its own, e.g. [hal] for HalConfig),
+//    stands for [table] (each config struct says which tables are its own, e.g. [hal] for HalConfig),
 //    else the field `table_key`. Rename C++ fields, not TOML keys (launch files, scenarios and the
 //    Python tools use the keys). A few older fields that the process code uses still differ; their
 //    comment names their key.
