@@ -117,22 +117,28 @@ class LogReader:
         try:
             pos = 0  # end of the last good event: where the next one must start
             header = _HEADER.size
+            channel_size = {}  # channel -> header + channel bytes (channels repeat: computed once)
+            read, tell = log.read_next_event, log.tell
             while True:
                 try:
-                    ev = log.read_next_event()
+                    ev = read()
                 except (UnicodeDecodeError, ValueError):  # a channel name that is not UTF-8
                     ev = None
                 if ev is None:
                     break
-                channel = ev.channel
-                end = log.tell()
-                start = end - header - len(channel.encode("utf-8")) - len(ev.data)
-                if start < pos:  # cannot happen with a sane reader; let qm's parser judge
-                    break
-                self._skipped(pos, start - pos)
+                channel, data = ev.channel, ev.data
+                size = channel_size.get(channel)
+                if size is None:
+                    size = channel_size[channel] = header + len(channel.encode("utf-8"))
+                end = tell()
+                start = end - size - len(data)
+                if start != pos:
+                    if start < pos:  # cannot happen with a sane reader; let qm's parser judge
+                        break
+                    self._skipped(pos, start - pos)
                 pos = end
                 self.events_read += 1
-                yield Event(ev.eventnum, ev.timestamp, channel, ev.data)
+                yield Event(ev.eventnum, ev.timestamp, channel, data)
         finally:
             log.close()
         # EventLog stops silently at a truncated event and at an impossible header: whatever
