@@ -1,20 +1,25 @@
 """qmtools.experiments.runner: how a scenario becomes a launch file, without running it. The
-derived launch and config copies are read back and checked against the scenario."""
+derived launch and its config overlays are read back (merged as the C++ processes merge them:
+later files override earlier keys) and checked against the scenario."""
 
 import copy
+import math
 import os
 import tomllib
 from pathlib import Path
 
 import pytest
 
+from qmtools import toml_write
+from qmtools.config import files_of, load_layered, merge
 from qmtools.experiments import runner
-from qmtools.toml_write import value as _toml_value
 
 SOURCE = Path(os.environ.get("QM_SOURCE_DIR", Path(__file__).resolve().parents[2]))
 BUILD = Path(os.environ.get("QM_BUILD_DIR", SOURCE / "build"))
 
 runner.setup_paths(BUILD)
+SHIPPED = {name: tomllib.loads((SOURCE / "config" / name).read_text())
+           for name in ("wbc.toml", "admittance.toml", "robot.toml", "hal_sim.toml")}
 
 
 @pytest.fixture
@@ -29,6 +34,13 @@ def derive(scn, mode, tmp_path):
 
 def args_of(launch, name):
     return [p for p in launch["process"] if p["name"] == name][0]["args"]
+
+
+def merged(args, flag):
+    """What a process reads for `flag`: every file given with it, later ones on top."""
+    files = files_of(args, flag, SOURCE)
+    assert files, "no %s in %s" % (flag, args)
+    return load_layered(files)
 
 
 def test_truth_state_gives_the_estimator_truth(scenario, tmp_path):
@@ -49,10 +61,16 @@ def test_controller_mu_reaches_both_controllers_and_the_hal_gets_the_floor(scena
     scenario["scenario"]["floor_friction"] = 0.7
     launch = derive(scenario, "ci", tmp_path)
     wbc = args_of(launch, "wbc")
-    wbc_cfg = Path(wbc[wbc.index("--config") + 1])
-    adm_cfg = Path(wbc[wbc.index("--admittance") + 1])
-    assert tomllib.loads(wbc_cfg.read_text())["wbc"]["mu"] == 0.45
-    assert tomllib.loads(adm_cfg.read_text())["admittance"]["mu"] == 0.45
+    assert merged(wbc, "--config")["wbc"]["mu"] == 0.45
+    assert merged(wbc, "--admittance")["admittance"]["mu"] == 0.45
+    # The overlays change mu only: everything else is the shipped file's.
+    assert merged(wbc, "--config") == merge(SHIPPED["wbc.toml"], {"wbc": {"mu": 0.45}})
+    assert merged(wbc, "--admittance") == merge(SHIPPED["admittance.toml"], {"admittance": {"mu": 0.45}})
+    # The shipped file comes first, the overlay after it (later files override earlier keys).
+    assert files_of(wbc, "--config")[0] == str(SOURCE / "config" / "wbc.toml")
+    assert tomllib.loads(Path(files_of(wbc, "--config")[-1]).read_text()) == {"wbc": {"mu": 0.45}}
+    adm = args_of(launch, "admittance")
+    assert merged(adm, "--config")["admittance"]["mu"] == 0.45
     hal = args_of(launch, "hal")
     assert float(hal[hal.index("--friction") + 1]) == 0.7
     # cI keeps the observer, so the commanded force of eq. (4) is in its log.
@@ -63,33 +81,47 @@ def test_arm_start_pose_reaches_the_hal_and_the_controllers(scenario, tmp_path):
     arm = [3.9, 2.8, 1.1, 4.1, 1.5, 1.3]
     scenario["target"]["arm_joint_positions"] = arm
     launch = derive(scenario, "ours", tmp_path)
-    for name in ("admittance", "wbc"):
+    shipped = SHIPPED["robot.toml"]
+    for name in ("admittance", "wbc", "hal"):
         a = args_of(launch, name)
-        robot = tomllib.loads(Path(a[a.index("--robot") + 1]).read_text())
-        assert robot["nominal"]["joint_positions"][12:] == arm
-        shipped = tomllib.loads((SOURCE / "config" / "robot.toml").read_text())["nominal"]
-        assert robot["nominal"]["joint_positions"][:12] == shipped["joint_positions"][:12]
-        assert robot["nominal"]["base_position"] == shipped["base_position"]
+        robot = merged(a, "--robot")
+        assert robot["nominal"]["joint_positions"][12:] == arm, name
+        assert robot["nominal"]["joint_positions"][:12] == shipped["nominal"]["joint_positions"][:12]
+        # Everything but the six arm angles is the shipped robot.toml's.
+        expected = merge(shipped, {"nominal": {"joint_positions": shipped["nominal"]["joint_positions"][:12] + arm}})
+        assert robot == expected, name
+        assert files_of(a, "--robot")[0] == str(SOURCE / "config" / "robot.toml"), name
+    # The HAL's own config is the shipped one: --robot replaces its [sim] robot_config.
     hal = args_of(launch, "hal")
-    hal_cfg = tomllib.loads(Path(hal[hal.index("--config") + 1]).read_text())
-    assert Path(hal_cfg["sim"]["scene"]).is_file(), "the copy's scene path still resolves"
-    assert tomllib.loads(Path(hal_cfg["sim"]["robot_config"]).read_text())["nominal"]["joint_positions"][12:] == arm
+    assert files_of(hal, "--config", SOURCE) == [str(SOURCE / "config" / "hal_sim.toml")]
+    # No copies of the shipped configs in the run folder, only overlays.
+    assert not {"robot.toml", "hal_sim.toml", "wbc.toml", "admittance.toml"} & {p.name for p in tmp_path.iterdir()}
 
 
 def test_arm_start_pose_needs_six_angles(scenario, tmp_path):
     scenario["target"]["arm_joint_positions"] = [1.0, 2.0]
     with pytest.raises(SystemExit, match="6 angles"):
         derive(scenario, "ours", tmp_path)
+    scenario["target"]["arm_joint_positions"] = [1.0, 2.0, "three", 4.0, 5.0, 6.0]
+    with pytest.raises(SystemExit, match="6 numbers"):
+        derive(scenario, "ours", tmp_path)
 
 
 def test_without_overrides_the_shipped_configs_are_used(scenario, tmp_path):
-    shipped_mu = tomllib.loads((SOURCE / "config" / "wbc.toml").read_text())["wbc"]["mu"]
+    shipped_mu = SHIPPED["wbc.toml"]["wbc"]["mu"]
+    assert SHIPPED["admittance.toml"]["admittance"]["mu"] == shipped_mu
     scenario["scenario"]["controller_mu"] = shipped_mu
     scenario["target"].pop("arm_joint_positions", None)
-    wbc = args_of(derive(scenario, "ours", tmp_path), "wbc")
+    launch = derive(scenario, "ours", tmp_path)
+    wbc = args_of(launch, "wbc")
     # The supervisor expands ${QM_SOURCE_DIR}; untouched arguments keep it.
     assert wbc[wbc.index("--robot") + 1] == "${QM_SOURCE_DIR}/config/robot.toml"
     assert wbc[wbc.index("--config") + 1] == "${QM_SOURCE_DIR}/config/wbc.toml"
+    for name in ("wbc", "admittance", "hal"):
+        a = args_of(launch, name)
+        for flag in ("--config", "--robot", "--admittance"):
+            assert a.count(flag) <= 1, "%s: no overlay expected, got %s" % (name, a)
+    assert "--robot" not in args_of(launch, "hal")
 
 
 def test_a_relative_run_folder_gives_paths_that_resolve_from_anywhere(scenario, tmp_path, monkeypatch):
@@ -97,12 +129,13 @@ def test_a_relative_run_folder_gives_paths_that_resolve_from_anywhere(scenario, 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "rel" / "ours").mkdir(parents=True)
     launch = derive(scenario, "ours", Path("rel") / "ours")
-    hal = args_of(launch, "hal")
-    hal_cfg_path = Path(hal[hal.index("--config") + 1])
-    assert hal_cfg_path.is_absolute()
     monkeypatch.chdir("/")
-    robot_config = Path(tomllib.loads(hal_cfg_path.read_text())["sim"]["robot_config"])
-    assert robot_config.is_absolute() and robot_config.is_file()
+    for name in ("hal", "wbc", "admittance"):
+        a = args_of(launch, name)
+        for flag in ("--config", "--robot", "--admittance", "--disturbances"):
+            for f in files_of(a, flag, SOURCE):
+                assert Path(f).is_absolute() and Path(f).is_file(), (name, flag, f)
+        assert merged(a, "--robot")["nominal"]["joint_positions"][12:] == [3.9, 2.8, 1.1, 4.1, 1.5, 1.3]
 
 
 def test_the_default_state_is_the_estimator(scenario, tmp_path):
@@ -110,35 +143,34 @@ def test_the_default_state_is_the_estimator(scenario, tmp_path):
     assert "--truth" not in args_of(derive(scenario, "ours", tmp_path), "estimator")
 
 
-def test_the_arm_array_is_found_in_its_section_across_lines_and_comments():
-    text = ("[other]\njoint_positions = [9]\n[nominal]\nbase = [1]\njoint_positions = [\n"
-            "  1, 2,  # a comment with [brackets] ]\n  3,\n]  # rad\nafter = 2\n")
-    start, end = runner._array_span(text, "nominal", "joint_positions", "t")
-    assert text[start:end] == "joint_positions = [\n  1, 2,  # a comment with [brackets] ]\n  3,\n]  # rad"
-    with pytest.raises(SystemExit, match="not closed"):
-        runner._array_span("[nominal]\njoint_positions = [1, 2\n", "nominal", "joint_positions", "t")
-    with pytest.raises(SystemExit, match="no 'joint_positions"):
-        runner._array_span("[nominal]\nx = 1\n[o]\njoint_positions = [1]\n", "nominal", "joint_positions", "t")
+def test_disturbances_are_written_as_the_scenario_has_them(scenario, tmp_path):
+    launch = derive(scenario, "ours", tmp_path)
+    hal = args_of(launch, "hal")
+    written = tomllib.loads(Path(hal[hal.index("--disturbances") + 1]).read_text())
+    assert written == {"disturbance": scenario["disturbance"]}
 
 
-def test_config_values_are_replaced_once_and_written_as_toml_strings(tmp_path):
-    text = "[sim]\nscene = \"../robots/scene.xml\"\n  robot_config = \"robot.toml\"  # start pose\n"
-    path = tmp_path / 'odd \\dir "x"' / "robot.toml"
-    out = runner._replace_key(text, "robot_config", _toml_value(str(path)), "t")
-    assert tomllib.loads(out)["sim"] == {"scene": "../robots/scene.xml", "robot_config": str(path)}
-    with pytest.raises(SystemExit, match="expected one 'floor_friction"):
-        runner._replace_key(text, "floor_friction", "1.0", "t")
+def test_layered_configs_merge_tables_and_replace_arrays(tmp_path):
+    base = {"a": {"x": 1, "y": [1, 2, 3], "t": {"p": 1.0, "q": 2.0}}, "b": {"z": "s"}}
+    over = {"a": {"y": [9], "t": {"q": 5.0}}, "c": {"n": True}}
+    assert merge(base, over) == {"a": {"x": 1, "y": [9], "t": {"p": 1.0, "q": 5.0}}, "b": {"z": "s"},
+                                 "c": {"n": True}}
+    assert base["a"]["t"] == {"p": 1.0, "q": 2.0}, "merge leaves its inputs alone"
+    p1 = toml_write.write(base, tmp_path / "1.toml")
+    p2 = toml_write.write(over, tmp_path / "2.toml")
+    assert load_layered([p1, p2]) == merge(base, over)
+    assert files_of(["--config", "a", "--x", "--config", "b", "--config"], "--config", SOURCE) == ["a", "b"]
 
 
-def test_a_section_header_may_carry_a_comment_and_keys_may_be_indented():
-    text = "[nominal]  # the start pose\n  joint_positions = [1, 2]\n"
-    start, end = runner._array_span(text, "nominal", "joint_positions", "t")
-    assert text[start:end].strip() == "joint_positions = [1, 2]"
-
-
-def test_a_key_is_replaced_only_in_its_section_keeping_its_comment():
-    text = "[wbc]\nmu = 0.1   # the paper's\n[other]\nmu = 7\n"
-    out = runner._replace_key(text, "mu", "0.3", "t", section="wbc")
-    assert out == "[wbc]\nmu = 0.3   # the paper's\n[other]\nmu = 7\n"
-    with pytest.raises(SystemExit, match=r"in \[absent\]|no \[absent\]"):
-        runner._replace_key(text, "mu", "0.3", "t", section="absent")
+def test_toml_write_round_trips_what_the_tools_write(tmp_path):
+    path = str(tmp_path / 'odd \\dir "x" ü\t' / "robot.toml")
+    doc = {"run": {"description": "a \"quoted\" name", "ordered_start": True, "n": 3},
+           "sim": {"robot_config": path, "kd": [4.0, 0.1, -2.5e-7], "nested": [[1, 2], [3]]},
+           "process": [{"name": "hal", "args": ["--config", path]}, {"name": "wbc", "args": []}],
+           "inf": {"v": math.inf}}
+    text = toml_write.dumps(doc)
+    assert tomllib.loads(text) == doc
+    assert toml_write.dumps({"admittance": {"mu": 0.3}}) == "[admittance]\nmu = 0.3\n"
+    assert tomllib.loads("v = " + toml_write.value(path))["v"] == path
+    with pytest.raises(TypeError):
+        toml_write.value(object())

@@ -1,14 +1,19 @@
 """Runs one scenario (config/scenarios/<name>.toml) for one controller mode under the real
-supervisor, in lockstep, and keeps its LCM log (through qmtools.stack)."""
+supervisor, in lockstep, and keeps its LCM log (through qmtools.stack).
+
+The scenario's settings reach the processes as config overlays, never as edited copies of the
+shipped configs: small TOML files in the run folder that the launch file passes after the shipped
+ones (`--config wbc.toml --config <run>/wbc_mu.toml`), later files overriding earlier keys (tables
+merge key by key, arrays and values are replaced whole; qmtools.config.load_layered reads them
+the same way)."""
 
 import json
-import re
 import time
 import tomllib
 from pathlib import Path
 
+from qmtools import toml_write
 from qmtools.paths import SOURCE_DIR, use_build_dir
-from qmtools.toml_write import value as _toml_value
 
 SOURCE = SOURCE_DIR
 SCENARIO_DIR = SOURCE / "config" / "scenarios"
@@ -37,114 +42,56 @@ def load_scenario(name_or_path):
 
 
 def write_disturbances(scn, path):
-    lines = []
-    for d in scn["disturbance"]:
-        lines.append("[[disturbance]]")
-        lines += ["%s = %s" % (k, _toml_value(v)) for k, v in d.items()]
-        lines.append("")
-    Path(path).write_text("\n".join(lines))
-    return Path(path)
+    return toml_write.write({"disturbance": [dict(d) for d in scn["disturbance"]]}, path)
 
 
-def _section_span(text, section, where):
-    """(start, end) of the body of [section] in a TOML text: after its header line, up to the
-    next header or the end."""
-    m = re.search(r"(?m)^[ \t]*\[%s\][ \t]*(#.*)?$" % re.escape(section), text)
-    if not m:
-        raise SystemExit("%s: no [%s]" % (where, section))
-    nxt = re.compile(r"(?m)^[ \t]*\[").search(text, m.end())
-    return m.end(), (nxt.start() if nxt else len(text))
-
-
-def _replace_key(text, key, value, where, section=None):
-    """text with the value of the one line `key = ...` (in [section], or anywhere) replaced by
-    `value`, its comment and everything else kept byte for byte; refuses anything else."""
-    lo, hi = _section_span(text, section, where) if section else (0, len(text))
-    pattern = re.compile(r"(?m)^[ \t]*%s[ \t]*=[ \t]*([^#\n]*?)[ \t]*(#.*)?$" % re.escape(key))
-    found = list(pattern.finditer(text, lo, hi))
-    if len(found) != 1:
-        raise SystemExit("%s: expected one '%s = ...' line%s, found %d" % (
-            where, key, " in [%s]" % section if section else "", len(found)))
-    m = found[0]
-    return text[:m.start(1)] + value + text[m.end(1):]
-
-
-def _config_with_mu(src, dst, section, mu):
-    """A copy of a config file with `mu` of [section] replaced (the rest byte for byte)."""
-    text = _replace_key(Path(src).read_text(), "mu", repr(float(mu)), src, section)
-    if tomllib.loads(text)[section]["mu"] != float(mu):
-        raise SystemExit("%s: rewriting [%s] mu did not give %r" % (src, section, mu))
-    Path(dst).write_text(text)
-    return Path(dst)
-
-
-def _array_span(text, section, key, where):
-    """(start, end) of `key = [ ... ]` in [section] of a TOML text, the array possibly over several
-    lines with comments; end is the end of the line of the closing bracket."""
-    lo, hi = _section_span(text, section, where)
-    k = re.compile(r"(?m)^[ \t]*%s\s*=\s*\[" % re.escape(key)).search(text, lo, hi)
-    if not k:
-        raise SystemExit("%s: no '%s = [' in [%s]" % (where, key, section))
-    depth, i = 0, k.end() - 1
-    while i < len(text):
-        c = text[i]
-        if c == "#":
-            i = text.find("\n", i)
-            if i < 0:
-                break
-        elif c == "[":
-            depth += 1
-        elif c == "]":
-            depth -= 1
-            if depth == 0:
-                eol = text.find("\n", i)
-                return k.start(), (len(text) if eol < 0 else eol)
-        i += 1
-    raise SystemExit("%s: '%s = [' in [%s] is not closed" % (where, key, section))
-
-
-def _robot_config_with_arm(arm, run_dir):
-    """Copies of config/robot.toml and config/hal_sim.toml whose nominal arm joints are `arm`
-    (the scenario's start pose and the controllers' target), with absolute paths. The copy of
-    robot.toml is parsed back and must equal the shipped one but for the six arm angles."""
+def arm_joints(arm):
+    """The scenario's [target] arm_joint_positions as 6 floats [rad], or SystemExit."""
     try:
         arm = [float(a) for a in arm]
     except (TypeError, ValueError):
         raise SystemExit("[target] arm_joint_positions must be 6 numbers [rad], got %r" % (arm,))
     if len(arm) != 6:
         raise SystemExit("[target] arm_joint_positions needs 6 angles, got %d" % len(arm))
+    return arm
+
+
+def overlays(scn, run_dir):
+    """The config overlays a scenario needs, written into run_dir: {(process, flag): [path]},
+    e.g. {("wbc", "--config"): [<run>/wbc_mu.toml]}. Nothing for a setting equal to the
+    shipped one, so a run without overrides uses exactly the shipped files."""
     run_dir = Path(run_dir).resolve()
-    src = SOURCE / "config" / "robot.toml"
-    text = src.read_text()
-    shipped = tomllib.loads(text)
-    legs = shipped["nominal"]["joint_positions"][:12]
-    start, end = _array_span(text, "nominal", "joint_positions", src)
-    joints = ", ".join(repr(v) for v in legs + arm)
-    text = text[:start] + "joint_positions = [%s]  # arm: the scenario's [target]" % joints + text[end:]
-    written = tomllib.loads(text)
-    expected = dict(shipped["nominal"], joint_positions=legs + arm)
-    if written["nominal"] != expected or {k: v for k, v in written.items() if k != "nominal"} != \
-            {k: v for k, v in shipped.items() if k != "nominal"}:
-        raise SystemExit("%s: rewriting [nominal] joint_positions changed more than the arm" % src)
-    robot = run_dir / "robot.toml"
-    robot.write_text(text)
-    hal_src = SOURCE / "config" / "hal_sim.toml"
-    hal = hal_src.read_text()
-    hal = _replace_key(hal, "scene", _toml_value(str(SOURCE / "robots" / "scene.xml")), hal_src, "sim")
-    hal = _replace_key(hal, "robot_config", _toml_value(str(robot)), hal_src, "sim")
-    written = tomllib.loads(hal)["sim"]
-    if written["robot_config"] != str(robot) or written["scene"] != str(SOURCE / "robots" / "scene.xml"):
-        raise SystemExit("%s: rewriting [sim] scene and robot_config gave %s" % (hal_src, written))
-    hal_path = run_dir / "hal_sim.toml"
-    hal_path.write_text(hal)
-    return {"${QM_SOURCE_DIR}/config/robot.toml": str(robot),
-            "${QM_SOURCE_DIR}/config/hal_sim.toml": str(hal_path)}
+    out = {}
+
+    def add(path, doc, *uses):
+        p = toml_write.write(doc, run_dir / path)
+        for use in uses:
+            out.setdefault(use, []).append(str(p))
+
+    mu = float(scn["scenario"]["controller_mu"])
+    shipped = lambda cfg, section: tomllib.loads((SOURCE / "config" / cfg).read_text())[section]["mu"]
+    if abs(shipped("wbc.toml", "wbc") - mu) > 1e-12:
+        add("wbc_mu.toml", {"wbc": {"mu": mu}}, ("wbc", "--config"))
+    if abs(shipped("admittance.toml", "admittance") - mu) > 1e-12:
+        # The WBC reads the admittance config too (its bounds and proxy gains).
+        add("admittance_mu.toml", {"admittance": {"mu": mu}}, ("admittance", "--config"), ("wbc", "--admittance"))
+    arm = scn.get("target", {}).get("arm_joint_positions")
+    if arm is not None:
+        # The scenario's start pose (the HAL) and the controllers' nominal target: arrays are
+        # replaced whole, so the overlay has the shipped legs and the scenario's arm.
+        legs = tomllib.loads((SOURCE / "config" / "robot.toml").read_text())["nominal"]["joint_positions"][:12]
+        add("robot_arm.toml", {"nominal": {"joint_positions": legs + arm_joints(arm)}},
+            ("hal", "--robot"), ("admittance", "--robot"), ("wbc", "--robot"))
+    return out
+
+
+SHIPPED_ROBOT = "${QM_SOURCE_DIR}/config/robot.toml"
 
 
 def derive_run_launch(scn, mode, run_dir, observer=True):
     """The shipped sim_wbc_<mode>_lockstep launch with the scenario's settings: the HAL gets
-    --duration, --friction, --disturbances and --stats; the controllers get configs whose mu is
-    the scenario's controller_mu (copies in run_dir, only when it differs from config/).
+    --duration, --friction, --disturbances and --stats; the controllers get config overlays with
+    the scenario's controller_mu, and all of them the arm start pose (see overlays()).
     observer: in mode ci, also run qm_admittance, whose PROXY the ci WBC ignores, to record the
     commanded force tau_d of eq. (4) (the same function of the same state the ci WBC uses)."""
     from qmtools.stack import LAUNCH_DIR, write_launch
@@ -152,7 +99,7 @@ def derive_run_launch(scn, mode, run_dir, observer=True):
     state = s.get("state", "estimator")
     if state not in ("estimator", "truth"):
         raise SystemExit("[scenario] state must be \"estimator\" or \"truth\", not %r" % state)
-    # Absolute, because the config copies name each other and are read from other directories.
+    # Absolute, because the launch file is read from another directory.
     run_dir = Path(run_dir).resolve()
     launch = tomllib.loads((LAUNCH_DIR / ("sim_wbc_%s_lockstep.toml" % mode)).read_text())
     if mode == "ci" and observer:
@@ -160,26 +107,32 @@ def derive_run_launch(scn, mode, run_dir, observer=True):
         adm = [p for p in ours["process"] if p["name"] == "admittance"][0]
         idx = [p["name"] for p in launch["process"]].index("wbc")
         launch["process"].insert(idx, adm)
-    mu = float(s["controller_mu"])
-    subst = {}
-    for cfg, section in (("wbc.toml", "wbc"), ("admittance.toml", "admittance")):
-        shipped = tomllib.loads((SOURCE / "config" / cfg).read_text())[section]["mu"]
-        if abs(shipped - mu) > 1e-12:
-            subst["${QM_SOURCE_DIR}/config/" + cfg] = str(_config_with_mu(SOURCE / "config" / cfg, run_dir / cfg, section, mu))
-    arm = scn.get("target", {}).get("arm_joint_positions")
-    if arm is not None:
-        subst.update(_robot_config_with_arm(arm, run_dir))
-    dist = write_disturbances(scn, run_dir / "disturbances.toml")
     names = [p["name"] for p in launch["process"]]
     if state == "truth" and "estimator" not in names:
         raise SystemExit("state = \"truth\": the launch file has no process named 'estimator' (%s)" % names)
+    extra = overlays(scn, run_dir)
+    dist = write_disturbances(scn, run_dir / "disturbances.toml")
     for p in launch["process"]:
-        p["args"] = [subst.get(a, a) for a in p.get("args", [])]
+        args = list(p.get("args", []))
+        for (proc, flag), paths in extra.items():
+            if proc != p["name"]:
+                continue
+            if flag not in args:
+                if proc == "hal" and flag == "--robot":
+                    # qm_hal's --robot replaces the [sim] robot_config of its config: start from
+                    # the shipped robot.toml, then the overlay.
+                    args += ["--robot", SHIPPED_ROBOT]
+                else:
+                    raise SystemExit("launch %s: process %s has no %s to overlay" % (mode, proc, flag))
+            # Right after the last file given with the flag, so each overlay reads next to its base.
+            at = len(args) - args[::-1].index(flag) + 1
+            args[at:at] = [x for path in paths for x in (flag, path)]
         if p["name"] == "estimator" and state == "truth":
-            p["args"].append("--truth")
+            args.append("--truth")
         if p["name"] == "hal":
-            p["args"] += ["--duration", repr(float(s["duration"])), "--friction", repr(float(s["floor_friction"])),
-                          "--disturbances", str(dist), "--stats", str(run_dir / "hal_stats.json")]
+            args += ["--duration", repr(float(s["duration"])), "--friction", repr(float(s["floor_friction"])),
+                     "--disturbances", str(dist), "--stats", str(run_dir / "hal_stats.json")]
+        p["args"] = args
     return write_launch(launch, run_dir / "launch.toml")
 
 
