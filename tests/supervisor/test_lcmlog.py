@@ -58,7 +58,9 @@ def test_reads_lcm_logger_output(logger_log):
     assert events == list(LogReader(logger_log, backend="python"))
     assert not reader.truncated and reader.warning is None and reader.skipped_bytes == 0
     assert [e.event_number for e in events] == list(range(len(events)))
-    assert all(a.timestamp <= b.timestamp for a, b in zip(events, events[1:]))
+    backwards = [(a.event_number, a.channel, a.timestamp, b.channel, b.timestamp)
+                 for a, b in zip(events, events[1:]) if a.timestamp > b.timestamp]
+    assert not backwards, "receive timestamps going back (event, channel, t, next channel, t): %s" % backwards[:5]
     assert seqs_on(logger_log, "RT") == list(range(N))
     dec = Decoder()
     names = {dec.decode(e.data).process for e in events if e.channel == "HEARTBEAT"}
