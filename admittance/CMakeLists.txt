@@ -8,8 +8,13 @@ qm_add_gtest(set_valued_admittance_test SOURCES test/set_valued_admittance_test.
 qm_add_gtest(admittance_bank_test SOURCES test/admittance_bank_test.cpp LIBS qm_admittance_lib)
 qm_add_gtest(commanded_force_test SOURCES test/commanded_force_test.cpp LIBS qm_admittance_lib)
 
+# qm_admittance_node: the process's logic over LCM (qm/admittance/admittance_node.hpp).
+add_library(qm_admittance_node src/admittance_node.cpp)
+target_link_libraries(qm_admittance_node PUBLIC qm_admittance_lib qm_process)
+
 add_executable(qm_admittance src/admittance_main.cpp)
-target_link_libraries(qm_admittance PRIVATE qm_admittance_lib qm_process CLI11::CLI11)
+target_link_libraries(qm_admittance PRIVATE qm_admittance_node)
+qm_add_gtest(admittance_node_test SOURCES test/admittance_node_test.cpp LIBS qm_admittance_node qm_node_testing)
 
 # Benchmark (not a test): step time of the 12 coordinates and of tau_d.
 add_executable(qm_bench_admittance bench/bench_admittance.cpp)

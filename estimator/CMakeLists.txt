@@ -3,8 +3,13 @@ add_library(qm_estimator_lib src/kalman_filter.cpp src/base_estimator.cpp)
 target_include_directories(qm_estimator_lib PUBLIC include)
 target_link_libraries(qm_estimator_lib PUBLIC qm_common qm_robot_model Eigen3::Eigen)
 
+# qm_estimator_node: the process's logic over LCM (qm/estimator/estimator_node.hpp).
+add_library(qm_estimator_node src/estimator_node.cpp)
+target_link_libraries(qm_estimator_node PUBLIC qm_estimator_lib qm_process)
+
 add_executable(qm_estimator src/estimator_main.cpp)
-target_link_libraries(qm_estimator PRIVATE qm_estimator_lib qm_process CLI11::CLI11)
+target_link_libraries(qm_estimator PRIVATE qm_estimator_node)
+qm_add_gtest(estimator_node_test SOURCES test/estimator_node_test.cpp LIBS qm_estimator_node qm_node_testing)
 
 add_executable(qm_bench_estimator bench/bench_estimator.cpp)
 target_link_libraries(qm_bench_estimator PRIVATE qm_estimator_lib qm_sim)

@@ -22,8 +22,13 @@ target_include_directories(wbc_no_alloc_test SYSTEM PRIVATE ${qpOASES_INCLUDE_DI
 add_library(qm_wbc_messages src/message_inputs.cpp)
 target_link_libraries(qm_wbc_messages PUBLIC qm_wbc_lib qm_lcmtypes PRIVATE mujoco::mujoco)
 
+# qm_wbc_node: the process's logic over LCM (qm/wbc/wbc_node.hpp); qm_wbc is a thin main over it.
+add_library(qm_wbc_node src/wbc_node.cpp)
+target_link_libraries(qm_wbc_node PUBLIC qm_wbc_messages qm_process PRIVATE mujoco::mujoco)
+
 add_executable(qm_wbc src/wbc_main.cpp)
-target_link_libraries(qm_wbc PRIVATE qm_wbc_messages qm_process CLI11::CLI11 mujoco::mujoco)
+target_link_libraries(qm_wbc PRIVATE qm_wbc_node)
+qm_add_gtest(wbc_node_test SOURCES test/wbc_node_test.cpp LIBS qm_wbc_node qm_admittance_node qm_node_testing)
 
 # Benchmark (not a test): the controller alone on the states of a recorded run.
 add_executable(qm_bench_wbc bench/bench_wbc.cpp)

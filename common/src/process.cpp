@@ -30,6 +30,7 @@ void install_stop_signals() {
 
 bool stop_requested() { return g_stop.load(std::memory_order_relaxed); }
 void request_stop() { g_stop.store(true); }
+std::atomic<bool>& process_stop_flag() { return g_stop; }
 
 std::string set_realtime_priority(int priority) {
   if (priority < 1 || priority > 99) return "realtime priority must be in 1..99";
@@ -88,6 +89,13 @@ int HeartbeatPublisher::add_counter(const std::string& name) {
   msg_.counter_value.push_back(0);
   msg_.num_counters = int32_t(msg_.counter_name.size());
   return msg_.num_counters - 1;
+}
+
+int64_t HeartbeatPublisher::counter(const std::string& name) const {
+  for (std::size_t i = 0; i < msg_.counter_name.size(); ++i) {
+    if (msg_.counter_name[i] == name) return msg_.counter_value[i];
+  }
+  return -1;
 }
 
 bool HeartbeatPublisher::due() const { return monotonic_ns() - last_publish_ns_ >= period_ns_; }

@@ -17,6 +17,8 @@ namespace qm {
 void install_stop_signals();
 bool stop_requested();
 void request_stop();
+// The flag behind stop_requested(), for the nodes' contexts (qm/common/node.hpp).
+std::atomic<bool>& process_stop_flag();
 
 // Locks memory and switches the calling process to SCHED_FIFO at `priority` (1..99), as a 1 kHz
 // loop on a real robot runs. Returns an empty string on success, else why not (e.g. no
@@ -53,6 +55,8 @@ class HeartbeatPublisher {
   void set_counter(int index, int64_t value) { msg_.counter_value[index] = value; }
   void increment_counter(int index, int64_t by = 1) { msg_.counter_value[index] += by; }
   int64_t counter(int index) const { return msg_.counter_value[index]; }
+  // The counter registered as `name`; -1 if there is none (for tests and summaries).
+  int64_t counter(const std::string& name) const;
 
   // Publishes when the period has elapsed on the wall clock. Cheap: call it every tick and in
   // every wait loop, so a process blocked on its inputs still shows it is alive.

@@ -1,0 +1,81 @@
+#pragma once
+// The set-valued admittance node (the logic of qm_admittance): the 12 admittance coordinates,
+// once per tick. Consumes ROBOT_STATE and BASE_STATE (stepping when both of one seq are in, so
+// it answers each seq exactly once, lockstep or realtime), OPERATOR_CMD (targets) and WBC_DEBUG
+// (the stance force for the trunk bounds and tau_f); publishes PROXY with its outputs and every
+// input the step used, so that any tick can be recomputed from a log alone.
+//
+// Ordering in lockstep: WBC_DEBUG of tick k is published before the JOINT_CMD that lets the HAL
+// publish state k+1, and all of it reaches this node through one socket in send order, so tick
+// k+1 always sees the solution of tick k.
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <qm/base_state_t.hpp>
+#include <qm/operator_command_t.hpp>
+#include <qm/proxy_state_t.hpp>
+#include <qm/robot_state_t.hpp>
+#include <qm/wbc_debug_t.hpp>
+
+#include "qm/admittance/admittance_bank.hpp"
+#include "qm/admittance/commanded_force.hpp"
+#include "qm/common/node.hpp"
+#include "qm/robot_model/robot_model.hpp"
+
+namespace qm::admittance {
+
+struct AdmittanceNodeOptions {
+  std::vector<std::string> config_paths;  // config/admittance.toml, then overlays
+  std::vector<std::string> robot_paths;   // config/robot.toml (nominal pose: default targets)
+  std::string model_path;                 // robots/scene.xml
+};
+
+class AdmittanceNode {
+ public:
+  AdmittanceNode(const AdmittanceNodeOptions& options, const NodeContext& ctx);
+  int run();  // until ctx.stop; returns the exit code
+
+  const HeartbeatPublisher& heartbeat() const { return heartbeat_; }
+
+ private:
+  enum Channel { kState, kBase };
+
+  void on_state(const lcm::ReceiveBuffer*, const std::string&, const qm::robot_state_t* m);
+  void on_base(const lcm::ReceiveBuffer*, const std::string&, const qm::base_state_t* m);
+  void on_operator(const lcm::ReceiveBuffer*, const std::string&, const qm::operator_command_t* m);
+  void on_wbc(const lcm::ReceiveBuffer*, const std::string&, const qm::wbc_debug_t* m);
+
+  void update_arm_reference();
+  void try_step(int64_t seq);
+  // The bank's inputs from the state and base of one seq; q[0] is NaN if they are unusable.
+  BankInputs make_inputs(const qm::robot_state_t& state, const qm::base_state_t& base);
+  void fill_measured_force(const qm::robot_state_t& state, BankInputs& in);
+  void count(const BankOutputs& out, int64_t seq);
+  void publish(const qm::robot_state_t& state, const BankInputs& in, const BankOutputs& out);
+
+  const NodeContext& ctx_;
+  AdmittanceConfig config_;
+  model::RobotModel model_;
+  HeartbeatPublisher heartbeat_;
+  model::GeneralizedState nominal_;
+  BankState bank_;
+  BankInputs last_valid_;
+  EndEffectorTarget target_;
+  Eigen::Matrix<double, 6, 1> trunk_reference_, arm_reference_;
+  int8_t gait_ = qm::operator_command_t::GAIT_STAND;
+  // States wait here for the BASE_STATE of the same seq: where nothing downstream paces the HAL
+  // on PROXY (the stand loop), the next state can arrive before the estimate of this one.
+  SeqJoiner<qm::robot_state_t, qm::base_state_t> joiner_;
+  bool have_wbc_ = false, have_yaw_ = false;
+  double yaw_ = 0;  // the last measured yaw, unwrapped
+  double stance_fz_ = 0;
+  std::array<double, 6> stance_wrench_{};
+  qm::proxy_state_t msg_{};
+  int64_t t_in_ = 0;
+  int c_held_, c_saturated_, c_resets_, c_ik_, c_bad_operator_;
+};
+
+}  // namespace qm::admittance

@@ -1,0 +1,240 @@
+#include "qm/admittance/admittance_node.hpp"
+
+#include <cmath>
+#include <cstdio>
+
+#include "qm/common/angles.hpp"
+#include "qm/common/channels.hpp"
+#include "qm/common/robot_config.hpp"
+
+namespace qm::admittance {
+
+using model::GeneralizedState;
+using model::RobotModel;
+
+AdmittanceNode::AdmittanceNode(const AdmittanceNodeOptions& options, const NodeContext& ctx)
+    : ctx_(ctx),
+      config_(load_admittance_config(Config::load_layers(options.config_paths))),
+      model_(options.model_path),
+      heartbeat_(ctx.lcm, ctx.name),
+      nominal_(model::standing_state(load_nominal_pose(Config::load_layers(options.robot_paths)))) {
+  c_held_ = heartbeat_.add_counter("held_ticks");
+  c_saturated_ = heartbeat_.add_counter("saturated_ticks");
+  c_resets_ = heartbeat_.add_counter("resets");
+  c_ik_ = heartbeat_.add_counter("ik_failures");
+  c_bad_operator_ = heartbeat_.add_counter("rejected_operator_commands");
+  // Default targets: the nominal pose, until an OPERATOR_CMD says otherwise.
+  model_.update_kinematics(nominal_);
+  target_.position = model_.ee_position();
+  target_.orientation = Eigen::Quaterniond(model_.ee_rotation());
+  trunk_reference_.head<3>() = nominal_.base_position;
+  trunk_reference_.tail<3>() = RobotModel::rpy_from_rotation(nominal_.base_orientation.toRotationMatrix());
+  arm_reference_ = nominal_.q.tail<6>();
+  ctx.lcm.subscribe(channel::kRobotState, &AdmittanceNode::on_state, this);
+  ctx.lcm.subscribe(channel::kBaseState, &AdmittanceNode::on_base, this);
+  ctx.lcm.subscribe(channel::kOperatorCommand, &AdmittanceNode::on_operator, this);
+  ctx.lcm.subscribe(channel::kWbcDebug, &AdmittanceNode::on_wbc, this);
+}
+
+int AdmittanceNode::run() {
+  heartbeat_.set_state(qm::heartbeat_t::STATE_RUNNING, "ok");
+  spin(ctx_, heartbeat_);
+  heartbeat_.set_state(qm::heartbeat_t::STATE_STOPPING, "stopping");
+  std::fprintf(stderr, "qm_admittance: %lld ticks, %lld held, %lld saturated\n", (long long)heartbeat_.ticks(),
+               (long long)heartbeat_.counter(c_held_), (long long)heartbeat_.counter(c_saturated_));
+  return 0;
+}
+
+void AdmittanceNode::on_state(const lcm::ReceiveBuffer*, const std::string&, const qm::robot_state_t* m) {
+  if (!joiner_.offer<kState>(*m)) return;  // the HAL repeats state 0 until it is answered
+  t_in_ = ctx_.clock.now_ns();
+  try_step(m->seq);
+}
+
+void AdmittanceNode::on_base(const lcm::ReceiveBuffer*, const std::string&, const qm::base_state_t* m) {
+  if (joiner_.offer<kBase>(*m)) try_step(m->seq);
+}
+
+void AdmittanceNode::on_operator(const lcm::ReceiveBuffer*, const std::string&, const qm::operator_command_t* m) {
+  EndEffectorTarget t;
+  t.position = Eigen::Vector3d(m->ee_target_position[0], m->ee_target_position[1], m->ee_target_position[2]);
+  t.orientation = Eigen::Quaterniond(m->ee_target_orientation_wxyz[0], m->ee_target_orientation_wxyz[1],
+                                     m->ee_target_orientation_wxyz[2], m->ee_target_orientation_wxyz[3]);
+  bool finite = t.position.allFinite() && t.orientation.coeffs().allFinite() && t.orientation.norm() > 0.5;
+  for (int i = 0; i < 3; ++i) finite = finite && std::isfinite(m->base_target_position[i]) && std::isfinite(m->base_target_rpy[i]);
+  if (!finite) {
+    heartbeat_.increment_counter(c_bad_operator_);
+    std::fprintf(stderr, "qm_admittance: ignored an OPERATOR_CMD with non-finite or invalid targets\n");
+    return;
+  }
+  t.orientation.normalize();
+  bool changed = !t.position.isApprox(target_.position, 1e-12) ||
+                 !t.orientation.coeffs().isApprox(target_.orientation.coeffs(), 1e-12);
+  for (int i = 0; i < 3; ++i) {
+    // The arm reference is solved with the trunk at its reference: a new trunk target moves it.
+    changed = changed || trunk_reference_[i] != m->base_target_position[i] ||
+              trunk_reference_[3 + i] != m->base_target_rpy[i];
+    trunk_reference_[i] = m->base_target_position[i];
+    trunk_reference_[3 + i] = m->base_target_rpy[i];
+  }
+  target_ = t;
+  if (changed) update_arm_reference();
+  if (m->gait != gait_) {
+    gait_ = m->gait;
+    bank_.initialized = false;  // reset on mode change
+  }
+}
+
+void AdmittanceNode::on_wbc(const lcm::ReceiveBuffer*, const std::string&, const qm::wbc_debug_t* m) {
+  bool finite = std::isfinite(m->stance_fz);
+  for (double w : m->stance_wrench) finite = finite && std::isfinite(w);
+  if (!finite) return;
+  stance_fz_ = m->stance_fz;
+  for (int i = 0; i < 6; ++i) stance_wrench_[i] = m->stance_wrench[i];
+  have_wbc_ = true;
+}
+
+// The arm reference q0: the joint angles that reach the end-effector target with the trunk at
+// its reference and the legs at their nominal angles.
+void AdmittanceNode::update_arm_reference() {
+  GeneralizedState s = nominal_;
+  s.base_position = trunk_reference_.head<3>();
+  s.base_orientation = Eigen::Quaterniond(RobotModel::rotation_from_rpy(trunk_reference_.tail<3>()));
+  s.q.tail<6>() = arm_reference_;
+  Eigen::Matrix<double, 6, 1> arm;
+  if (solve_arm_ik(model_, s, target_, arm)) {
+    arm_reference_ = arm;
+  } else {
+    heartbeat_.increment_counter(c_ik_);
+    std::fprintf(stderr, "qm_admittance: no arm configuration reaches the end-effector target; keeping the last reference\n");
+  }
+}
+
+void AdmittanceNode::try_step(int64_t seq) {
+  if (!joiner_.has<kState>(seq) || !joiner_.has<kBase>(seq)) return;
+  joiner_.mark_joined(seq);
+  const qm::robot_state_t& state = joiner_.get<kState>(seq);
+  BankInputs in = make_inputs(state, joiner_.get<kBase>(seq));
+  for (int i = 0; i < 6; ++i) {
+    in.q0[i] = trunk_reference_[i];
+    in.q0[kFirstArmCoordinate + i] = arm_reference_[i];
+  }
+  if (have_yaw_) in.q0[5] = in.q[5] + wrap_angle(in.q0[5] - in.q[5]);  // nearest turn
+  const bool was_initialized = bank_.initialized;
+  const BankOutputs out = step(config_, bank_, in);
+  if (!was_initialized && bank_.initialized) heartbeat_.increment_counter(c_resets_);
+  count(out, seq);
+  publish(state, in, out);
+  heartbeat_.add_tick();
+  const double us = (ctx_.clock.now_ns() - t_in_) * 1e-3;
+  heartbeat_.record_loop_time_us(us);
+  heartbeat_.record_latency_us(us);
+  heartbeat_.maybe_publish();
+}
+
+BankInputs AdmittanceNode::make_inputs(const qm::robot_state_t& state, const qm::base_state_t& base) {
+  GeneralizedState s;
+  s.base_position = Eigen::Vector3d(base.position[0], base.position[1], base.position[2]);
+  s.base_orientation = Eigen::Quaterniond(base.orientation_wxyz[0], base.orientation_wxyz[1],
+                                          base.orientation_wxyz[2], base.orientation_wxyz[3]);
+  s.base_linear_velocity = Eigen::Vector3d(base.linear_velocity[0], base.linear_velocity[1], base.linear_velocity[2]);
+  s.base_angular_velocity = Eigen::Vector3d(base.angular_velocity[0], base.angular_velocity[1], base.angular_velocity[2]);
+  for (int i = 0; i < kNumJoints; ++i) {
+    s.q[i] = state.q[i];
+    s.qd[i] = state.qd[i];
+  }
+  BankInputs in;
+  const bool finite = s.base_position.allFinite() && s.base_orientation.coeffs().allFinite() &&
+                      s.base_orientation.norm() > 0.5 && s.base_linear_velocity.allFinite() &&
+                      s.base_angular_velocity.allFinite() && s.q.allFinite() && s.qd.allFinite();
+  if (!finite) {
+    in.q[0] = NAN;  // the bank holds its last output
+    return in;
+  }
+  model_.update(s);
+  in.tau_d = commanded_force(model_, target_, config_.ee_stiffness, config_.ee_damping);
+  const model::VectorAdm& y = model_.admittance_position();
+  const model::VectorAdm& ydot = model_.admittance_velocity();
+  for (int i = 0; i < kNumCoordinates; ++i) {
+    in.q[i] = y[i];
+    in.qd[i] = ydot[i];
+  }
+  // Yaw is continuous for the admittance: the model's yaw lives in (-pi, pi], and a jump of
+  // 2 pi there would be a 2 pi error to every term of the law.
+  if (have_yaw_) in.q[5] = yaw_ + wrap_angle(in.q[5] - yaw_);
+  yaw_ = in.q[5];
+  have_yaw_ = true;
+  fill_measured_force(state, in);
+  return in;
+}
+
+// tau_f: the arm's measured joint torques; the trunk's per configuration. fz: the stance's
+// normal force, from the WBC's last solution (before the first one, the ground carries the weight).
+void AdmittanceNode::fill_measured_force(const qm::robot_state_t& state, BankInputs& in) {
+  for (int i = 0; i < 6; ++i) in.tau_f[kFirstArmCoordinate + i] = state.tau[kFirstArmJoint + i];
+  Vector12 trunk{};
+  if (config_.trunk_force == TrunkForceEstimate::kGravity ||
+      (config_.trunk_force == TrunkForceEstimate::kStance && !have_wbc_)) {
+    trunk = to_admittance_force(model_, model_.gravity());
+  } else if (config_.trunk_force == TrunkForceEstimate::kStance) {
+    model::VectorNv w = model::VectorNv::Zero();
+    for (int i = 0; i < 6; ++i) w[i] = stance_wrench_[i];
+    trunk = to_admittance_force(model_, w);
+  }
+  for (int i = 0; i < 6; ++i) in.tau_f[i] = trunk[i];
+  in.fz = have_wbc_ ? stance_fz_ : model_.total_mass() * 9.81;
+}
+
+void AdmittanceNode::count(const BankOutputs& out, int64_t seq) {
+  if (out.status == BankOutputs::Status::kHeld || out.status == BankOutputs::Status::kInvalid) {
+    heartbeat_.increment_counter(c_held_);
+    if (heartbeat_.counter(c_held_) <= 10) {
+      std::fprintf(stderr, "qm_admittance: non-finite input at seq %lld: holding the last output\n", (long long)seq);
+    }
+  }
+  bool saturated = false;
+  for (int8_t x : out.saturated) saturated = saturated || x != 0;
+  if (saturated) heartbeat_.increment_counter(c_saturated_);
+}
+
+void AdmittanceNode::publish(const qm::robot_state_t& state, const BankInputs& in, const BankOutputs& out) {
+  msg_.seq = state.seq;
+  msg_.utime = state.utime;
+  for (int i = 0; i < kNumCoordinates; ++i) {
+    msg_.p[i] = out.p[i];
+    msg_.u[i] = out.u[i];
+    msg_.u_dot[i] = out.u_dot[i];
+    msg_.tau[i] = out.tau[i];
+    msg_.saturated[i] = out.saturated[i];
+    msg_.integral[i] = out.integral[i];
+    msg_.q[i] = in.q[i];
+    msg_.qd[i] = in.qd[i];
+    msg_.tau_d[i] = in.tau_d[i];
+    msg_.tau_f[i] = in.tau_f[i];
+    msg_.lo[i] = out.lo[i];
+    msg_.hi[i] = out.hi[i];
+    msg_.q0[i] = in.q0[i];
+    msg_.dq0[i] = in.dq0[i];
+    msg_.ddq0[i] = in.ddq0[i];
+  }
+  msg_.period = config_.period;
+  msg_.status = out.status == BankOutputs::Status::kHeld      ? qm::proxy_state_t::STATUS_HELD
+                : out.status == BankOutputs::Status::kReset   ? qm::proxy_state_t::STATUS_RESET
+                : out.status == BankOutputs::Status::kInvalid ? qm::proxy_state_t::STATUS_INVALID
+                                                              : qm::proxy_state_t::STATUS_OK;
+  const bool held = out.status == BankOutputs::Status::kHeld || out.status == BankOutputs::Status::kInvalid;
+  if (held) {
+    // The inputs were not usable: record the held outputs with finite inputs of the last tick.
+    for (int i = 0; i < kNumCoordinates; ++i) {
+      msg_.q[i] = last_valid_.q[i];
+      msg_.qd[i] = last_valid_.qd[i];
+      msg_.tau_d[i] = last_valid_.tau_d[i];
+      msg_.tau_f[i] = last_valid_.tau_f[i];
+    }
+  } else {
+    last_valid_ = in;
+  }
+  ctx_.lcm.publish(channel::kProxy, &msg_);
+}
+
+}  // namespace qm::admittance

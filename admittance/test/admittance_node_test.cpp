@@ -1,0 +1,95 @@
+// The admittance node over an in-process bus, on the shipped configuration: one PROXY per seq,
+// only once the ROBOT_STATE and BASE_STATE of that seq are both in (in either order), and the
+// operator-command check.
+#include "qm/admittance/admittance_node.hpp"
+
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "qm/common/channels.hpp"
+#include "qm/testing/memq_bus.hpp"
+#include "qm/testing/standing_messages.hpp"
+
+namespace qm::admittance {
+namespace {
+
+const std::string kSource = QM_SOURCE_DIR;
+
+AdmittanceNodeOptions shipped() {
+  AdmittanceNodeOptions o;
+  o.config_paths = {kSource + "/config/admittance.toml"};
+  o.robot_paths = {kSource + "/config/robot.toml"};
+  o.model_path = kSource + "/robots/scene.xml";
+  return o;
+}
+
+class AdmittanceNodeTest : public ::testing::Test {
+ protected:
+  testing::MemqBus bus{"admittance"};
+  testing::Recorder<qm::proxy_state_t> proxies{bus.lcm(), channel::kProxy};
+  NominalPose pose = testing::shipped_nominal_pose();
+};
+
+TEST_F(AdmittanceNodeTest, OneProxyPerSeqOnceStateAndBaseAreInEitherOrder) {
+  AdmittanceNode node(shipped(), bus.context());
+  bus.publish(channel::kRobotState, testing::standing_state(pose, 0));
+  bus.drain();
+  EXPECT_EQ(proxies.size(), 0u);
+  bus.publish(channel::kBaseState, testing::standing_base(pose, 0));
+  bus.drain();
+  ASSERT_EQ(proxies.size(), 1u);
+  EXPECT_EQ(proxies.last().seq, 0);
+  // Base first this time; then a repeat of seq 1 that must not be answered again.
+  bus.publish(channel::kBaseState, testing::standing_base(pose, 1));
+  bus.drain();
+  EXPECT_EQ(proxies.size(), 1u);
+  bus.publish(channel::kRobotState, testing::standing_state(pose, 1));
+  bus.publish(channel::kRobotState, testing::standing_state(pose, 1));
+  bus.publish(channel::kBaseState, testing::standing_base(pose, 1));
+  bus.drain();
+  ASSERT_EQ(proxies.size(), 2u);
+  EXPECT_EQ(proxies.last().seq, 1);
+  EXPECT_EQ(proxies.last().status, qm::proxy_state_t::STATUS_OK);
+  // Two ticks from the measured pose, the proxy is still next to it (the synthetic state measures
+  // no arm torque, so the arm proxies start to move: by micro-radians, not more).
+  for (int i = 0; i < kNumCoordinates; ++i) EXPECT_NEAR(proxies.last().p[i], proxies.last().q[i], 1e-4) << i;
+  EXPECT_EQ(node.heartbeat().ticks(), 2);
+}
+
+TEST_F(AdmittanceNodeTest, NonFiniteStateIsHeldAndCounted) {
+  AdmittanceNode node(shipped(), bus.context());
+  bus.publish(channel::kRobotState, testing::standing_state(pose, 0));
+  bus.publish(channel::kBaseState, testing::standing_base(pose, 0));
+  qm::robot_state_t bad = testing::standing_state(pose, 1);
+  bad.q[4] = NAN;
+  bus.publish(channel::kRobotState, bad);
+  bus.publish(channel::kBaseState, testing::standing_base(pose, 1));
+  bus.drain();
+  ASSERT_EQ(proxies.size(), 2u);
+  EXPECT_NE(proxies.last().status, qm::proxy_state_t::STATUS_OK);
+  for (double p : proxies.last().p) EXPECT_TRUE(std::isfinite(p));
+  EXPECT_EQ(node.heartbeat().counter("held_ticks"), 1);
+}
+
+TEST_F(AdmittanceNodeTest, OperatorCommandsWithNonFiniteTargetsAreIgnoredAndCounted) {
+  AdmittanceNode node(shipped(), bus.context());
+  bus.publish(channel::kRobotState, testing::standing_state(pose, 0));
+  bus.publish(channel::kBaseState, testing::standing_base(pose, 0));
+  bus.drain();
+  ASSERT_EQ(proxies.size(), 1u);
+  const qm::proxy_state_t before = proxies.last();
+  qm::operator_command_t bad{};
+  for (int i = 0; i < 3; ++i) bad.base_target_position[i] = NAN;
+  bad.ee_target_orientation_wxyz[0] = 1;
+  bus.publish(channel::kOperatorCommand, bad);
+  bus.publish(channel::kRobotState, testing::standing_state(pose, 1));
+  bus.publish(channel::kBaseState, testing::standing_base(pose, 1));
+  bus.drain();
+  ASSERT_EQ(proxies.size(), 2u);
+  for (int i = 0; i < kNumCoordinates; ++i) EXPECT_EQ(proxies.last().q0[i], before.q0[i]) << "reference " << i;
+  EXPECT_EQ(node.heartbeat().counter("rejected_operator_commands"), 1);
+}
+
+}  // namespace
+}  // namespace qm::admittance

@@ -1,0 +1,72 @@
+#include "qm/common/node.hpp"
+
+#include <cstdio>
+#include <cstdlib>
+#include <exception>
+
+#include "qm/common/clock.hpp"
+
+namespace qm {
+
+namespace {
+class MonotonicClock final : public Clock {
+ public:
+  int64_t now_ns() const override { return monotonic_ns(); }
+  void sleep_until_ns(int64_t t_ns) const override { sleep_until_monotonic_ns(t_ns); }
+};
+}  // namespace
+
+const Clock& monotonic_clock() {
+  static const MonotonicClock clock;
+  return clock;
+}
+
+void add_standard_flags(CLI::App& app, StandardFlags& flags) {
+  app.add_option("--name", flags.name, "process name in heartbeats")->capture_default_str();
+  app.add_option("--rt-priority", flags.rt_priority,
+                 "run at SCHED_FIFO priority 1..99 with locked memory (0: normal scheduling)")
+      ->check(CLI::Range(0, 99));
+}
+
+CLI::Option* add_config_option(CLI::App& app, const std::string& flag, std::vector<std::string>& paths,
+                               const std::string& what) {
+  return app.add_option(flag, paths, what + "; repeat to overlay files, later keys override earlier ones")
+      ->take_all()
+      ->allow_extra_args(false);
+}
+
+std::string lcm_url_with_receive_buffer(const std::string& url, int bytes) {
+  std::string u = url;
+  if (u.empty()) {
+    const char* env = std::getenv("LCM_DEFAULT_URL");
+    u = env && *env ? env : "udpm://239.255.76.67:7667?ttl=0";
+  }
+  if (bytes <= 0 || u.rfind("udpm://", 0) != 0 || u.find("recv_buf_size=") != std::string::npos) return u;
+  return u + (u.find('?') == std::string::npos ? "?" : "&") + "recv_buf_size=" + std::to_string(bytes);
+}
+
+int run_node_main(const std::string& process, const StandardFlags& flags,
+                  const std::function<int(NodeContext&)>& body) {
+  install_stop_signals();
+  if (flags.rt_priority > 0) {
+    const std::string why = set_realtime_priority(flags.rt_priority);
+    if (!why.empty()) std::fprintf(stderr, "%s: warning: staying at normal priority: %s\n", process.c_str(), why.c_str());
+  }
+  try {
+    auto lcm = open_lcm(flags.receive_buffer_bytes > 0 ? lcm_url_with_receive_buffer("", flags.receive_buffer_bytes) : "");
+    NodeContext ctx{*lcm, monotonic_clock(), process_stop_flag(), flags.name};
+    return body(ctx);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%s: %s\n", process.c_str(), e.what());
+    return 2;
+  }
+}
+
+void spin(const NodeContext& ctx, HeartbeatPublisher& heartbeat, int poll_ms) {
+  while (!ctx.stop_requested()) {
+    handle_lcm_for(ctx.lcm, poll_ms);
+    heartbeat.maybe_publish();
+  }
+}
+
+}  // namespace qm

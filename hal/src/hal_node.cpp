@@ -1,0 +1,332 @@
+#include "qm/hal/hal_node.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+
+#include "qm/common/channels.hpp"
+#include "qm/common/robot_config.hpp"
+#include "qm/hal/can_backend.hpp"
+#include "qm/hal/sim_backend.hpp"
+#include "qm/sim/disturbance_schedule.hpp"
+#include "qm/sim/sim_messages.hpp"
+
+namespace qm::hal {
+namespace {
+
+JointCommand from_message(const qm::joint_command_t& m) {
+  JointCommand c;
+  switch (m.mode) {
+    case qm::joint_command_t::MODE_TORQUE: c.mode = CommandMode::kTorque; break;
+    case qm::joint_command_t::MODE_OFF: c.mode = CommandMode::kOff; break;
+    default: c.mode = CommandMode::kDamping; break;
+  }
+  for (int i = 0; i < kNumJoints; ++i) {
+    c.tau_ff[i] = m.tau_ff[i];
+    c.q_des[i] = m.q_des[i];
+    c.qd_des[i] = m.qd_des[i];
+    c.kp[i] = m.kp[i];
+    c.kd[i] = m.kd[i];
+  }
+  return c;
+}
+
+void to_message(const RobotSample& s, int64_t seq, uint32_t clamped, HalState state, qm::robot_state_t& m) {
+  m.seq = seq;
+  m.utime = std::llround(s.time * 1e6);
+  for (int i = 0; i < kNumJoints; ++i) {
+    m.q[i] = s.q[i];
+    m.qd[i] = s.qd[i];
+    m.tau[i] = s.tau[i];
+  }
+  for (int i = 0; i < 4; ++i) m.imu_orientation_wxyz[i] = s.imu_orientation_wxyz[i];
+  for (int i = 0; i < 3; ++i) {
+    m.imu_angular_velocity[i] = s.imu_angular_velocity[i];
+    m.imu_linear_acceleration[i] = s.imu_linear_acceleration[i];
+    m.wrist_force[i] = s.wrist_force[i];
+    m.wrist_torque[i] = s.wrist_torque[i];
+  }
+  m.clamped_mask = int32_t(clamped);
+  m.hal_state = int8_t(state);
+}
+
+HalRun make_can_backend(const HalNodeOptions& o, const Config& cfg) {
+  // The physics lives in the virtual robot (or the real one): simulation options belong there.
+  if (o.friction > 0 || !o.scene.empty() || !o.disturbances.empty() || !o.robot_paths.empty()) {
+    throw std::runtime_error("--friction, --scene, --robot and --disturbances are options of the simulated robot; "
+                             "with --backend can give them to qm_virtual_robot");
+  }
+  HalRun r;
+  r.config = load_hal_loop_config(cfg);
+  if (!o.mode.empty()) r.config.mode = parse_loop_mode(o.mode);
+  r.backend = std::make_unique<CanBackend>(load_can_backend_config(cfg, r.config));
+  return r;
+}
+
+HalRun make_sim_backend(const HalNodeOptions& o, const Config& cfg) {
+  HalRun r;
+  r.config = load_hal_config(cfg);
+  if (!o.mode.empty()) r.config.mode = parse_loop_mode(o.mode);
+  sim::SimConfig& s = r.config.sim.sim;
+  if (o.friction > 0) s.floor_friction = o.friction;
+  if (!o.scene.empty()) s.scene_path = o.scene;
+  if (!o.robot_paths.empty()) {
+    const NominalPose pose = load_nominal_pose(Config::load_layers(o.robot_paths));
+    s.base_position = pose.base_position;
+    s.base_orientation_wxyz = pose.base_orientation_wxyz;
+    s.joint_positions = pose.joint_positions;
+  }
+  if (!o.disturbances.empty()) {
+    r.config.sim.scheduled_disturbances = sim::load_disturbances(Config::load(o.disturbances));
+  }
+  r.backend = std::make_unique<SimBackend>(r.config.sim);
+  return r;
+}
+
+}  // namespace
+
+HalRun make_backend(const HalNodeOptions& options) {
+  const Config cfg = Config::load_layers(options.config_paths);
+  if (options.backend == "can") return make_can_backend(options, cfg);
+  if (options.backend == "sim") return make_sim_backend(options, cfg);
+  throw std::runtime_error("unknown backend '" + options.backend + "' (sim | can)");
+}
+
+HalNode::HalNode(const HalConfig& config, std::unique_ptr<HardwareBackend> backend, const HalRunLimits& limits,
+                 const NodeContext& ctx)
+    : ctx_(ctx),
+      config_(config),
+      stats_path_(limits.stats_path),
+      backend_(std::move(backend)),
+      heartbeat_(ctx.lcm, ctx.name),
+      arbiter_(std::max<int64_t>(1, std::llround(config.watchdog_ms * 1e-3 / config.control_period))),
+      duration_ticks_(limits.duration_s > 0 ? std::llround(limits.duration_s / config.control_period) : -1),
+      latency_run_(1 << 17) {
+  c_clamped_ = heartbeat_.add_counter("clamped_ticks");
+  c_rejected_ = heartbeat_.add_counter("rejected_commands");
+  c_watchdog_ = heartbeat_.add_counter("watchdog_trips");
+  c_dist_ok_ = heartbeat_.add_counter("disturbances");
+  c_dist_bad_ = heartbeat_.add_counter("rejected_disturbances");
+  c_faults_ = heartbeat_.add_counter("backend_faults");
+  for (auto& [counter_name, value] : backend_->counters()) backend_counters_.push_back(heartbeat_.add_counter(counter_name));
+  ctx.lcm.subscribe(channel::kJointCommand, &HalNode::on_command, this);
+  if (backend_->simulation()) ctx.lcm.subscribe(channel::kDisturbance, &HalNode::on_disturbance, this);
+}
+
+int HalNode::run() {
+  backend_->activate();
+  seq_ = 0;
+  publish_state(0);
+  if (!wait_for_first_command()) return stop(3);
+  const int64_t period_ns = std::llround(config_.control_period * 1e9);
+  loop_start_ns_ = ctx_.clock.now_ns();
+  int64_t deadline = loop_start_ns_ + period_ns;
+  heartbeat_.set_state(qm::heartbeat_t::STATE_RUNNING, "ok");
+  while (!ctx_.stop_requested()) {
+    if (config_.mode == LoopMode::kLockstep) {
+      wait_lockstep();
+    } else {
+      wait_realtime(deadline);
+    }
+    if (ctx_.stop_requested()) break;
+    const int64_t work_start = ctx_.clock.now_ns();
+    if (!tick()) return stop(4);
+    const int64_t work_end = ctx_.clock.now_ns();
+    heartbeat_.record_loop_time_us((work_end - work_start) * 1e-3);
+    if (config_.mode == LoopMode::kRealtime) count_realtime_overrun(work_end, period_ns, deadline);
+    // The backend's counters (named, built on each call) only travel in heartbeats.
+    if (heartbeat_.due()) update_backend_counters();
+    heartbeat_.maybe_publish();
+    if (duration_ticks_ >= 0 && seq_ >= duration_ticks_) break;
+  }
+  return stop(0);
+}
+
+bool HalNode::tick() {
+  const CommandArbiter::Selection sel = arbiter_.select(seq_);
+  if (sel.tripped_now) {
+    heartbeat_.increment_counter(c_watchdog_);
+    report("watchdog: no fresh JOINT_CMD for " + std::to_string(config_.watchdog_ms) + " ms, damping until restart",
+           qm::heartbeat_t::STATE_DEGRADED);
+  }
+  hal_state_ = sel.state;
+  const WriteResult w = backend_->write(*sel.command);
+  if (!w.ok) {
+    report("backend write failed: " + w.error, qm::heartbeat_t::STATE_FAULT);
+    return false;
+  }
+  if (!w.fault.empty()) {
+    hal_state_ = HalState::kDamping;  // the backend latched its safe state
+    if (w.fault != fault_) {
+      fault_ = w.fault;
+      heartbeat_.increment_counter(c_faults_);
+      report(fault_, qm::heartbeat_t::STATE_DEGRADED);
+    }
+  }
+  clamped_ = w.clamped_mask;
+  if (clamped_) heartbeat_.increment_counter(c_clamped_);
+  ++seq_;
+  publish_state(seq_);
+  heartbeat_.add_tick();
+  return true;
+}
+
+void HalNode::count_realtime_overrun(int64_t work_end, int64_t period_ns, int64_t& deadline) {
+  deadline += period_ns;
+  if (work_end <= deadline) return;
+  heartbeat_.add_overrun();
+  // Late by more than a whole period (a stall): skip the missed ticks rather than run them
+  // back to back, which would age the command by ticks nobody could answer.
+  if (work_end > deadline + period_ns) deadline = work_end + period_ns;
+}
+
+void HalNode::report(const std::string& what, int8_t state) {
+  std::fprintf(stderr, "qm_hal: %s\n", what.c_str());
+  heartbeat_.set_state(state, what);
+}
+
+void HalNode::update_backend_counters() {
+  if (backend_counters_.empty()) return;
+  const auto values = backend_->counters();
+  for (std::size_t i = 0; i < values.size() && i < backend_counters_.size(); ++i) {
+    heartbeat_.set_counter(backend_counters_[i], values[i].second);
+  }
+}
+
+void HalNode::publish_state(int64_t seq) {
+  RobotSample sample;
+  if (!backend_->read(sample)) {
+    report("backend read failed", qm::heartbeat_t::STATE_FAULT);
+    ctx_.request_stop();
+    return;
+  }
+  to_message(sample, seq, clamped_, hal_state_, state_msg_);
+  state_published_ns_ = ctx_.clock.now_ns();
+  ctx_.lcm.publish(channel::kRobotState, &state_msg_);
+  if (SimulationAccess* s = backend_->simulation()) {
+    s->read_truth(truth_);
+    sim::to_message(truth_, seq, truth_msg_);
+    ctx_.lcm.publish(channel::kSimTruth, &truth_msg_);
+  }
+}
+
+// The controller may subscribe after our first state went out: repeat state 0 until it answers.
+bool HalNode::wait_for_first_command() {
+  heartbeat_.set_state(qm::heartbeat_t::STATE_STARTING, "waiting for the first JOINT_CMD");
+  const int64_t give_up = ctx_.clock.now_ns() + std::llround(config_.startup_timeout_s * 1e9);
+  int64_t next_repeat = ctx_.clock.now_ns() + 20000000;
+  while (!arbiter_.answered(0)) {
+    if (ctx_.stop_requested()) return false;
+    if (ctx_.clock.now_ns() > give_up) {
+      report("no JOINT_CMD answered ROBOT_STATE seq 0 within " + std::to_string(config_.startup_timeout_s) + " s",
+             qm::heartbeat_t::STATE_FAULT);
+      return false;
+    }
+    handle_lcm_for(ctx_.lcm, 5);
+    if (ctx_.clock.now_ns() >= next_repeat) {
+      ctx_.lcm.publish(channel::kRobotState, &state_msg_);
+      next_repeat += 20000000;
+    }
+    heartbeat_.maybe_publish();
+  }
+  return true;
+}
+
+void HalNode::wait_lockstep() {
+  const int64_t give_up = ctx_.clock.now_ns() + int64_t(config_.lockstep_timeout_ms) * 1000000;
+  while (!arbiter_.answered(seq_) && !ctx_.stop_requested()) {
+    const int64_t left_ms = (give_up - ctx_.clock.now_ns()) / 1000000;
+    if (left_ms < 0) {
+      heartbeat_.add_timeout();
+      return;
+    }
+    handle_lcm_for(ctx_.lcm, int(std::min<int64_t>(left_ms + 1, 20)));
+    heartbeat_.maybe_publish();
+  }
+}
+
+void HalNode::wait_realtime(int64_t deadline) {
+  while (!ctx_.stop_requested() && ctx_.clock.now_ns() < deadline) {
+    if (arbiter_.answered(seq_)) {
+      ctx_.clock.sleep_until_ns(deadline);  // answered: nothing else to wait for this tick
+      break;
+    }
+    handle_lcm_until_ns(ctx_.lcm, deadline);
+  }
+  // Whatever arrived meanwhile (late answers, disturbances) is taken now, without blocking.
+  while (handle_lcm_until_ns(ctx_.lcm, 0)) {
+  }
+}
+
+void HalNode::on_command(const lcm::ReceiveBuffer*, const std::string&, const qm::joint_command_t* m) {
+  const CommandArbiter::Offer o = arbiter_.offer(m->seq, from_message(*m), seq_);
+  if (o == CommandArbiter::Offer::kAccepted) {
+    if (m->seq == seq_) {
+      const double lat_us = (ctx_.clock.now_ns() - state_published_ns_) * 1e-3;
+      heartbeat_.record_latency_us(lat_us);
+      latency_run_.add(lat_us);
+    }
+    return;
+  }
+  heartbeat_.increment_counter(c_rejected_);
+  const char* why = o == CommandArbiter::Offer::kNotFinite   ? "non-finite values"
+                    : o == CommandArbiter::Offer::kDuplicate ? "seq already answered"
+                                                             : "seq from the future";
+  if (heartbeat_.counter(c_rejected_) <= 10) {
+    std::fprintf(stderr, "qm_hal: rejected JOINT_CMD seq %lld from '%s': %s\n", (long long)m->seq,
+                 m->source.c_str(), why);
+  }
+}
+
+void HalNode::on_disturbance(const lcm::ReceiveBuffer*, const std::string&, const qm::disturbance_t* m) {
+  const sim::Disturbance d = sim::from_message(*m);
+  try {
+    backend_->simulation()->add_disturbance(d);
+    heartbeat_.increment_counter(c_dist_ok_);
+  } catch (const sim::SimError& e) {
+    heartbeat_.increment_counter(c_dist_bad_);
+    std::fprintf(stderr, "qm_hal: rejected DISTURBANCE: %s\n", e.what());
+  }
+}
+
+int HalNode::stop(int code) {
+  heartbeat_.set_state(qm::heartbeat_t::STATE_STOPPING,
+                       code != 0 ? "stopping after an error" : fault_.empty() ? "stopping" : "stopping: " + fault_);
+  backend_->deactivate();
+  update_backend_counters();
+  heartbeat_.publish_now();
+  const Percentiles lat = latency_run_.summarize();
+  std::fprintf(stderr,
+               "qm_hal: %lld ticks, %lld lockstep timeouts, %lld overruns, %lld clamped ticks, "
+               "%lld rejected commands, watchdog %s; state-to-command latency [us] "
+               "p50 %.1f p99 %.1f max %.1f (n=%zu)\n",
+               (long long)heartbeat_.ticks(), (long long)heartbeat_.timeouts(), (long long)heartbeat_.overruns(),
+               (long long)heartbeat_.counter(c_clamped_), (long long)heartbeat_.counter(c_rejected_),
+               arbiter_.watchdog_tripped() ? "TRIPPED" : "ok", lat.p50, lat.p99, lat.max, lat.count);
+  if (!stats_path_.empty()) write_stats(lat);
+  return code;
+}
+
+// Run-wide figures for benchmarks, as one JSON object.
+void HalNode::write_stats(const Percentiles& lat) {
+  const std::string backend_json = backend_->stats_json();
+  FILE* f = std::fopen(stats_path_.c_str(), "w");
+  if (!f) {
+    std::fprintf(stderr, "qm_hal: cannot write stats to %s\n", stats_path_.c_str());
+    return;
+  }
+  std::fprintf(f,
+               "{\"mode\": \"%s\", \"ticks\": %lld, \"timeouts\": %lld, \"overruns\": %lld, "
+               "\"clamped_ticks\": %lld, \"rejected_commands\": %lld, \"watchdog_tripped\": %s, "
+               "\"wall_time_s\": %.6f, \"latency_us\": {\"p50\": %.3f, \"p99\": %.3f, "
+               "\"max\": %.3f, \"count\": %zu}%s%s}\n",
+               config_.mode == LoopMode::kLockstep ? "lockstep" : "realtime", (long long)heartbeat_.ticks(),
+               (long long)heartbeat_.timeouts(), (long long)heartbeat_.overruns(),
+               (long long)heartbeat_.counter(c_clamped_), (long long)heartbeat_.counter(c_rejected_),
+               arbiter_.watchdog_tripped() ? "true" : "false", (ctx_.clock.now_ns() - loop_start_ns_) * 1e-9, lat.p50,
+               lat.p99, lat.max, lat.count, backend_json.empty() ? "" : ", \"backend\": ", backend_json.c_str());
+  std::fclose(f);
+}
+
+}  // namespace qm::hal

@@ -1,0 +1,190 @@
+// The HAL node over an in-process bus, with a backend double and a controller double that
+// answer on the same thread: lockstep seq matching, the realtime watchdog, command rejection,
+// start-up and backend failures. Milliseconds each; the UDP runs are in tests/integration.
+#include "qm/hal/hal_node.hpp"
+
+#include <cmath>
+#include <functional>
+
+#include <gtest/gtest.h>
+#include <qm/joint_command_t.hpp>
+#include <qm/robot_state_t.hpp>
+
+#include "qm/common/channels.hpp"
+#include "qm/testing/memq_bus.hpp"
+
+namespace qm::hal {
+namespace {
+
+// A robot that only records what it is told: time advances one period per write.
+class RecordingBackend : public HardwareBackend {
+ public:
+  struct Log {
+    std::vector<JointCommand> writes;
+    bool activated = false, deactivated = false;
+    int fail_write_at = -1;  // index of the write that fails (-1: none)
+  };
+  explicit RecordingBackend(Log& log) : log_(log) {}
+  std::string name() const override { return "recording"; }
+  double control_period() const override { return 0.001; }
+  const JointArray& effort_limits() const override { return limits_; }
+  void activate() override { log_.activated = true; }
+  bool read(RobotSample& out) override {
+    out = RobotSample{};
+    out.time = double(log_.writes.size()) * 0.001;
+    return true;
+  }
+  WriteResult write(const JointCommand& command) override {
+    WriteResult r;
+    if (int(log_.writes.size()) == log_.fail_write_at) {
+      r.ok = false;
+      r.error = "injected write failure";
+      return r;
+    }
+    log_.writes.push_back(command);
+    return r;
+  }
+  void deactivate() override { log_.deactivated = true; }
+
+ private:
+  Log& log_;
+  JointArray limits_{};
+};
+
+HalConfig test_config(LoopMode mode) {
+  HalConfig c;
+  c.mode = mode;
+  c.control_period = 0.001;
+  c.lockstep_timeout_ms = 100;
+  c.startup_timeout_s = 0.2;
+  c.watchdog_ms = 20;
+  return c;
+}
+
+// Answers every ROBOT_STATE (while `answer` says so) with a torque command tau_ff[0] = seq.
+class ControllerDouble {
+ public:
+  explicit ControllerDouble(lcm::LCM& lcm) : lcm_(lcm) { lcm.subscribe(channel::kRobotState, &ControllerDouble::on, this); }
+  std::function<bool(int64_t)> answer = [](int64_t) { return true; };
+  std::function<void(qm::joint_command_t&)> edit = [](qm::joint_command_t&) {};
+  std::vector<qm::robot_state_t> states;
+
+ private:
+  void on(const lcm::ReceiveBuffer*, const std::string&, const qm::robot_state_t* s) {
+    states.push_back(*s);
+    if (!answer(s->seq)) return;
+    qm::joint_command_t c{};
+    c.seq = s->seq;
+    c.utime = s->utime;
+    c.mode = qm::joint_command_t::MODE_TORQUE;
+    c.tau_ff[0] = double(s->seq);
+    c.source = "double";
+    edit(c);
+    lcm_.publish(channel::kJointCommand, &c);
+  }
+  lcm::LCM& lcm_;
+};
+
+TEST(HalNode, LockstepAppliesTheCommandAnsweringEachStateInOrder) {
+  testing::MemqBus bus("hal");
+  ControllerDouble controller(bus.lcm());
+  RecordingBackend::Log log;
+  HalNode node(test_config(LoopMode::kLockstep), std::make_unique<RecordingBackend>(log), {0.05, ""}, bus.context());
+  EXPECT_EQ(node.run(), 0);
+  bus.drain();  // the last state, published after the last write
+  EXPECT_TRUE(log.activated);
+  EXPECT_TRUE(log.deactivated);
+  ASSERT_EQ(log.writes.size(), 50u);
+  for (std::size_t k = 0; k < log.writes.size(); ++k) {
+    EXPECT_EQ(log.writes[k].mode, CommandMode::kTorque);
+    EXPECT_EQ(log.writes[k].tau_ff[0], double(k)) << "write " << k << " must apply the answer to state " << k;
+  }
+  // States 0..50, each published once after start-up (state 0 may be repeated until answered).
+  EXPECT_EQ(controller.states.back().seq, 50);
+  EXPECT_EQ(node.heartbeat().timeouts(), 0);
+  EXPECT_FALSE(node.watchdog_tripped());
+}
+
+TEST(HalNode, RealtimeWatchdogLatchesDampingWhenCommandsStop) {
+  testing::MemqBus bus("hal");
+  ControllerDouble controller(bus.lcm());
+  controller.answer = [](int64_t seq) { return seq < 30; };
+  testing::Recorder<qm::heartbeat_t> heartbeats(bus.lcm(), channel::kHeartbeat);
+  RecordingBackend::Log log;
+  HalNode node(test_config(LoopMode::kRealtime), std::make_unique<RecordingBackend>(log), {0.2, ""}, bus.context());
+  EXPECT_EQ(node.run(), 0);
+  bus.drain();  // the last heartbeat, published at stop
+  EXPECT_TRUE(node.watchdog_tripped());
+  EXPECT_EQ(node.hal_state(), HalState::kDamping);
+  // Damping from the trip on, never torque again: the latch holds.
+  ASSERT_FALSE(log.writes.empty());
+  EXPECT_EQ(log.writes.back().mode, CommandMode::kDamping);
+  bool tripped = false;
+  for (const JointCommand& w : log.writes) {
+    if (w.mode == CommandMode::kDamping) tripped = true;
+    if (tripped) EXPECT_EQ(w.mode, CommandMode::kDamping);
+  }
+  // The trip is named and counted in the heartbeat.
+  ASSERT_GT(heartbeats.size(), 0u);
+  EXPECT_EQ(node.heartbeat().counter("watchdog_trips"), 1);
+  bool named = false;
+  for (const auto& h : heartbeats.messages()) named = named || h.status.find("watchdog") != std::string::npos;
+  EXPECT_TRUE(named);
+  // The published state says damping too, so that controllers and logs see it.
+  EXPECT_EQ(controller.states.back().hal_state, int8_t(HalState::kDamping));
+}
+
+TEST(HalNode, RejectsNonFiniteCommandsAndCountsThem) {
+  testing::MemqBus bus("hal");
+  ControllerDouble controller(bus.lcm());
+  controller.edit = [](qm::joint_command_t& c) {
+    if (c.seq == 5) c.tau_ff[3] = NAN;
+  };
+  testing::Recorder<qm::heartbeat_t> heartbeats(bus.lcm(), channel::kHeartbeat);
+  RecordingBackend::Log log;
+  HalConfig config = test_config(LoopMode::kLockstep);
+  config.lockstep_timeout_ms = 5;  // the rejected answer leaves seq 5 unanswered: one timeout
+  HalNode node(config, std::make_unique<RecordingBackend>(log), {0.02, ""}, bus.context());
+  EXPECT_EQ(node.run(), 0);
+  bus.drain();
+  EXPECT_EQ(node.heartbeat().timeouts(), 1);
+  EXPECT_EQ(node.heartbeat().counter("rejected_commands"), 1);
+  for (const JointCommand& w : log.writes) EXPECT_TRUE(std::isfinite(w.tau_ff[3]));
+}
+
+TEST(HalNode, GivesUpWithCode3WhenNoControllerAnswers) {
+  testing::MemqBus bus("hal");
+  RecordingBackend::Log log;
+  HalNode node(test_config(LoopMode::kLockstep), std::make_unique<RecordingBackend>(log), {1.0, ""}, bus.context());
+  EXPECT_EQ(node.run(), 3);
+  EXPECT_TRUE(log.writes.empty());
+  EXPECT_TRUE(log.deactivated);
+}
+
+TEST(HalNode, StopsWithCode4WhenTheBackendCannotWrite) {
+  testing::MemqBus bus("hal");
+  ControllerDouble controller(bus.lcm());
+  RecordingBackend::Log log;
+  log.fail_write_at = 7;
+  HalNode node(test_config(LoopMode::kLockstep), std::make_unique<RecordingBackend>(log), {1.0, ""}, bus.context());
+  EXPECT_EQ(node.run(), 4);
+  EXPECT_EQ(log.writes.size(), 7u);
+  EXPECT_TRUE(log.deactivated);
+}
+
+TEST(HalNode, TheStopFlagEndsTheRun) {
+  testing::MemqBus bus("hal");
+  ControllerDouble controller(bus.lcm());
+  controller.answer = [&bus](int64_t seq) {
+    if (seq == 12) bus.stop().store(true);
+    return true;
+  };
+  RecordingBackend::Log log;
+  HalNode node(test_config(LoopMode::kLockstep), std::make_unique<RecordingBackend>(log), {0, ""}, bus.context());
+  EXPECT_EQ(node.run(), 0);
+  EXPECT_LE(log.writes.size(), 13u);
+  EXPECT_TRUE(log.deactivated);
+}
+
+}  // namespace
+}  // namespace qm::hal

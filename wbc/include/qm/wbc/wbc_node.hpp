@@ -1,0 +1,83 @@
+#pragma once
+// The whole-body controller node (the logic of qm_wbc). Answers each ROBOT_STATE seq exactly
+// once, when the BASE_STATE (and, in mode "ours", the PROXY) of the same seq are in: WBC_DEBUG
+// first, then the JOINT_CMD, so that the admittance sees this tick's stance force before the
+// next state exists. A QP failure is never silent: the last valid torques go out with damping
+// added, the failure is reported, and after failure.max_in_a_row failures in a row the HAL is
+// told to damp (latched).
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Geometry>
+#include <qm/base_state_t.hpp>
+#include <qm/joint_command_t.hpp>
+#include <qm/operator_command_t.hpp>
+#include <qm/proxy_state_t.hpp>
+#include <qm/robot_state_t.hpp>
+#include <qm/wbc_debug_t.hpp>
+
+#include "qm/common/node.hpp"
+#include "qm/common/window_stats.hpp"
+#include "qm/robot_model/robot_model.hpp"
+#include "qm/wbc/whole_body_controller.hpp"
+
+namespace qm::wbc {
+
+struct WbcNodeOptions {
+  std::vector<std::string> config_paths;      // config/wbc.toml, then overlays
+  std::vector<std::string> admittance_paths;  // config/admittance.toml (tracking gains, impedance)
+  std::vector<std::string> robot_paths;       // config/robot.toml (nominal pose: default targets)
+  std::string model_path;                     // robots/scene.xml (model; leg effort limits)
+  std::string mode;                           // "ours" | "ci" | "": the config's
+  // Fault injection for tests: the solutions of inject_count ticks from seq inject_from are failed.
+  int64_t inject_from = INT64_MAX;
+  int64_t inject_count = 0;
+};
+
+// The leg effort limits of the robot description: the actuators' control ranges.
+std::array<double, kNumJoints> actuator_effort_limits(const model::RobotModel& model);
+
+class WbcNode {
+ public:
+  WbcNode(const WbcNodeOptions& options, const NodeContext& ctx);
+  int run();  // until ctx.stop; returns the exit code
+
+  const HeartbeatPublisher& heartbeat() const { return heartbeat_; }
+
+ private:
+  enum Channel { kState, kBase, kProxy };
+
+  void on_state(const lcm::ReceiveBuffer*, const std::string&, const qm::robot_state_t* m);
+  void on_base(const lcm::ReceiveBuffer*, const std::string&, const qm::base_state_t* m);
+  void on_proxy(const lcm::ReceiveBuffer*, const std::string&, const qm::proxy_state_t* m);
+  void on_operator(const lcm::ReceiveBuffer*, const std::string&, const qm::operator_command_t* m);
+
+  void try_step(int64_t seq);
+  WbcOutput solve(const qm::robot_state_t& s, const qm::base_state_t& b, const qm::proxy_state_t& p);
+  void publish_debug(const qm::robot_state_t& s, const WbcOutput& out);
+  void publish_command(const qm::robot_state_t& s, const WbcOutput& out);
+  void on_failure(const qm::robot_state_t& s);
+  void fill_damping();          // MODE_DAMPING with the fallback gains
+  void fill_last_with_damping();  // the last valid torques, with the fallback damping
+
+  const NodeContext& ctx_;
+  int64_t inject_from_, inject_count_;
+  model::RobotModel model_;
+  WbcConfig config_;
+  WholeBodyController wbc_;
+  HeartbeatPublisher heartbeat_;
+  Eigen::Isometry3d ft_in_ee_;
+  WbcInputs inputs_;
+  SeqJoiner<qm::robot_state_t, qm::base_state_t, qm::proxy_state_t> joiner_;
+  qm::wbc_debug_t dbg_{};
+  qm::joint_command_t cmd_{};
+  std::array<double, kNumJoints> last_tau_{};
+  bool have_last_ = false, damping_requested_ = false;
+  int consecutive_failures_ = 0;
+  WindowStats solve_times_{1 << 17};
+  int c_fail_, c_damp_, c_bad_, c_bad_operator_;
+};
+
+}  // namespace qm::wbc

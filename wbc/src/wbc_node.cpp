@@ -1,0 +1,234 @@
+#include "qm/wbc/wbc_node.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+
+#include <mujoco/mujoco.h>
+
+#include "qm/common/channels.hpp"
+#include "qm/common/clock.hpp"
+#include "qm/common/robot_config.hpp"
+#include "qm/wbc/message_inputs.hpp"
+
+namespace qm::wbc {
+
+using model::GeneralizedState;
+
+std::array<double, kNumJoints> actuator_effort_limits(const model::RobotModel& model) {
+  const mjModel* mj = model.mujoco_model();
+  std::array<double, kNumJoints> effort{};
+  for (int i = 0; i < kNumJoints; ++i) {
+    const int a = mj_name2id(mj, mjOBJ_ACTUATOR, std::string(kJointNames[i]).c_str());
+    if (a < 0) throw std::runtime_error("robot model: no actuator for joint " + std::string(kJointNames[i]));
+    effort[i] = mj->actuator_ctrlrange[2 * a + 1];
+  }
+  return effort;
+}
+
+namespace {
+WbcConfig load_config(const WbcNodeOptions& o, const model::RobotModel& model) {
+  WbcConfig c = load_wbc_config(Config::load_layers(o.config_paths), Config::load_layers(o.admittance_paths),
+                                actuator_effort_limits(model));
+  if (!o.mode.empty()) c.mode = parse_mode(o.mode);
+  return c;
+}
+
+std::string running_status(Mode mode) { return std::string("ok, mode ") + mode_name(mode); }
+}  // namespace
+
+WbcNode::WbcNode(const WbcNodeOptions& options, const NodeContext& ctx)
+    : ctx_(ctx),
+      inject_from_(options.inject_from),
+      inject_count_(options.inject_count),
+      model_(options.model_path),
+      config_(load_config(options, model_)),
+      wbc_(config_),
+      heartbeat_(ctx.lcm, ctx.name) {
+  c_fail_ = heartbeat_.add_counter("qp_failures");
+  c_damp_ = heartbeat_.add_counter("damping_requests");
+  c_bad_ = heartbeat_.add_counter("non_finite_inputs");
+  c_bad_operator_ = heartbeat_.add_counter("rejected_operator_commands");
+  const NominalPose nominal = load_nominal_pose(Config::load_layers(options.robot_paths));
+  ft_in_ee_ = relative_site_pose(model_, "wrist_ft", "end_effector");
+  model_.update_kinematics(model::standing_state(nominal));
+  inputs_.ee_target.position = model_.ee_position();
+  inputs_.ee_target.orientation = Eigen::Quaterniond(model_.ee_rotation());
+  for (int i = 0; i < 6; ++i) inputs_.q0[i] = model_.admittance_position()[i];
+  cmd_.source = ctx.name;
+  ctx.lcm.subscribe(channel::kRobotState, &WbcNode::on_state, this);
+  ctx.lcm.subscribe(channel::kBaseState, &WbcNode::on_base, this);
+  ctx.lcm.subscribe(channel::kProxy, &WbcNode::on_proxy, this);
+  ctx.lcm.subscribe(channel::kOperatorCommand, &WbcNode::on_operator, this);
+}
+
+int WbcNode::run() {
+  heartbeat_.set_state(qm::heartbeat_t::STATE_RUNNING, running_status(config_.mode));
+  spin(ctx_, heartbeat_);
+  heartbeat_.set_state(qm::heartbeat_t::STATE_STOPPING, "stopping");
+  const Percentiles t = solve_times_.summarize();
+  std::fprintf(stderr, "qm_wbc: mode %s, %lld ticks, %lld QP failures; solve time [us] p50 %.1f p99 %.1f max %.1f\n",
+               mode_name(config_.mode), (long long)heartbeat_.ticks(), (long long)heartbeat_.counter(c_fail_), t.p50,
+               t.p99, t.max);
+  return 0;
+}
+
+void WbcNode::on_state(const lcm::ReceiveBuffer*, const std::string&, const qm::robot_state_t* m) {
+  if (joiner_.offer<kState>(*m)) try_step(m->seq);
+}
+void WbcNode::on_base(const lcm::ReceiveBuffer*, const std::string&, const qm::base_state_t* m) {
+  if (joiner_.offer<kBase>(*m)) try_step(m->seq);
+}
+void WbcNode::on_proxy(const lcm::ReceiveBuffer*, const std::string&, const qm::proxy_state_t* m) {
+  if (joiner_.offer<kProxy>(*m)) try_step(m->seq);
+}
+
+void WbcNode::on_operator(const lcm::ReceiveBuffer*, const std::string&, const qm::operator_command_t* m) {
+  bool finite = true;
+  for (double x : m->ee_target_position) finite = finite && std::isfinite(x);
+  for (double x : m->ee_target_orientation_wxyz) finite = finite && std::isfinite(x);
+  for (int i = 0; i < 3; ++i) finite = finite && std::isfinite(m->base_target_position[i]) && std::isfinite(m->base_target_rpy[i]);
+  double qn = 0;
+  for (double x : m->ee_target_orientation_wxyz) qn += x * x;
+  if (!finite || !(qn > 0.25)) {  // the same test as qm_admittance: both modes refuse the same commands
+    heartbeat_.increment_counter(c_bad_operator_);
+    std::fprintf(stderr, "qm_wbc: ignored an OPERATOR_CMD with non-finite or invalid targets\n");
+    return;
+  }
+  inputs_.ee_target.position = Eigen::Vector3d(m->ee_target_position[0], m->ee_target_position[1], m->ee_target_position[2]);
+  inputs_.ee_target.orientation = Eigen::Quaterniond(m->ee_target_orientation_wxyz[0], m->ee_target_orientation_wxyz[1],
+                                                     m->ee_target_orientation_wxyz[2], m->ee_target_orientation_wxyz[3]).normalized();
+  for (int i = 0; i < 3; ++i) {
+    inputs_.q0[i] = m->base_target_position[i];
+    inputs_.q0[3 + i] = m->base_target_rpy[i];
+  }
+  // Only standing is implemented by the gait side so far: every foot is in stance.
+  inputs_.stance = {true, true, true, true};
+}
+
+void WbcNode::try_step(int64_t seq) {
+  if (!joiner_.has<kState>(seq) || !joiner_.has<kBase>(seq)) return;
+  if (config_.mode == Mode::kOurs && !joiner_.has<kProxy>(seq)) return;
+  joiner_.mark_joined(seq);
+  const int64_t t_in = ctx_.clock.now_ns();
+  const qm::robot_state_t& s = joiner_.get<kState>(seq);
+  const WbcOutput out = solve(s, joiner_.get<kBase>(seq), joiner_.get<kProxy>(seq));
+  solve_times_.add(out.solve_time_us);
+  publish_debug(s, out);
+  publish_command(s, out);
+  heartbeat_.add_tick();
+  const double us = (ctx_.clock.now_ns() - t_in) * 1e-3;
+  heartbeat_.record_loop_time_us(us);
+  heartbeat_.record_latency_us(us);
+  heartbeat_.maybe_publish();
+}
+
+WbcOutput WbcNode::solve(const qm::robot_state_t& s, const qm::base_state_t& b, const qm::proxy_state_t& p) {
+  GeneralizedState g;
+  bool finite = to_generalized_state(s, b, g);
+  if (config_.mode == Mode::kOurs) finite = copy_proxy(p, inputs_) && finite;
+  WbcOutput out;
+  if (!finite) {
+    heartbeat_.increment_counter(c_bad_);
+    return out;  // ok = false: handled as a failed solve
+  }
+  model_.update(g);
+  inputs_.ee_wrench_world = end_effector_wrench(model_, ft_in_ee_, s);
+  out = wbc_.compute(model_, inputs_);
+  if (s.seq >= inject_from_ && s.seq < inject_from_ + inject_count_) out.ok = false;  // fault injection
+  return out;
+}
+
+void WbcNode::publish_debug(const qm::robot_state_t& s, const WbcOutput& out) {
+  const auto& reports = wbc_.hqp().reports();
+  dbg_.seq = s.seq;
+  dbg_.utime = s.utime;
+  dbg_.mode = config_.mode == Mode::kOurs ? qm::wbc_debug_t::MODE_OURS : qm::wbc_debug_t::MODE_CI;
+  dbg_.num_levels = int32_t(reports.size());
+  dbg_.level_residual.resize(reports.size());
+  dbg_.qp_status.resize(reports.size());
+  dbg_.qp_iterations.resize(reports.size());
+  dbg_.active_constraints = 0;
+  for (std::size_t i = 0; i < reports.size(); ++i) {
+    dbg_.level_residual[i] = reports[i].equality_residual + reports[i].inequality_violation;
+    dbg_.qp_status[i] = reports[i].status;
+    dbg_.qp_iterations[i] = reports[i].working_set_changes;
+    dbg_.active_constraints += reports[i].active_inequalities;
+  }
+  dbg_.solve_time_us = out.solve_time_us;
+  for (int f = 0; f < kNumFeet; ++f) {
+    dbg_.contact[f] = inputs_.stance[f] ? 1 : 0;
+    for (int i = 0; i < 3; ++i) dbg_.foot_force[f][i] = out.ok ? out.foot_force[f][i] : 0.0;
+  }
+  if (out.ok) {
+    for (int i = 0; i < 6; ++i) dbg_.stance_wrench[i] = out.stance_wrench[i];
+    dbg_.stance_fz = out.stance_wrench[2];
+  }
+  consecutive_failures_ = out.ok ? 0 : consecutive_failures_ + 1;
+  dbg_.consecutive_failures = consecutive_failures_;
+  ctx_.lcm.publish(channel::kWbcDebug, &dbg_);
+}
+
+void WbcNode::fill_damping() {
+  cmd_.mode = qm::joint_command_t::MODE_DAMPING;
+  for (int i = 0; i < kNumJoints; ++i) cmd_.tau_ff[i] = cmd_.q_des[i] = cmd_.qd_des[i] = cmd_.kp[i] = 0;
+  for (int i = 0; i < kNumJoints; ++i) cmd_.kd[i] = config_.fallback_kd[i];
+}
+
+void WbcNode::fill_last_with_damping() {
+  cmd_.mode = qm::joint_command_t::MODE_TORQUE;
+  for (int i = 0; i < kNumJoints; ++i) {
+    cmd_.tau_ff[i] = have_last_ ? last_tau_[i] : 0.0;
+    cmd_.q_des[i] = cmd_.qd_des[i] = cmd_.kp[i] = 0;
+    cmd_.kd[i] = config_.fallback_kd[i];
+  }
+}
+
+void WbcNode::publish_command(const qm::robot_state_t& s, const WbcOutput& out) {
+  cmd_.seq = s.seq;
+  cmd_.utime = s.utime;
+  if (damping_requested_) {
+    // Latched: a controller that failed this often does not take the robot back by itself.
+    fill_damping();
+    if (!out.ok) heartbeat_.increment_counter(c_fail_);
+  } else if (out.ok) {
+    cmd_.mode = qm::joint_command_t::MODE_TORQUE;
+    for (int i = 0; i < kNumJoints; ++i) {
+      cmd_.tau_ff[i] = out.tau[i];
+      cmd_.q_des[i] = cmd_.qd_des[i] = cmd_.kp[i] = cmd_.kd[i] = 0;
+      last_tau_[i] = out.tau[i];
+    }
+    have_last_ = true;
+    if (heartbeat_.state() != qm::heartbeat_t::STATE_RUNNING) {
+      heartbeat_.set_state(qm::heartbeat_t::STATE_RUNNING, running_status(config_.mode));
+    }
+  } else {
+    on_failure(s);
+  }
+  ctx_.lcm.publish(channel::kJointCommand, &cmd_);
+}
+
+void WbcNode::on_failure(const qm::robot_state_t& s) {
+  heartbeat_.increment_counter(c_fail_);
+  if (consecutive_failures_ >= config_.max_failures_before_damping) {
+    fill_damping();
+    damping_requested_ = true;
+    heartbeat_.increment_counter(c_damp_);
+    std::fprintf(stderr, "qm_wbc: %d QP failures in a row: asking the HAL for damping\n", consecutive_failures_);
+    heartbeat_.set_state(qm::heartbeat_t::STATE_DEGRADED, "QP failed repeatedly: damping requested");
+    return;
+  }
+  fill_last_with_damping();  // a stale feed-forward with damping cannot run away
+  if (heartbeat_.counter(c_fail_) <= 20) {
+    const auto& reports = wbc_.hqp().reports();
+    std::string why = "QP failed at seq " + std::to_string(s.seq);
+    for (std::size_t i = 0; i < reports.size(); ++i) {
+      if (reports[i].status > 0) why += ", level " + std::to_string(i + 1) + " status " + std::to_string(reports[i].status);
+    }
+    std::fprintf(stderr, "qm_wbc: %s\n", why.c_str());
+  }
+  // A fixed text: a status that changed every failing tick would publish a heartbeat per tick.
+  heartbeat_.set_state(qm::heartbeat_t::STATE_DEGRADED, "QP failing: last valid torques with damping");
+}
+
+}  // namespace qm::wbc
