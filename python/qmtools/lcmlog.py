@@ -26,6 +26,11 @@ Two readers, one interface:
   after EventLog stopped early, and when the lcm wheel is not installed.
 
 The default, backend="auto", is "lcm" for paths when `import lcm` works, else "python".
+EventLog prints "Log event has invalid channel length" to stderr where it stops at a bad header.
+
+Speed, a 46 MB log of `./qm experiment ee_push` (60787 events), best of 5 on a loaded 2-core
+machine: "lcm" 0.53 s (116k events/s), "python" 0.57-0.61 s, a bare EventLog loop with no checks
+0.35 s: the per-event Python work (generator, Event tuple) dominates either way.
 
 A truncated last event (e.g. a writer killed mid-write) is reported through `truncated` and
 `warning` after iteration, with the byte offset at which the incomplete event starts; the events
