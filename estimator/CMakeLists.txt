@@ -17,6 +17,8 @@ target_compile_definitions(qm_bench_estimator PRIVATE QM_SOURCE_DIR="${QM_SOURCE
 
 qm_add_gtest(estimator_test SOURCES test/kalman_filter_test.cpp test/base_estimator_test.cpp
              LIBS qm_estimator_lib qm_sim)
+# BaseEstimator::step bit for bit against estimator/test/data/base_estimator_golden.bin.
+qm_add_gtest(estimator_golden_test SOURCES test/base_estimator_golden_test.cpp LIBS qm_estimator_lib)
 
 # The closed-loop tests live in tests/estimator/ (registered here so that the top-level
 # tests/CMakeLists.txt need not change).
