@@ -5,11 +5,16 @@ target_link_libraries(qm_sim PUBLIC qm_common mujoco::mujoco)
 
 qm_add_gtest(mujoco_sim_test SOURCES test/mujoco_sim_test.cpp test/disturbance_schedule_test.cpp LIBS qm_sim)
 
+# qm_sim_backend: the simulated robot as a HAL backend (implements qm_hal_core's interface).
+add_library(qm_sim_backend src/sim_backend.cpp)
+target_link_libraries(qm_sim_backend PUBLIC qm_sim qm_hal_core)
+qm_add_gtest(sim_backend_test SOURCES test/sim_backend_test.cpp LIBS qm_sim_backend qm_can)
+
 # The simulator's LCM messages (SIM_TRUTH, DISTURBANCE), for the sim HAL and the virtual robot.
 add_library(qm_sim_messages src/sim_messages.cpp)
 target_link_libraries(qm_sim_messages PUBLIC qm_sim qm_lcmtypes)
 
-# The virtual CAN robot: this physics behind the buses of hal/CAN_PROTOCOL.md.
+# The virtual CAN robot: this physics behind the buses of can/CAN_PROTOCOL.md.
 add_library(qm_virtual_robot_lib src/virtual_robot.cpp src/virtual_robot_config.cpp)
 target_include_directories(qm_virtual_robot_lib PUBLIC include)
 target_link_libraries(qm_virtual_robot_lib PUBLIC qm_sim qm_can)

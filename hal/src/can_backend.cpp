@@ -7,6 +7,7 @@
 #include <linux/can/error.h>
 
 #include "qm/common/clock.hpp"
+#include "qm/common/robot_config.hpp"
 #include "qm/hal/joint_control.hpp"
 
 namespace qm::hal {
@@ -416,6 +417,23 @@ std::string CanBackend::stats_json() {
   for (auto& [name, value] : counters()) s += ", \"" + name + "\": " + std::to_string(value);
   s += "}";
   return s;
+}
+
+CanBackendConfig load_can_backend_config(const Config& c, const HalConfig& h) {
+  CanBackendConfig b;
+  load_hal_loop_config(c);  // the rest of the file (read for `h`), known here for reject_unknown_keys
+  const std::string layout_path = resolve_path(c.get_string("can.layout"), c.origin_of("can.layout"));
+  b.layout = can::load_can_layout(Config::load(layout_path));
+  b.control_period = h.control_period;
+  b.lockstep = h.mode == LoopMode::kLockstep;
+  b.default_damping = h.damping_kd;
+  const auto e = c.get_doubles("can.effort_limits", kNumJoints);
+  for (int i = 0; i < kNumJoints; ++i) {
+    if (!(e[i] > 0)) c.fail("can.effort_limits", "limits must be positive");
+    b.effort_limits[i] = e[i];
+  }
+  c.reject_unknown_keys();
+  return b;
 }
 
 }  // namespace qm::hal

@@ -8,7 +8,7 @@
 #include "qm/common/channels.hpp"
 #include "qm/common/robot_config.hpp"
 #include "qm/hal/can_backend.hpp"
-#include "qm/hal/sim_backend.hpp"
+#include "qm/sim/sim_backend.hpp"
 #include "qm/sim/disturbance_schedule.hpp"
 #include "qm/sim/sim_messages.hpp"
 
@@ -65,22 +65,16 @@ HalRun make_can_backend(const HalNodeOptions& o, const Config& cfg) {
 }
 
 HalRun make_sim_backend(const HalNodeOptions& o, const Config& cfg) {
-  HalRun r;
-  r.config = load_hal_config(cfg);
-  if (!o.mode.empty()) r.config.mode = parse_loop_mode(o.mode);
-  sim::SimConfig& s = r.config.sim.sim;
+  sim::SimHalConfig c = sim::load_sim_hal_config(cfg);
+  if (!o.mode.empty()) c.loop.mode = parse_loop_mode(o.mode);
+  sim::SimConfig& s = c.backend.sim;
   if (o.friction > 0) s.floor_friction = o.friction;
   if (!o.scene.empty()) s.scene_path = o.scene;
-  if (!o.robot_paths.empty()) {
-    const NominalPose pose = load_nominal_pose(Config::load_layers(o.robot_paths));
-    s.base_position = pose.base_position;
-    s.base_orientation_wxyz = pose.base_orientation_wxyz;
-    s.joint_positions = pose.joint_positions;
-  }
-  if (!o.disturbances.empty()) {
-    r.config.sim.scheduled_disturbances = sim::load_disturbances(Config::load(o.disturbances));
-  }
-  r.backend = std::make_unique<SimBackend>(r.config.sim);
+  if (!o.robot_paths.empty()) sim::set_start_pose(s, load_nominal_pose(Config::load_layers(o.robot_paths)));
+  if (!o.disturbances.empty()) c.backend.scheduled_disturbances = sim::load_disturbances(Config::load(o.disturbances));
+  HalRun r;
+  r.config = c.loop;
+  r.backend = std::make_unique<sim::SimBackend>(c.backend);
   return r;
 }
 
@@ -204,7 +198,7 @@ void HalNode::publish_state(int64_t seq) {
   to_message(sample, seq, clamped_, hal_state_, state_msg_);
   state_published_ns_ = ctx_.clock.now_ns();
   ctx_.lcm.publish(channel::kRobotState, &state_msg_);
-  if (SimulationAccess* s = backend_->simulation()) {
+  if (sim::SimulationAccess* s = backend_->simulation()) {
     s->read_truth(truth_);
     sim::to_message(truth_, seq, truth_msg_);
     ctx_.lcm.publish(channel::kSimTruth, &truth_msg_);

@@ -9,6 +9,7 @@
 #include "qm/common/clock.hpp"
 #include "qm/common/config.hpp"
 #include "qm/hal/can_backend.hpp"
+#include "qm/sim/sim_backend.hpp"
 #include "qm/hal/hal_config.hpp"
 #include "qm/sim/virtual_robot.hpp"
 
@@ -78,8 +79,7 @@ struct Rig {
   explicit Rig(std::vector<sim::DeviceKill> kills = {}, bool serve = true) {
     Config hc = Config::load(std::string(QM_SOURCE_DIR) + "/config/hal_can.toml");
     hal = load_can_backend_config(hc, load_hal_loop_config(hc));
-    HalConfig simcfg = load_hal_config(Config::load(std::string(QM_SOURCE_DIR) + "/config/hal_sim.toml"));
-    robot.sim = simcfg.sim.sim;
+    robot.sim = sim::load_sim_hal_config(Config::load(std::string(QM_SOURCE_DIR) + "/config/hal_sim.toml")).backend.sim;
     robot.layout = hal.layout;
     robot.kills = std::move(kills);
     std::array<std::unique_ptr<can::CanBus>, can::kNumBuses> hal_ends;

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """qm CAN bus decoder: turns candump logs, or live SocketCAN buses, into readable frames of the
-protocols of hal/CAN_PROTOCOL.md (leg motors, arm actuators + wrist F/T, IMU).
+protocols of can/CAN_PROTOCOL.md (leg motors, arm actuators + wrist F/T, IMU).
 
     python -m qmtools.candecode candump.log       # a `candump -L` log (or candump's default format)
     python -m qmtools.candecode --live vcan0 vcan4   # live buses (needs a kernel with SocketCAN)

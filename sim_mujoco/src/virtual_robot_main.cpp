@@ -1,4 +1,4 @@
-// qm_virtual_robot: the simulated robot on the other side of the CAN buses (hal/CAN_PROTOCOL.md).
+// qm_virtual_robot: the simulated robot on the other side of the CAN buses (can/CAN_PROTOCOL.md).
 // Publishes SIM_TRUTH (seq = physics steps, = the HAL's seq in lockstep) and a heartbeat, takes
 // DISTURBANCE like the sim HAL does, and emulates every device on its buses.
 #include <cmath>

@@ -1,5 +1,5 @@
 #pragma once
-// The robot on CAN buses (hal/CAN_PROTOCOL.md): Aliengo leg motors on four buses, the Kinova-style
+// The robot on CAN buses (can/CAN_PROTOCOL.md): Aliengo leg motors on four buses, the Kinova-style
 // arm and the wrist F/T sensor on a fifth, the trunk IMU on a sixth. One exchange per control
 // tick: write() sends every command and waits for the replies; read() returns the sample they
 // assembled. Faults latch the safe state (damping on every device still answering):
@@ -13,8 +13,9 @@
 #include <vector>
 
 #include "qm/common/window_stats.hpp"
-#include "qm/hal/can/can_bus.hpp"
-#include "qm/hal/can/layout.hpp"
+#include "qm/can/can_bus.hpp"
+#include "qm/can/layout.hpp"
+#include "qm/hal/hal_config.hpp"
 #include "qm/hal/hardware_interface.hpp"
 
 namespace qm::hal {
@@ -26,6 +27,10 @@ struct CanBackendConfig {
   JointArray default_damping{};    // damping mode / safe state gains
   JointArray effort_limits{};      // [N m], the HAL's clamp (as the sim backend's)
 };
+
+// config/hal_can.toml's [can]: the bus layout file and the effort limits, with the loop settings.
+// Reads the whole file (the loop settings too, which it also checks): refuses unknown keys.
+CanBackendConfig load_can_backend_config(const Config& config, const HalConfig& loop);
 
 using BusOpener = std::function<std::unique_ptr<can::CanBus>(int bus_index, const std::string& interface)>;
 

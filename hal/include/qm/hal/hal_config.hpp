@@ -1,10 +1,10 @@
 #pragma once
-// config/hal_sim.toml -> the HAL's settings. Relative paths are relative to the config file.
+// The HAL loop's settings (config/hal_sim.toml, config/hal_can.toml: [hal], [lockstep], [watchdog],
+// [damping]), shared by every backend. Relative paths are relative to the file that gave them.
 #include <string>
 
 #include "qm/common/config.hpp"
-#include "qm/hal/can_backend.hpp"
-#include "qm/hal/sim_backend.hpp"
+#include "qm/hal/hardware_interface.hpp"
 
 namespace qm::hal {
 
@@ -19,17 +19,14 @@ struct HalConfig {
   int lockstep_timeout_ms = 100;        // lockstep.timeout_ms: wait for the answering command before counting a timeout
   double startup_timeout_s = 30;        // lockstep.startup_timeout_s [s]: wait for the controller's first command
   int watchdog_ms = 20;                 // watchdog.stale_ms: command older than this -> damping (latched)
-  SimBackendConfig sim;                 // damping.kd (required), [sim] (load_hal_config only)
+  JointArray damping_kd{};              // damping.kd (required) [N m s/rad]: damping mode and safe state
 };
 
 LoopMode parse_loop_mode(const std::string& text);  // throws ConfigError
-// config/hal_sim.toml, whole: refuses unknown keys. Throws ConfigError / sim::SimError.
-HalConfig load_hal_config(const Config& config);
 // Only the loop, watchdog and damping settings (no [sim]): what every backend shares. Reads part
 // of a file, so it does not check for unknown keys: the loader of the rest does.
 HalConfig load_hal_loop_config(const Config& config);
-// config/hal_can.toml's [can]: the bus layout file and the effort limits, with the loop settings.
-// Reads the whole file (the loop settings too, which it also checks): refuses unknown keys.
-CanBackendConfig load_can_backend_config(const Config& config, const HalConfig& loop);
+// The backends' own parts: qm::sim::load_sim_hal_config (qm/sim/sim_backend.hpp) for
+// config/hal_sim.toml, load_can_backend_config (qm/hal/can_backend.hpp) for config/hal_can.toml.
 
 }  // namespace qm::hal

@@ -48,7 +48,11 @@ struct WriteResult {
   std::string_view fault;
 };
 
-class SimulationAccess;  // disturbances and ground truth, only where the robot is simulated
+}  // namespace qm::hal
+namespace qm::sim {
+class SimulationAccess;  // disturbances and ground truth, only where the robot is simulated (qm/sim/sim_backend.hpp)
+}  // namespace qm::sim
+namespace qm::hal {
 
 class HardwareBackend {
  public:
@@ -69,7 +73,7 @@ class HardwareBackend {
   virtual std::string stats_json() { return ""; }
 
   // Non-null for a simulated robot.
-  virtual SimulationAccess* simulation() { return nullptr; }
+  virtual sim::SimulationAccess* simulation() { return nullptr; }
 };
 
 }  // namespace qm::hal

@@ -1,6 +1,6 @@
 #pragma once
 // The virtual robot: the MuJoCo physics of the sim backend behind the CAN buses, with every device
-// emulated frame for frame (hal/CAN_PROTOCOL.md): leg motors that run the packed PD themselves,
+// emulated frame for frame (can/CAN_PROTOCOL.md): leg motors that run the packed PD themselves,
 // arm actuators that take torques, the wrist F/T sensor and the trunk IMU streaming their
 // samples, status frames, a command timeout in every motor. What the HAL sees is only frames:
 // quantized commands in, quantized state out.
@@ -9,8 +9,8 @@
 #include <string>
 #include <vector>
 
-#include "qm/hal/can/can_bus.hpp"
-#include "qm/hal/can/layout.hpp"
+#include "qm/can/can_bus.hpp"
+#include "qm/can/layout.hpp"
 #include "qm/sim/mujoco_sim.hpp"
 
 namespace qm::sim {

@@ -3,7 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "qm/common/clock.hpp"
-#include "qm/hal/can/can_bus.hpp"
+#include "qm/can/can_bus.hpp"
 
 using namespace qm::can;
 

@@ -1,11 +1,11 @@
 #pragma once
-// The wire protocols of the robot's CAN buses (hal/CAN_PROTOCOL.md is the reference). Pure
+// The wire protocols of the robot's CAN buses (can/CAN_PROTOCOL.md is the reference). Pure
 // functions: a value in, a frame out, and back. Out-of-range values saturate at the end of their
 // range (never wrap); NaN encodes as the middle of the range and is flagged like a saturation.
 #include <cstdint>
 #include <optional>
 
-#include "qm/hal/can/frame.hpp"
+#include "qm/can/frame.hpp"
 
 namespace qm::can {
 

@@ -1,10 +1,13 @@
-#include "qm/hal/sim_backend.hpp"
+#include "qm/sim/sim_backend.hpp"
 
 #include <cmath>
 
+#include "qm/common/robot_config.hpp"
 #include "qm/hal/joint_control.hpp"
 
-namespace qm::hal {
+namespace qm::sim {
+
+using namespace hal;  // the backend interface it implements
 
 SimBackend::SimBackend(const SimBackendConfig& config) : config_(config), sim_(config.sim) {
   double ratio = config.control_period / sim_.timestep();
@@ -51,4 +54,25 @@ WriteResult SimBackend::write(const JointCommand& command) {
   return result;
 }
 
-}  // namespace qm::hal
+SimHalConfig load_sim_hal_config(const Config& c) {
+  SimHalConfig h;
+  h.loop = hal::load_hal_loop_config(c);
+  h.backend.control_period = h.loop.control_period;
+  h.backend.default_damping = h.loop.damping_kd;
+  SimConfig& s = h.backend.sim;
+  s.scene_path = resolve_path(c.get_string("sim.scene"), c.origin_of("sim.scene"));
+  s.physics_timestep = c.get_double("sim.physics_timestep", s.physics_timestep);
+  s.floor_friction = c.get_double("sim.floor_friction", s.floor_friction);
+  const std::string robot_path = resolve_path(c.get_string("sim.robot_config"), c.origin_of("sim.robot_config"));
+  set_start_pose(s, load_nominal_pose(Config::load(robot_path)));
+  c.reject_unknown_keys();
+  return h;
+}
+
+void set_start_pose(SimConfig& s, const NominalPose& pose) {
+  s.base_position = pose.base_position;
+  s.base_orientation_wxyz = pose.base_orientation_wxyz;
+  s.joint_positions = pose.joint_positions;
+}
+
+}  // namespace qm::sim

@@ -7,7 +7,7 @@
 
 #include "qm/common/config.hpp"
 #include "qm/common/joint_order.hpp"
-#include "qm/hal/can/protocol.hpp"
+#include "qm/can/protocol.hpp"
 
 namespace qm::can {
 

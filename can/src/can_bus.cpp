@@ -1,4 +1,4 @@
-#include "qm/hal/can/can_bus.hpp"
+#include "qm/can/can_bus.hpp"
 
 #include <cerrno>
 #include <cstring>

@@ -1,18 +1,31 @@
 #pragma once
 // The simulated robot behind the HAL: MuJoCo physics stepped inside write(), the joint control
-// law evaluated at every physics step like a motor driver's inner loop.
+// law evaluated at every physics step like a motor driver's inner loop. The simulator implements
+// the HAL's backend interface (qm/hal/hardware_interface.hpp); the HAL does not link the physics
+// except in qm_hal_node, which chooses the backend.
 #include <memory>
 #include <vector>
 
+#include "qm/common/config.hpp"
+#include "qm/common/robot_config.hpp"
+#include "qm/hal/hal_config.hpp"
 #include "qm/hal/hardware_interface.hpp"
 #include "qm/sim/mujoco_sim.hpp"
 
-namespace qm::hal {
+namespace qm::sim {
 
+using hal::HardwareBackend;
+using hal::JointArray;
+using hal::JointCommand;
+using hal::RobotSample;
+using hal::WriteResult;
+
+// What only a simulated robot offers the HAL: disturbances and ground truth
+// (HardwareBackend::simulation() is non-null for it).
 class SimulationAccess {
  public:
   virtual ~SimulationAccess() = default;
-  // Throws sim::SimError (unknown body or site, bad numbers); nothing changes then.
+  // Throws SimError (unknown body or site, bad numbers); nothing changes then.
   virtual void add_disturbance(const sim::Disturbance& d) = 0;
   virtual void read_truth(sim::TruthSample& out) = 0;
 };
@@ -24,6 +37,16 @@ struct SimBackendConfig {
   // Applied from activate() on, at their simulated start times (a scenario's [[disturbance]]).
   std::vector<sim::Disturbance> scheduled_disturbances;
 };
+
+// config/hal_sim.toml, whole (the loop settings through hal::load_hal_loop_config, [sim] here):
+// refuses unknown keys. Throws ConfigError / SimError.
+struct SimHalConfig {
+  hal::HalConfig loop;
+  SimBackendConfig backend;
+};
+SimHalConfig load_sim_hal_config(const Config& config);
+// The robot's start pose (config/robot.toml's nominal pose).
+void set_start_pose(SimConfig& sim, const NominalPose& pose);
 
 class SimBackend final : public HardwareBackend, public SimulationAccess {
  public:
@@ -51,4 +74,4 @@ class SimBackend final : public HardwareBackend, public SimulationAccess {
   sim::SensorSample sensors_;
 };
 
-}  // namespace qm::hal
+}  // namespace qm::sim

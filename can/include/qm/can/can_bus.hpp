@@ -11,7 +11,7 @@
 #include <utility>
 #include <vector>
 
-#include "qm/hal/can/frame.hpp"
+#include "qm/can/frame.hpp"
 
 namespace qm::can {
 

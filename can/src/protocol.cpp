@@ -1,4 +1,4 @@
-#include "qm/hal/can/protocol.hpp"
+#include "qm/can/protocol.hpp"
 
 #include <cmath>
 #include <cstdio>

@@ -5,7 +5,7 @@
 
 #include <gtest/gtest.h>
 
-#include "qm/hal/can/protocol.hpp"
+#include "qm/can/protocol.hpp"
 
 using namespace qm::can;
 

@@ -1,4 +1,4 @@
-#include "qm/hal/can/layout.hpp"
+#include "qm/can/layout.hpp"
 
 #include <map>
 
