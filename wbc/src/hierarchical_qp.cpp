@@ -62,6 +62,7 @@ class DecompositionCache {
 
 }  // namespace
 
+// One level's qpOASES problem, kept between calls for its hot start.
 struct HierarchicalQp::LevelQp {
   int nv = -1, nc = -1;
   // hotstart with plain arrays wraps them in a new SymDenseMat and DenseMatrix on every call;
@@ -70,6 +71,14 @@ struct HierarchicalQp::LevelQp {
   std::optional<qpOASES::DenseMatrix> A;
   std::unique_ptr<qpOASES::SQProblem> qp;
   bool initialized = false;
+
+  // Solves the QP of a (sizes nv x nc), counting the starts in rep.
+  qpOASES::returnValue solve(QpArrays& a, bool with_slack, const HqpOptions& options, LevelReport& rep);
+
+ private:
+  void make(int nv, int nc, bool reliable, LevelReport& rep);  // fast (MPC) or reliable options
+  qpOASES::returnValue cold_start(QpArrays& a, qpOASES::int_t& nwsr, LevelReport& rep);
+  qpOASES::returnValue hot_start(QpArrays& a, qpOASES::int_t& nwsr);
 };
 
 struct HierarchicalQp::Workspace {
@@ -82,6 +91,8 @@ struct HierarchicalQp::Workspace {
 
 // Views of the workspace for the level being solved.
 struct HierarchicalQp::LevelData {
+  MatrixView A;  // the level's equalities, stacked and weighted
+  VectorView b;
   MatrixView AZ;
   VectorView residual0;
   MatrixView C;
@@ -193,108 +204,144 @@ void cod_solve(const Cod& cod, const VectorView& rhs, VectorView& dst, Buffer& c
 
 }  // namespace
 
-bool HierarchicalQp::solve_level_qp(std::size_t k, bool with_slack, LevelData& L, const Eigen::VectorXd& x,
-                                    LevelReport& rep) {
-  Workspace& ws = *ws_;
-  const int r = int(L.Z.cols()), m_acc = int(L.C_acc.rows());
-  const int m_in = int(L.C.rows());
-  const int m_w = with_slack ? m_in : 0;  // slack variables
-  const int nv = r + m_w, nc = m_in + m_acc;
-  // Each product goes through a temporary as before (the assignments into blocks assumed
-  // aliasing), so that it is evaluated exactly as it was.
-  RowMajorView H = ws.H.row_major(nv, nv);
-  H.setZero();
-  if (L.AZ.rows()) {
-    MatrixView AtA = ws.AtA.matrix(r, r);
-    AtA.noalias() = L.AZ.transpose() * L.AZ;
-    H.topLeftCorner(r, r) = AtA;
-  }
-  H.diagonal().head(r).array() += options_.regularization;
-  H.diagonal().tail(m_w).array() += 1.0;
-  VectorView g = ws.g.vector(nv);
-  g.setZero();
-  if (L.AZ.rows()) {
-    VectorView Atr = ws.Atr.vector(r);
-    Atr.noalias() = L.AZ.transpose() * L.residual0;
-    g.head(r) = Atr;
-  }
-  RowMajorView Ac = ws.Ac.row_major(nc, nv);
-  Ac.setZero();
-  VectorView ubA = ws.ubA.vector(nc), lbA = ws.lbA.vector(nc);
-  lbA.setConstant(-options_.infinity);
-  if (m_in) {
-    MatrixView CZ = ws.CZ.matrix(m_in, r);
-    CZ.noalias() = L.C * L.Z;
-    Ac.topLeftCorner(m_in, r) = CZ;
-    if (with_slack) Ac.block(0, r, m_in, m_in) = -Eigen::MatrixXd::Identity(m_in, m_in);
-    VectorView Cx = ws.Cx.vector(m_in);
-    Cx.noalias() = L.C * x;
-    ubA.head(m_in) = L.d - Cx;
-  }
-  if (m_acc) {
-    MatrixView CZ = ws.CZ.matrix(m_acc, r);
-    CZ.noalias() = L.C_acc * L.Z;
-    Ac.bottomLeftCorner(m_acc, r) = CZ;
-    VectorView Cx = ws.Cx.vector(m_acc);
-    Cx.noalias() = L.C_acc * x;
-    ubA.tail(m_acc) = L.d_acc - Cx;
-  }
-  VectorView lb = ws.lb.vector(nv), ub = ws.ub.vector(nv);
-  lb.head(r).setConstant(-options_.infinity);
-  ub.head(r).setConstant(options_.infinity);
-  lb.tail(m_w).setZero();
-  ub.tail(m_w).setConstant(options_.infinity);
+// The arrays of one level's QP in the workspace, row-major as qpOASES wants them.
+struct HierarchicalQp::QpArrays {
+  RowMajorView H;
+  VectorView g;
+  RowMajorView A;
+  VectorView lb, ub, lbA, ubA;
+};
 
-  LevelQp& lq = with_slack ? *qps_[k] : *hard_qps_[k];
-  // Fast options first; a cold start that fails with them is retried with the reliable set.
-  auto make_qp = [&](bool reliable) {
-    lq.qp = std::make_unique<qpOASES::SQProblem>(nv, nc);
-    rep.new_problem = true;
-    qpOASES::Options o;
-    if (reliable) o.setToReliable(); else o.setToMPC();
-    o.printLevel = qpOASES::PL_NONE;
-    o.enableRegularisation = qpOASES::BT_TRUE;
-    lq.qp->setOptions(o);
-    lq.qp->setPrintLevel(qpOASES::PL_NONE);
-    lq.nv = nv;
-    lq.nc = nc;
-    lq.initialized = false;
-  };
-  if (!lq.qp || lq.nv != nv || lq.nc != nc) make_qp(false);
-  qpOASES::int_t nwsr = options_.max_working_set_changes;
+void HierarchicalQp::LevelQp::make(int nv_, int nc_, bool reliable, LevelReport& rep) {
+  qp = std::make_unique<qpOASES::SQProblem>(nv_, nc_);
+  rep.new_problem = true;
+  qpOASES::Options o;
+  if (reliable) o.setToReliable(); else o.setToMPC();
+  o.printLevel = qpOASES::PL_NONE;
+  o.enableRegularisation = qpOASES::BT_TRUE;
+  qp->setOptions(o);
+  qp->setPrintLevel(qpOASES::PL_NONE);
+  nv = nv_;
+  nc = nc_;
+  initialized = false;
+}
+
+// The cold starts keep the plain-array init: with matrix objects qpOASES also disables the
+// all-zero rows of A, which would change the solution.
+qpOASES::returnValue HierarchicalQp::LevelQp::cold_start(QpArrays& a, qpOASES::int_t& nwsr, LevelReport& rep) {
+  ++rep.cold_starts;
+  return qp->init(a.H.data(), a.g.data(), a.A.data(), a.lb.data(), a.ub.data(), a.lbA.data(), a.ubA.data(), nwsr);
+}
+
+qpOASES::returnValue HierarchicalQp::LevelQp::hot_start(QpArrays& a, qpOASES::int_t& nwsr) {
+  H.emplace(nv, nv, nv, a.H.data());
+  A.emplace(nc, nv, nv, a.A.data());
+  return qp->hotstart(&*H, a.g.data(), &*A, a.lb.data(), a.ub.data(), a.lbA.data(), a.ubA.data(), nwsr);
+}
+
+// Hot start when the sizes are those of the last call, else (or when that fails) a cold start
+// with the fast options; a failed cold start of the slack QP is retried with the reliable ones.
+qpOASES::returnValue HierarchicalQp::LevelQp::solve(QpArrays& a, bool with_slack, const HqpOptions& options,
+                                                    LevelReport& rep) {
+  const int nv_ = int(a.H.rows()), nc_ = int(a.A.rows());
+  if (!qp || nv != nv_ || nc != nc_) make(nv_, nc_, false, rep);
+  qpOASES::int_t nwsr = options.max_working_set_changes;
   qpOASES::returnValue ret;
-  // The cold starts keep the plain-array init: with matrix objects qpOASES also disables the
-  // all-zero rows of A, which would change the solution.
-  if (lq.initialized) {
-    lq.H.emplace(nv, nv, nv, H.data());
-    lq.A.emplace(nc, nv, nv, Ac.data());
-    ret = lq.qp->hotstart(&*lq.H, g.data(), &*lq.A, lb.data(), ub.data(), lbA.data(), ubA.data(), nwsr);
+  if (initialized) {
+    ret = hot_start(a, nwsr);
     if (ret == qpOASES::SUCCESSFUL_RETURN) {
       ++rep.hot_starts;
     } else {
-      nwsr = options_.max_working_set_changes;
-      ret = lq.qp->init(H.data(), g.data(), Ac.data(), lb.data(), ub.data(), lbA.data(), ubA.data(), nwsr);
-      ++rep.cold_starts;
+      nwsr = options.max_working_set_changes;
+      ret = cold_start(a, nwsr, rep);
     }
   } else {
-    ret = lq.qp->init(H.data(), g.data(), Ac.data(), lb.data(), ub.data(), lbA.data(), ubA.data(), nwsr);
-    ++rep.cold_starts;
+    ret = cold_start(a, nwsr, rep);
   }
   if (ret != qpOASES::SUCCESSFUL_RETURN && with_slack) {
-    make_qp(true);
-    nwsr = options_.max_working_set_changes;
-    ret = lq.qp->init(H.data(), g.data(), Ac.data(), lb.data(), ub.data(), lbA.data(), ubA.data(), nwsr);
-    ++rep.cold_starts;
+    make(nv_, nc_, true, rep);
+    nwsr = options.max_working_set_changes;
+    ret = cold_start(a, nwsr, rep);
     rep.used_reliable_options = true;
   }
   rep.status = int(ret);
   rep.working_set_changes = int(nwsr);
-  if (ret != qpOASES::SUCCESSFUL_RETURN) {
+  return ret;
+}
+
+HierarchicalQp::QpArrays HierarchicalQp::qp_arrays(int nv, int nc) {
+  Workspace& ws = *ws_;
+  return QpArrays{ws.H.row_major(nv, nv), ws.g.vector(nv), ws.Ac.row_major(nc, nv), ws.lb.vector(nv),
+                  ws.ub.vector(nv), ws.lbA.vector(nc), ws.ubA.vector(nc)};
+}
+
+// min |AZ z + residual0|^2 + eps |z|^2 + |w|^2 (m_w slack variables w). Each product goes
+// through a temporary as before (the assignments into blocks assumed aliasing), so that it is
+// evaluated exactly as it was.
+void HierarchicalQp::fill_objective(const LevelData& L, int m_w, QpArrays& a) {
+  Workspace& ws = *ws_;
+  const int r = int(L.Z.cols());
+  a.H.setZero();
+  if (L.AZ.rows()) {
+    MatrixView AtA = ws.AtA.matrix(r, r);
+    AtA.noalias() = L.AZ.transpose() * L.AZ;
+    a.H.topLeftCorner(r, r) = AtA;
+  }
+  a.H.diagonal().head(r).array() += options_.regularization;
+  a.H.diagonal().tail(m_w).array() += 1.0;
+  a.g.setZero();
+  if (L.AZ.rows()) {
+    VectorView Atr = ws.Atr.vector(r);
+    Atr.noalias() = L.AZ.transpose() * L.residual0;
+    a.g.head(r) = Atr;
+  }
+}
+
+// This level's inequalities at x + Z z (relaxed by w when with_slack), the higher ones at their
+// optimal slack; z free, w >= 0.
+void HierarchicalQp::fill_constraints(const LevelData& L, const Eigen::VectorXd& x, bool with_slack, QpArrays& a) {
+  Workspace& ws = *ws_;
+  const int r = int(L.Z.cols()), m_acc = int(L.C_acc.rows()), m_in = int(L.C.rows());
+  const int m_w = with_slack ? m_in : 0;
+  a.A.setZero();
+  a.lbA.setConstant(-options_.infinity);
+  if (m_in) {
+    MatrixView CZ = ws.CZ.matrix(m_in, r);
+    CZ.noalias() = L.C * L.Z;
+    a.A.topLeftCorner(m_in, r) = CZ;
+    if (with_slack) a.A.block(0, r, m_in, m_in) = -Eigen::MatrixXd::Identity(m_in, m_in);
+    VectorView Cx = ws.Cx.vector(m_in);
+    Cx.noalias() = L.C * x;
+    a.ubA.head(m_in) = L.d - Cx;
+  }
+  if (m_acc) {
+    MatrixView CZ = ws.CZ.matrix(m_acc, r);
+    CZ.noalias() = L.C_acc * L.Z;
+    a.A.bottomLeftCorner(m_acc, r) = CZ;
+    VectorView Cx = ws.Cx.vector(m_acc);
+    Cx.noalias() = L.C_acc * x;
+    a.ubA.tail(m_acc) = L.d_acc - Cx;
+  }
+  a.lb.head(r).setConstant(-options_.infinity);
+  a.ub.head(r).setConstant(options_.infinity);
+  a.lb.tail(m_w).setZero();
+  a.ub.tail(m_w).setConstant(options_.infinity);
+}
+
+bool HierarchicalQp::solve_level_qp(std::size_t k, bool with_slack, LevelData& L, const Eigen::VectorXd& x,
+                                    LevelReport& rep) {
+  const int r = int(L.Z.cols()), m_in = int(L.C.rows());
+  const int m_w = with_slack ? m_in : 0;  // slack variables
+  QpArrays a = qp_arrays(r + m_w, m_in + int(L.C_acc.rows()));
+  fill_objective(L, m_w, a);
+  fill_constraints(L, x, with_slack, a);
+  LevelQp& lq = with_slack ? *qps_[k] : *hard_qps_[k];
+  if (lq.solve(a, with_slack, options_, rep) != qpOASES::SUCCESSFUL_RETURN) {
     lq.initialized = false;
     return false;
   }
   lq.initialized = true;
-  VectorView sol = ws.sol.vector(nv);
+  VectorView sol = ws_->sol.vector(r + m_w);
   lq.qp->getPrimalSolution(sol.data());
   // The reliable options are slow: back to the fast ones (a cold start) on the next call.
   if (rep.used_reliable_options) lq.nv = -1;
@@ -307,18 +354,43 @@ bool HierarchicalQp::solve_level_qp(std::size_t k, bool with_slack, LevelData& L
   return true;
 }
 
+// Where the hierarchy stands between levels: the null space Z (n x r) of the equalities solved
+// so far, in one of two buffers swapped level by level, and the inequalities solved so far
+// (C_acc, d_acc: m_acc rows, relaxed by their slack), in storage for the whole hierarchy.
+struct HierarchicalQp::Progress {
+  Index acc_stride;
+  double* C_acc_data;
+  double* d_acc_data;
+  double* Z_data;
+  double* Z_next_data;
+  int r;
+  Index m_acc;
+};
+
 bool HierarchicalQp::solve(const std::vector<Level>& levels, int n, Eigen::VectorXd& x) {
+  check_columns(levels, n);
+  Progress p = start(levels, n, x);
+  for (std::size_t k = 0; k < levels.size(); ++k)
+    if (!solve_level(k, levels[k], n, p, x)) return false;
+  report_residuals(levels, x);
+  return true;
+}
+
+void HierarchicalQp::check_columns(const std::vector<Level>& levels, int n) {
   for (const Level& level : levels) {
     for (const Task& t : level.tasks) {
       if (t.A.rows() && t.A.cols() != n) throw std::invalid_argument("task '" + t.name + "': wrong column count");
       if (t.C.rows() && t.C.cols() != n) throw std::invalid_argument("task '" + t.name + "': wrong column count");
     }
   }
+}
+
+// x = 0 and Z = I; a report and a pair of qpOASES problems per level.
+HierarchicalQp::Progress HierarchicalQp::start(const std::vector<Level>& levels, int n, Eigen::VectorXd& x) {
   x = Eigen::VectorXd::Zero(n);
   reports_.assign(levels.size(), LevelReport{});
   while (qps_.size() < levels.size()) qps_.push_back(std::make_unique<LevelQp>());
   while (hard_qps_.size() < levels.size()) hard_qps_.push_back(std::make_unique<LevelQp>());
-
   Workspace& ws = *ws_;
   Index total_in = 0;
   for (const Level& level : levels) {
@@ -327,103 +399,138 @@ bool HierarchicalQp::solve(const std::vector<Level>& levels, int n, Eigen::Vecto
     total_in += m_in;
   }
   // Sized for the whole hierarchy here, so that no view below is invalidated by a later one.
-  const Index acc_stride = std::max<Index>(total_in, 1);
-  double* const C_acc_data = ws.C_acc.reserve(acc_stride * n);
-  double* const d_acc_data = ws.d_acc.reserve(total_in);
-  double* Z_data = ws.Z.reserve(Index(n) * n);
-  double* Z_next_data = ws.Z_next.reserve(Index(n) * n);
-  MatrixView(Z_data, n, n).setIdentity();
-  int r = n;       // columns of Z
-  Index m_acc = 0;  // rows of the higher inequalities (C_acc, d_acc), already relaxed by their slack
+  Progress p;
+  p.acc_stride = std::max<Index>(total_in, 1);
+  p.C_acc_data = ws.C_acc.reserve(p.acc_stride * n);
+  p.d_acc_data = ws.d_acc.reserve(total_in);
+  p.Z_data = ws.Z.reserve(Index(n) * n);
+  p.Z_next_data = ws.Z_next.reserve(Index(n) * n);
+  MatrixView(p.Z_data, n, n).setIdentity();
+  p.r = n;
+  p.m_acc = 0;
+  return p;
+}
 
-  for (std::size_t k = 0; k < levels.size(); ++k) {
-    LevelReport& rep = reports_[k];
-    Index m_eq, m_in;
-    count_rows(levels[k], m_eq, m_in);
-    MatrixView A = ws.A.matrix(m_eq, n), C = ws.C.matrix(m_in, n);
-    VectorView b = ws.b.vector(m_eq), d = ws.d.vector(m_in);
-    stack(levels[k], A, b, C, d);
-    LevelData L{ws.AZ.matrix(m_eq, r),
-                ws.residual0.vector(m_eq),
-                C,
-                d,
-                StackedView(C_acc_data, m_acc, n, Eigen::OuterStride<>(acc_stride)),
-                VectorView(d_acc_data, m_acc),
-                MatrixView(Z_data, n, r),
-                ws.z.vector(r),
-                ws.w.vector(m_in)};
-    rep.null_space_dim = r;
-    L.z.setZero();
-    L.w.setZero();
+bool HierarchicalQp::solve_level(std::size_t k, const Level& level, int n, Progress& p, Eigen::VectorXd& x) {
+  Workspace& ws = *ws_;
+  LevelReport& rep = reports_[k];
+  Index m_eq, m_in;
+  count_rows(level, m_eq, m_in);
+  MatrixView A = ws.A.matrix(m_eq, n), C = ws.C.matrix(m_in, n);
+  VectorView b = ws.b.vector(m_eq), d = ws.d.vector(m_in);
+  stack(level, A, b, C, d);
+  LevelData L{A,
+              b,
+              ws.AZ.matrix(m_eq, p.r),
+              ws.residual0.vector(m_eq),
+              C,
+              d,
+              StackedView(p.C_acc_data, p.m_acc, n, Eigen::OuterStride<>(p.acc_stride)),
+              VectorView(p.d_acc_data, p.m_acc),
+              MatrixView(p.Z_data, n, p.r),
+              ws.z.vector(p.r),
+              ws.w.vector(m_in)};
+  rep.null_space_dim = p.r;
+  L.z.setZero();
+  L.w.setZero();
+  if (p.r > 0 && (m_eq > 0 || m_in > 0) && !step_in_null_space(k, L, x, rep)) return false;
+  if (m_in) add_to_higher_inequalities(L, x, p);
+  if (m_eq > 0 && p.r > 0) shrink_null_space(L, p);
+  return true;
+}
 
-    if (r > 0 && (m_eq > 0 || m_in > 0)) {
-      L.AZ.noalias() = A * L.Z;
-      L.residual0.noalias() = A * x;
-      L.residual0 -= b;
-      // The unconstrained least-squares step (exact, minimum norm; zero for a level of
-      // inequalities only). When it satisfies this level's and every higher inequality it is
-      // the optimum of the QP below (convex, with w = 0), and no QP is needed: the common case
-      // while no limit is active.
-      if (m_eq > 0) {
-        Cod& cod = ws.cods.get(m_eq, r);
-        cod.compute(L.AZ);
-        cod_solve(cod, L.residual0, L.z, ws.cod_c, ws.cod_temp, ws.cod_copy);
-        L.z = -L.z;
-      }
-      VectorView Zz = ws.product_n.vector(n), x_ls = ws.x_ls.vector(n);
-      Zz.noalias() = L.Z * L.z;
-      x_ls = x + Zz;
-      bool feasible = true;
-      if (m_in > 0) {
-        VectorView Cx = ws.product_in.vector(m_in);
-        Cx.noalias() = C * x_ls;
-        feasible = ((Cx - d).array() <= 0).all();
-      }
-      if (feasible && m_acc > 0) {
-        VectorView Cx = ws.product_acc.vector(m_acc);
-        Cx.noalias() = L.C_acc * x_ls;
-        feasible = ((Cx - L.d_acc).array() <= 0).all();
-      }
-      if (feasible) {
-        rep.status = -1;
-      } else if (!(m_in > 0 && solve_level_qp(k, false, L, x, rep)) && !solve_level_qp(k, true, L, x, rep)) {
-        // This level's own inequalities are tried as hard constraints first (a QP of r
-        // variables instead of r + m_in); only if they cannot all hold do they take slack.
-        return false;
-      }
-      Zz.noalias() = L.Z * L.z;
-      x += Zz;
-    }
-    if (m_in) {
-      // The slack this level needs at its optimum (>= 0), computed at the solution itself.
-      VectorView Cx = ws.product_in.vector(m_in);
-      Cx.noalias() = C * x;
-      L.w = (Cx - d).cwiseMax(0.0);
-      StackedView C_acc(C_acc_data, m_acc + m_in, n, Eigen::OuterStride<>(acc_stride));
-      VectorView d_acc(d_acc_data, m_acc + m_in);
-      C_acc.bottomRows(m_in) = C;
-      // A margin of solver tolerance, so that the lower levels start from a strictly feasible z = 0.
-      d_acc.tail(m_in) = (d + L.w).array() + options_.feasibility_margin * (1.0 + d.array().abs());
-      m_acc += m_in;
-    }
-    if (m_eq > 0 && r > 0) {
-      // Z <- Z N, N an orthonormal basis of the null space of A Z (computed above, unchanged).
-      Qr& qr = ws.qrs.get(r, m_eq);
-      qr.compute(L.AZ.transpose());
-      qr.setThreshold(options_.rank_tolerance);
-      const int rank = int(qr.rank());
-      MatrixView Q = ws.Q.matrix(r, r);
-      VectorView householder = ws.householder.vector(r);
-      qr.householderQ().evalTo(Q, householder);
-      MatrixView N = ws.N.matrix(r, r - rank);
-      N = Q.rightCols(r - rank);
-      MatrixView(Z_next_data, n, r - rank).noalias() = L.Z * N;
-      std::swap(Z_data, Z_next_data);
-      r -= rank;
-    }
+// x += Z z, z the optimum of this level. The unconstrained least-squares step (exact, minimum
+// norm; zero for a level of inequalities only) is that optimum when it satisfies this level's
+// and every higher inequality (the QP is convex, with w = 0), and no QP is needed: the common
+// case while no limit is active. Otherwise this level's own inequalities are tried as hard
+// constraints first (a QP of r variables instead of r + m_in); only if they cannot all hold do
+// they take slack. Returns false when the QP failed.
+bool HierarchicalQp::step_in_null_space(std::size_t k, LevelData& L, Eigen::VectorXd& x, LevelReport& rep) {
+  Workspace& ws = *ws_;
+  const Index n = L.Z.rows(), m_in = L.C.rows();
+  L.AZ.noalias() = L.A * L.Z;
+  L.residual0.noalias() = L.A * x;
+  L.residual0 -= L.b;
+  if (L.A.rows() > 0) least_squares_step(L);
+  VectorView Zz = ws.product_n.vector(n), x_ls = ws.x_ls.vector(n);
+  Zz.noalias() = L.Z * L.z;
+  x_ls = x + Zz;
+  if (satisfies_inequalities(L, x_ls)) {
+    rep.status = -1;
+  } else if (!(m_in > 0 && solve_level_qp(k, false, L, x, rep)) && !solve_level_qp(k, true, L, x, rep)) {
+    return false;
   }
-  // Residuals of every level at the final solution, task by task (the stacked rows' norm is the
-  // root of the tasks' weighted squared norms), without stacking every level a second time.
+  Zz.noalias() = L.Z * L.z;
+  x += Zz;
+  return true;
+}
+
+// z = -(AZ)^+ residual0.
+void HierarchicalQp::least_squares_step(LevelData& L) {
+  Workspace& ws = *ws_;
+  Cod& cod = ws.cods.get(L.AZ.rows(), L.AZ.cols());
+  cod.compute(L.AZ);
+  cod_solve(cod, L.residual0, L.z, ws.cod_c, ws.cod_temp, ws.cod_copy);
+  L.z = -L.z;
+}
+
+bool HierarchicalQp::satisfies_inequalities(const LevelData& L, const VectorView& x_ls) {
+  Workspace& ws = *ws_;
+  const Index m_in = L.C.rows(), m_acc = L.C_acc.rows();
+  bool feasible = true;
+  if (m_in > 0) {
+    VectorView Cx = ws.product_in.vector(m_in);
+    Cx.noalias() = L.C * x_ls;
+    feasible = ((Cx - L.d).array() <= 0).all();
+  }
+  if (feasible && m_acc > 0) {
+    VectorView Cx = ws.product_acc.vector(m_acc);
+    Cx.noalias() = L.C_acc * x_ls;
+    feasible = ((Cx - L.d_acc).array() <= 0).all();
+  }
+  return feasible;
+}
+
+// Appends this level's inequalities, relaxed by the slack w (>= 0) they need at the solution x
+// itself, to those every lower level must keep.
+void HierarchicalQp::add_to_higher_inequalities(LevelData& L, const Eigen::VectorXd& x, Progress& p) {
+  Workspace& ws = *ws_;
+  const Index m_in = L.C.rows(), n = L.C.cols();
+  VectorView Cx = ws.product_in.vector(m_in);
+  Cx.noalias() = L.C * x;
+  L.w = (Cx - L.d).cwiseMax(0.0);
+  StackedView C_acc(p.C_acc_data, p.m_acc + m_in, n, Eigen::OuterStride<>(p.acc_stride));
+  VectorView d_acc(p.d_acc_data, p.m_acc + m_in);
+  C_acc.bottomRows(m_in) = L.C;
+  // A margin of solver tolerance, so that the lower levels start from a strictly feasible z = 0.
+  d_acc.tail(m_in) = (L.d + L.w).array() + options_.feasibility_margin * (1.0 + L.d.array().abs());
+  p.m_acc += m_in;
+}
+
+// Z <- Z N, N an orthonormal basis of the null space of A Z (computed by step_in_null_space,
+// unchanged since).
+void HierarchicalQp::shrink_null_space(const LevelData& L, Progress& p) {
+  Workspace& ws = *ws_;
+  const int r = p.r;
+  const Index n = L.Z.rows();
+  Qr& qr = ws.qrs.get(r, L.AZ.rows());
+  qr.compute(L.AZ.transpose());
+  qr.setThreshold(options_.rank_tolerance);
+  const int rank = int(qr.rank());
+  MatrixView Q = ws.Q.matrix(r, r);
+  VectorView householder = ws.householder.vector(r);
+  qr.householderQ().evalTo(Q, householder);
+  MatrixView N = ws.N.matrix(r, r - rank);
+  N = Q.rightCols(r - rank);
+  MatrixView(p.Z_next_data, n, r - rank).noalias() = L.Z * N;
+  std::swap(p.Z_data, p.Z_next_data);
+  p.r -= rank;
+}
+
+// Residuals of every level at the final solution, task by task (the stacked rows' norm is the
+// root of the tasks' weighted squared norms), without stacking every level a second time.
+void HierarchicalQp::report_residuals(const std::vector<Level>& levels, const Eigen::VectorXd& x) {
+  Workspace& ws = *ws_;
   for (std::size_t k = 0; k < levels.size(); ++k) {
     LevelReport& rep = reports_[k];
     double squared = 0.0, violation = 0.0;
@@ -447,7 +554,6 @@ bool HierarchicalQp::solve(const std::vector<Level>& levels, int n, Eigen::Vecto
     rep.inequality_violation = violation;
     rep.active_inequalities = active;
   }
-  return true;
 }
 
 }  // namespace qm::wbc

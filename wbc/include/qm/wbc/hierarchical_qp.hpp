@@ -78,8 +78,25 @@ class HierarchicalQp {
   struct LevelQp;
   struct Workspace;  // every matrix of a solve, kept between calls so that a tick does not allocate
   struct LevelData;  // views of one level's data in the workspace
+  struct Progress;   // the null space and the inequalities of the levels solved so far
+  struct QpArrays;   // views of one level's QP in the workspace
+
+  // solve(), level by level.
+  static void check_columns(const std::vector<Level>& levels, int n);
+  Progress start(const std::vector<Level>& levels, int n, Eigen::VectorXd& x);
+  bool solve_level(std::size_t k, const Level& level, int n, Progress& p, Eigen::VectorXd& x);
+  bool step_in_null_space(std::size_t k, LevelData& level, Eigen::VectorXd& x, LevelReport& rep);
+  void least_squares_step(LevelData& level);
+  bool satisfies_inequalities(const LevelData& level, const Eigen::Map<Eigen::VectorXd, Eigen::AlignedMax>& x);
+  void add_to_higher_inequalities(LevelData& level, const Eigen::VectorXd& x, Progress& p);
+  void shrink_null_space(const LevelData& level, Progress& p);
+  void report_residuals(const std::vector<Level>& levels, const Eigen::VectorXd& x);
+  // The QP of a level whose least-squares step violates an inequality.
   bool solve_level_qp(std::size_t k, bool with_slack, LevelData& level, const Eigen::VectorXd& x,
                       LevelReport& rep);
+  QpArrays qp_arrays(int nv, int nc);
+  void fill_objective(const LevelData& level, int m_w, QpArrays& qp);
+  void fill_constraints(const LevelData& level, const Eigen::VectorXd& x, bool with_slack, QpArrays& qp);
   HqpOptions options_;
   std::vector<std::unique_ptr<LevelQp>> qps_, hard_qps_;
   std::vector<LevelReport> reports_;
