@@ -102,148 +102,188 @@ WholeBodyController::WholeBodyController(const WbcConfig& config) : config_(conf
   levels_ = &level_sets_[int(config_.mode)][kNumFeet];
 }
 
-WbcOutput WholeBodyController::compute(const model::RobotModel& m, const WbcInputs& in) {
-  const auto t0 = std::chrono::steady_clock::now();
+// What a tick needs of the stance feet: which they are (st[0 .. nc)), their Jacobians and
+// J_dot v stacked (at most 12 rows: on the stack, laid out as a 3 nc x 24 matrix), and the
+// generalized force of the measured wrist wrench, J_e^T F_e.
+struct WholeBodyController::Contacts {
   std::array<int, kNumFeet> st{};
   int nc = 0;
-  for (int f = 0; f < kNumFeet; ++f)
-    if (in.stance[f]) st[nc++] = f;
-  const int nf = 3 * nc;
-  const int n = kNv + nf;
+  int nf = 0;  // 3 nc force variables
+  int n = 0;   // kNv + nf variables
+  Eigen::Matrix<double, Eigen::Dynamic, kNv, 0, 3 * kNumFeet, kNv> Jst;
+  Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 3 * kNumFeet, 1> Jdv_st;
+  model::VectorNv JeFe;
+};
 
+WbcOutput WholeBodyController::compute(const model::RobotModel& m, const WbcInputs& in) {
+  const auto t0 = std::chrono::steady_clock::now();
+  Contacts c;
+  find_contacts(m, in, c);
+  std::vector<Level>& levels = level_sets_[int(config_.mode)][c.nc];
+  levels_ = &levels;
+  fill_dynamics(m, c, levels);           // level 1a
+  fill_limits(m, c, levels);             // level 1b
+  fill_tracking(m, in, levels);          // level 2
+  fill_swing_feet(m, in, levels);        // level 2
+  WbcOutput out;
+  fill_force_tracking(m, in, c, levels, out);  // levels 3a, 3b
+  fill_regularization(levels);           // level 4
+  Eigen::VectorXd& xi = xi_[c.nc];
+  out.ok = hqp_.solve(levels, c.n, xi);
+  if (out.ok) read_solution(m, c, xi, out);
+  out.solve_time_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+  return out;
+}
+
+void WholeBodyController::find_contacts(const model::RobotModel& m, const WbcInputs& in, Contacts& c) {
+  for (int f = 0; f < kNumFeet; ++f)
+    if (in.stance[f]) c.st[c.nc++] = f;
+  c.nf = 3 * c.nc;
+  c.n = kNv + c.nf;
+  c.Jst.resize(c.nf, kNv);
+  c.Jdv_st.resize(c.nf);
+  for (int i = 0; i < c.nc; ++i) {
+    c.Jst.middleRows<3>(3 * i) = m.foot_jacobian(c.st[i]);
+    c.Jdv_st.segment<3>(3 * i) = m.foot_jdot_v(c.st[i]);
+  }
+  c.JeFe = m.ee_jacobian().transpose() * in.ee_wrench_world;
+}
+
+// Level 1a: the floating base's equations of motion (with the wrist wrench), the stance feet
+// not accelerating. Table I's priority 1 is two levels: the equalities exactly (closed form),
+// then the limits in their null space, so that a limit that cannot be met costs slack, never
+// physics.
+void WholeBodyController::fill_dynamics(const model::RobotModel& m, const Contacts& c, std::vector<Level>& levels) {
   const model::MatrixNv& M = m.mass_matrix();
   const model::VectorNv& nle = m.bias();
-  const model::VectorNv& v = m.velocity();
-  // At most 12 rows: on the stack, laid out as a 3 nc x 24 matrix.
-  Eigen::Matrix<double, Eigen::Dynamic, kNv, 0, 3 * kNumFeet, kNv> Jst(nf, kNv);
-  Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 3 * kNumFeet, 1> Jdv_st(nf);
-  for (int i = 0; i < nc; ++i) {
-    Jst.middleRows<3>(3 * i) = m.foot_jacobian(st[i]);
-    Jdv_st.segment<3>(3 * i) = m.foot_jdot_v(st[i]);
+  Task& eom = levels[kDynamics].tasks[0];
+  eom.A.setZero();
+  eom.A.leftCols(kNv) = M.topRows<6>();
+  eom.A.rightCols(c.nf) = -c.Jst.leftCols<6>().transpose();
+  eom.b = -nle.head<6>() + c.JeFe.head<6>();
+  Task& contact = levels[kDynamics].tasks[1];
+  contact.A.setZero();
+  contact.A.leftCols(kNv) = c.Jst;
+  contact.b = -c.Jdv_st;
+}
+
+// Level 1b: joint torque limits (eq. 15) and friction pyramids with normal force >= 0.
+void WholeBodyController::fill_limits(const model::RobotModel& m, const Contacts& c, std::vector<Level>& levels) {
+  const model::MatrixNv& M = m.mass_matrix();
+  const model::VectorNv& nle = m.bias();
+  // C = [Tj; -Tj], d = [lim - offset; lim + offset]
+  Task& limits = levels[kLimits].tasks[0];
+  auto Tj = limits.C.topRows(kNumJoints);
+  Tj.leftCols(kNv) = M.bottomRows<kNumJoints>();
+  Tj.rightCols(c.nf) = -c.Jst.rightCols<kNumJoints>().transpose();
+  limits.C.bottomRows(kNumJoints) = -Tj;
+  const Eigen::Matrix<double, kNumJoints, 1> offset = nle.tail<kNumJoints>() - c.JeFe.tail<kNumJoints>();
+  const Eigen::Map<const Eigen::Matrix<double, kNumJoints, 1>> lim(config_.torque_limit.data());
+  limits.d.head(kNumJoints) = lim - offset;
+  limits.d.tail(kNumJoints) = lim + offset;
+
+  Task& friction = levels[kLimits].tasks[1];
+  friction.C.setZero();
+  friction.d.setZero();
+  const double mu = config_.mu;
+  for (int i = 0; i < c.nc; ++i) {
+    Eigen::Matrix<double, 5, 3> F;
+    F << 0, 0, -1, 1, 0, -mu, -1, 0, -mu, 0, 1, -mu, 0, -1, -mu;
+    friction.C.block<5, 3>(5 * i, kNv + 3 * i) = F;
   }
-  const model::VectorNv JeFe = m.ee_jacobian().transpose() * in.ee_wrench_world;
+}
 
-  std::vector<Level>& levels = level_sets_[int(config_.mode)][nc];
-  levels_ = &levels;
-  // ---- level 1: physical consistency, contact, torque limits, friction ----
-  {
-    Task& eom = levels[kDynamics].tasks[0];
-    eom.A.setZero();
-    eom.A.leftCols(kNv) = M.topRows<6>();
-    eom.A.rightCols(nf) = -Jst.leftCols<6>().transpose();
-    eom.b = -nle.head<6>() + JeFe.head<6>();
-    Task& contact = levels[kDynamics].tasks[1];
-    contact.A.setZero();
-    contact.A.leftCols(kNv) = Jst;
-    contact.b = -Jdv_st;
-
-    // C = [Tj; -Tj], d = [lim - offset; lim + offset]
-    Task& limits = levels[kLimits].tasks[0];
-    auto Tj = limits.C.topRows(kNumJoints);
-    Tj.leftCols(kNv) = M.bottomRows<kNumJoints>();
-    Tj.rightCols(nf) = -Jst.rightCols<kNumJoints>().transpose();
-    limits.C.bottomRows(kNumJoints) = -Tj;
-    const Eigen::Matrix<double, kNumJoints, 1> offset = nle.tail<kNumJoints>() - JeFe.tail<kNumJoints>();
-    const Eigen::Map<const Eigen::Matrix<double, kNumJoints, 1>> lim(config_.torque_limit.data());
-    limits.d.head(kNumJoints) = lim - offset;
-    limits.d.tail(kNumJoints) = lim + offset;
-
-    Task& friction = levels[kLimits].tasks[1];
-    friction.C.setZero();
-    friction.d.setZero();
-    const double mu = config_.mu;
-    for (int i = 0; i < nc; ++i) {
-      Eigen::Matrix<double, 5, 3> F;
-      F << 0, 0, -1, 1, 0, -mu, -1, 0, -mu, 0, 1, -mu, 0, -1, -mu;
-      friction.C.block<5, 3>(5 * i, kNv + 3 * i) = F;
-    }
-    // Table I's priority 1 as two levels: the equalities exactly (closed form), then the limits
-    // in their null space, so that a limit that cannot be met costs slack, never physics.
-  }
-
-  // ---- level 2: compliant tracking with the position (or cI's trunk PD); swing feet ----
+// Level 2: compliant tracking with the position: ours, the 12 admittance coordinates follow the
+// proxy (eq. 11); cI, the trunk follows its reference by PD with the same gains.
+void WholeBodyController::fill_tracking(const model::RobotModel& m, const WbcInputs& in, std::vector<Level>& levels) {
   const model::MatrixAdmNv& T = m.admittance_jacobian();
   const model::VectorAdm& y = m.admittance_position();
   const model::VectorAdm& ydot = m.admittance_velocity();
   const model::VectorAdm& Tdv = m.admittance_bias();
-  {
-    const int rows = config_.mode == Mode::kOurs ? kNumCoordinates : 6;
-    Task& track = levels[kTracking].tasks[0];
-    track.A.setZero();
-    track.A.leftCols(kNv) = T.topRows(rows);
-    for (int i = 0; i < rows; ++i) {
-      const admittance::Gains& g = config_.tracking[i];
-      const bool angle = i >= 3 && i < 6;
-      double a;
-      if (config_.mode == Mode::kOurs) {
-        const double e = angle ? wrap_angle(in.p[i] - y[i]) : in.p[i] - y[i];
-        a = in.u_dot[i] + g.Ds / g.Ms * (in.u[i] - ydot[i]) + g.Ks / g.Ms * e;
-      } else {
-        const double e = angle ? wrap_angle(in.q0[i] - y[i]) : in.q0[i] - y[i];
-        a = g.Ks / g.Ms * e - g.Ds / g.Ms * ydot[i];
-      }
-      track.b[i] = a - Tdv[i];
+  const int rows = config_.mode == Mode::kOurs ? kNumCoordinates : 6;
+  Task& track = levels[kTracking].tasks[0];
+  track.A.setZero();
+  track.A.leftCols(kNv) = T.topRows(rows);
+  for (int i = 0; i < rows; ++i) {
+    const admittance::Gains& g = config_.tracking[i];
+    const bool angle = i >= 3 && i < 6;
+    double a;
+    if (config_.mode == Mode::kOurs) {
+      const double e = angle ? wrap_angle(in.p[i] - y[i]) : in.p[i] - y[i];
+      a = in.u_dot[i] + g.Ds / g.Ms * (in.u[i] - ydot[i]) + g.Ks / g.Ms * e;
+    } else {
+      const double e = angle ? wrap_angle(in.q0[i] - y[i]) : in.q0[i] - y[i];
+      a = g.Ks / g.Ms * e - g.Ds / g.Ms * ydot[i];
     }
-    int swing_task = 1;
-    for (int f = 0; f < kNumFeet; ++f) {
-      if (in.stance[f]) continue;
-      Task& swing = levels[kTracking].tasks[swing_task++];
-      swing.A.setZero();
-      swing.A.leftCols(kNv) = m.foot_jacobian(f);
-      const Eigen::Vector3d vf = m.foot_jacobian(f) * v;
-      swing.b = in.swing_acceleration[f] + config_.swing_kd * (in.swing_velocity[f] - vf) +
-                config_.swing_kp * (in.swing_position[f] - m.foot_position(f)) - m.foot_jdot_v(f);
-    }
+    track.b[i] = a - Tdv[i];
   }
+}
 
-  // ---- level 3: compliant tracking with the force ----
-  WbcOutput out;
+// Level 2, both modes: each swing foot follows its trajectory with kP, kD (eq. 16).
+void WholeBodyController::fill_swing_feet(const model::RobotModel& m, const WbcInputs& in, std::vector<Level>& levels) {
+  const model::VectorNv& v = m.velocity();
+  int swing_task = 1;
+  for (int f = 0; f < kNumFeet; ++f) {
+    if (in.stance[f]) continue;
+    Task& swing = levels[kTracking].tasks[swing_task++];
+    swing.A.setZero();
+    swing.A.leftCols(kNv) = m.foot_jacobian(f);
+    const Eigen::Vector3d vf = m.foot_jacobian(f) * v;
+    swing.b = in.swing_acceleration[f] + config_.swing_kd * (in.swing_velocity[f] - vf) +
+              config_.swing_kp * (in.swing_position[f] - m.foot_position(f)) - m.foot_jdot_v(f);
+  }
+}
+
+// Levels 3a, 3b: compliant tracking with the force tau_o, ours the bounded PROXY tau, cI the
+// unbounded impedance command tau_d (kept in out). Priority 3 is 3a (the arm's joint-space
+// dynamics) then 3b (the trunk wrench): where the arm's accelerations are still free (cI: no arm
+// task at level 2) an equal-weight stack realized the trunk wrench through the arm's inertial
+// coupling M_ba, swinging the arm against its torque limits (measured); in mode ours level 2
+// fixes the arm, so this changes nothing there.
+void WholeBodyController::fill_force_tracking(const model::RobotModel& m, const WbcInputs& in, const Contacts& c,
+                                              std::vector<Level>& levels, WbcOutput& out) {
   admittance::Vector12 tau_o = in.tau;
   if (config_.mode == Mode::kCi) {
     out.tau_d = admittance::commanded_force(m, in.ee_target, config_.ee_stiffness, config_.ee_damping);
     tau_o = out.tau_d;
   }
-  {
-    // Priority 3 as 3a (the arm's joint-space dynamics) then 3b (the trunk wrench): where the
-    // arm's accelerations are still free (cI: no arm task at level 2) an equal-weight stack
-    // realized the trunk wrench through the arm's inertial coupling M_ba, swinging the arm
-    // against its torque limits (measured); in mode ours level 2 fixes the arm, so this changes
-    // nothing there.
-    Task& base = levels[kTrunkWrench].tasks[0];
-    base.A.setZero();
-    base.A.rightCols(nf) = Jst.leftCols<6>().transpose();
-    const Eigen::Vector3d rpy = y.segment<3>(3);
-    const Eigen::Matrix3d E = model::RobotModel::body_rate_from_rpy_rate(rpy);
-    const Eigen::Vector3d tau_rpy(tau_o[3], tau_o[4], tau_o[5]);
-    base.b << tau_o[0], tau_o[1], tau_o[2], E.transpose().partialPivLu().solve(tau_rpy);
-    Task& arm = levels[kArm].tasks[0];
-    arm.A.setZero();
-    arm.A.leftCols(kNv) = M.bottomRows<6>();
-    for (int i = 0; i < 6; ++i) arm.b[i] = -nle[kNv - 6 + i] + JeFe[kNv - 6 + i] + tau_o[kFirstArmCoordinate + i];
-  }
-  // ---- level 4: regularization ----
-  {
-    Task& reg = levels[kRegularization].tasks[0];
-    reg.A.setIdentity();
-    reg.weight = config_.regularization_weight;
-  }
+  Task& base = levels[kTrunkWrench].tasks[0];
+  base.A.setZero();
+  base.A.rightCols(c.nf) = c.Jst.leftCols<6>().transpose();
+  const Eigen::Vector3d rpy = m.admittance_position().segment<3>(3);
+  const Eigen::Matrix3d E = model::RobotModel::body_rate_from_rpy_rate(rpy);
+  const Eigen::Vector3d tau_rpy(tau_o[3], tau_o[4], tau_o[5]);
+  base.b << tau_o[0], tau_o[1], tau_o[2], E.transpose().partialPivLu().solve(tau_rpy);
+  const model::MatrixNv& M = m.mass_matrix();
+  const model::VectorNv& nle = m.bias();
+  Task& arm = levels[kArm].tasks[0];
+  arm.A.setZero();
+  arm.A.leftCols(kNv) = M.bottomRows<6>();
+  for (int i = 0; i < 6; ++i) arm.b[i] = -nle[kNv - 6 + i] + c.JeFe[kNv - 6 + i] + tau_o[kFirstArmCoordinate + i];
+}
 
-  Eigen::VectorXd& xi = xi_[nc];
-  out.ok = hqp_.solve(levels, n, xi);
-  if (out.ok) {
-    out.vdot = xi.head<kNv>();
-    const Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 3 * kNumFeet, 1> F = xi.tail(nf);
-    const Eigen::Matrix<double, kNumJoints, 1> tau = M.bottomRows<kNumJoints>() * out.vdot +
-                                                     nle.tail<kNumJoints>() -
-                                                     Jst.rightCols<kNumJoints>().transpose() * F -
-                                                     JeFe.tail<kNumJoints>();
-    for (int i = 0; i < kNumJoints; ++i) out.tau[i] = tau[i];
-    for (int i = 0; i < nc; ++i) out.foot_force[st[i]] = F.segment<3>(3 * i);
-    out.stance_wrench = Jst.leftCols<6>().transpose() * F;
-    out.ok = tau.allFinite();
-  }
-  out.solve_time_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
-  return out;
+// Level 4: small accelerations and forces (uniqueness).
+void WholeBodyController::fill_regularization(std::vector<Level>& levels) {
+  Task& reg = levels[kRegularization].tasks[0];
+  reg.A.setIdentity();
+  reg.weight = config_.regularization_weight;
+}
+
+// vdot, the stance forces and the torques of eq. 17 from the solution xi; not ok if a torque is
+// not finite.
+void WholeBodyController::read_solution(const model::RobotModel& m, const Contacts& c, const Eigen::VectorXd& xi,
+                                        WbcOutput& out) {
+  const model::MatrixNv& M = m.mass_matrix();
+  const model::VectorNv& nle = m.bias();
+  out.vdot = xi.head<kNv>();
+  const Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 3 * kNumFeet, 1> F = xi.tail(c.nf);
+  const Eigen::Matrix<double, kNumJoints, 1> tau = M.bottomRows<kNumJoints>() * out.vdot + nle.tail<kNumJoints>() -
+                                                   c.Jst.rightCols<kNumJoints>().transpose() * F -
+                                                   c.JeFe.tail<kNumJoints>();
+  for (int i = 0; i < kNumJoints; ++i) out.tau[i] = tau[i];
+  for (int i = 0; i < c.nc; ++i) out.foot_force[c.st[i]] = F.segment<3>(3 * i);
+  out.stance_wrench = c.Jst.leftCols<6>().transpose() * F;
+  out.ok = tau.allFinite();
 }
 
 }  // namespace qm::wbc

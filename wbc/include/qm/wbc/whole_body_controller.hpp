@@ -96,6 +96,19 @@ class WholeBodyController {
   void set_mode(Mode m) { config_.mode = m; }
 
  private:
+  struct Contacts;  // the stance feet of a tick and what the levels need of them
+  // compute(), level by level (the header's comment lists them).
+  static void find_contacts(const model::RobotModel& m, const WbcInputs& in, Contacts& c);
+  void fill_dynamics(const model::RobotModel& m, const Contacts& c, std::vector<Level>& levels);
+  void fill_limits(const model::RobotModel& m, const Contacts& c, std::vector<Level>& levels);
+  void fill_tracking(const model::RobotModel& m, const WbcInputs& in, std::vector<Level>& levels);
+  void fill_swing_feet(const model::RobotModel& m, const WbcInputs& in, std::vector<Level>& levels);
+  void fill_force_tracking(const model::RobotModel& m, const WbcInputs& in, const Contacts& c,
+                           std::vector<Level>& levels, WbcOutput& out);
+  void fill_regularization(std::vector<Level>& levels);
+  static void read_solution(const model::RobotModel& m, const Contacts& c, const Eigen::VectorXd& xi,
+                            WbcOutput& out);
+
   WbcConfig config_;
   HierarchicalQp hqp_;
   // The levels with their tasks sized, for each mode and number of stance feet: made once and
