@@ -116,7 +116,25 @@ void BaseEstimator::contacts_from_force(const std::array<double, kNumJoints>& ta
 
 StepReport BaseEstimator::step(const EstimatorInput& in) {
   StepReport rep;
-  // 1. IMU.
+  accept_imu(in, rep);              // 1. IMU
+  const bool joints_ok = joints_finite(in);
+  rep.joints_rejected = !joints_ok;
+  est_.utime = in.utime;
+  if (!have_imu_) return rep;
+  if (joints_ok) update_legs(in);
+  const std::array<bool, kNumFeet> stance = stance_feet(in.utime, rep);  // 2. stance
+  if (!initialized_) {
+    if (!joints_ok) return rep;
+    initialize(in.utime);
+  } else {
+    filter(in.utime, joints_ok, stance, rep);  // 3. predict, correct
+  }
+  write_estimate(stance);
+  return rep;
+}
+
+// A sample that fails check_imu is not used: the last accepted one is held (zero-order hold).
+void BaseEstimator::accept_imu(const EstimatorInput& in, StepReport& rep) {
   Eigen::Quaterniond q;
   if (const char* why = check_imu(in, q)) {
     rep.imu_rejected = true;
@@ -127,99 +145,125 @@ StepReport BaseEstimator::step(const EstimatorInput& in) {
     imu_f_ = Eigen::Vector3d(in.imu_linear_acceleration[0], in.imu_linear_acceleration[1], in.imu_linear_acceleration[2]);
     have_imu_ = true;
   }
+}
+
+bool BaseEstimator::joints_finite(const EstimatorInput& in) {
   bool joints_ok = true;
   for (int i = 0; i < kNumJoints; ++i) {
     if (!std::isfinite(in.q[i]) || !std::isfinite(in.qd[i]) || !std::isfinite(in.tau[i])) joints_ok = false;
   }
-  rep.joints_rejected = !joints_ok;
-  est_.utime = in.utime;
-  if (!have_imu_) return rep;
+  return joints_ok;
+}
 
-  const Eigen::Matrix3d R = imu_q_.toRotationMatrix();
-  // Leg kinematics with the trunk at the origin, oriented by the IMU: the foot positions are then
-  // r_i = R fk_i(q), and the foot velocities (trunk linear velocity zero) w x r_i + R J_i qd.
-  if (joints_ok) {
-    kin_state_.base_position.setZero();
-    kin_state_.base_orientation = imu_q_;
-    kin_state_.base_linear_velocity.setZero();
-    kin_state_.base_angular_velocity = imu_w_;
-    for (int i = 0; i < kNumJoints; ++i) {
-      kin_state_.q[i] = in.q[i];
-      kin_state_.qd[i] = in.qd[i];
-    }
-    model_.update_kinematics(kin_state_);
-    contacts_from_force(in.tau);
+// Leg kinematics with the trunk at the origin, oriented by the IMU: the foot positions are then
+// r_i = R fk_i(q), and the foot velocities (trunk linear velocity zero) w x r_i + R J_i qd.
+// Then the foot-force contacts of those kinematics.
+void BaseEstimator::update_legs(const EstimatorInput& in) {
+  kin_state_.base_position.setZero();
+  kin_state_.base_orientation = imu_q_;
+  kin_state_.base_linear_velocity.setZero();
+  kin_state_.base_angular_velocity = imu_w_;
+  for (int i = 0; i < kNumJoints; ++i) {
+    kin_state_.q[i] = in.q[i];
+    kin_state_.qd[i] = in.qd[i];
   }
+  model_.update_kinematics(kin_state_);
+  contacts_from_force(in.tau);
+}
 
-  // 2. Stance.
+// From the gait when one is known, else from the foot forces.
+std::array<bool, kNumFeet> BaseEstimator::stance_feet(int64_t utime, StepReport& rep) const {
   std::array<bool, kNumFeet> stance = force_contact_;
   if (gait_.gait == Gait::kStand) {
     stance = {true, true, true, true};
     rep.stance_source = StanceSource::kGait;
   } else if (gait_.gait == Gait::kTrot && gait_.period > 0) {
-    stance = trot_schedule(gait_, in.utime);
+    stance = trot_schedule(gait_, utime);
     rep.stance_source = StanceSource::kGait;
   }
+  return stance;
+}
 
-  if (!initialized_) {
-    if (!joints_ok) return rep;
-    std::array<Eigen::Vector3d, kNumFeet> r;
-    double z = 0;
-    for (int f = 0; f < kNumFeet; ++f) {
-      r[f] = model_.foot_position(f);
-      z += config_.noise.foot_height - r[f].z();
-    }
-    const Eigen::Vector3d p0(config_.initial_xy.x(), config_.initial_xy.y(), z / kNumFeet);
-    // The initial velocity is the one the feet imply (all feet on the ground at start): the
-    // estimator may start while the robot is still settling, and with the accelerometer trusted
-    // as it is (config/estimator.toml) a wrong initial velocity would be slow to decay.
-    Eigen::Vector3d v0 = Eigen::Vector3d::Zero();
-    for (int f = 0; f < kNumFeet; ++f) v0 -= model_.foot_jacobian(f) * model_.velocity();
-    v0 /= kNumFeet;
-    kf_.initialize(p0, r, config_.initial_position_stddev, config_.initial_velocity_stddev,
-                   config_.initial_foot_stddev, v0);
-    v_kin_prev_ = v0;
-    have_v_kin_prev_ = true;
-    init_utime_ = in.utime;
-    initialized_ = true;
-    last_utime_ = in.utime;
-  } else {
-    double dt = (in.utime - last_utime_) * 1e-6;
-    last_utime_ = in.utime;
-    if (dt > config_.gap_dt) rep.time_gap = true;
-    if (dt > config_.max_dt) dt = config_.max_dt;
-    if (dt < 0) {
-      rep.time_gap = true;
-      dt = 0;
-    }
-    // Trunk velocity implied by the stance feet (their mean), for the gap bridging below.
-    Eigen::Vector3d v_kin = Eigen::Vector3d::Zero();
-    int n_stance = 0;
-    if (joints_ok) {
-      for (int f = 0; f < kNumFeet; ++f) {
-        if (!stance[f]) continue;
-        v_kin -= model_.foot_jacobian(f) * model_.velocity();
-        ++n_stance;
-      }
-    }
-    if (n_stance > 0) v_kin /= n_stance;
-    // 3. Predict with the world acceleration, then correct with each stance foot.
-    Eigen::Vector3d a = R * imu_f_ + Eigen::Vector3d(0, 0, -9.81);
-    if (rep.time_gap && n_stance > 0 && have_v_kin_prev_ && dt > 0) a = (v_kin - v_kin_prev_) / dt;
-    kf_.predict(dt, a, stance);
-    if (rep.time_gap) kf_.inflate_velocity(config_.gap_velocity_stddev * config_.gap_velocity_stddev);
-    const bool settling = (in.utime - init_utime_) * 1e-6 < config_.initial_kinematic_velocity_time;
-    if (joints_ok) {
-      for (int f = 0; f < kNumFeet; ++f) {
-        if (!stance[f]) continue;
-        const Eigen::Vector3d v_foot = model_.foot_jacobian(f) * model_.velocity();
-        kf_.update_foot(f, model_.foot_position(f), -v_foot, settling ? config_.initial_kinematic_velocity_stddev : 0.0);
-      }
-    }
-    have_v_kin_prev_ = n_stance > 0;
-    v_kin_prev_ = v_kin;
+// At the first sample with IMU and joints: x, y from the config, z from the legs with every
+// foot on the ground.
+void BaseEstimator::initialize(int64_t utime) {
+  std::array<Eigen::Vector3d, kNumFeet> r;
+  double z = 0;
+  for (int f = 0; f < kNumFeet; ++f) {
+    r[f] = model_.foot_position(f);
+    z += config_.noise.foot_height - r[f].z();
   }
+  const Eigen::Vector3d p0(config_.initial_xy.x(), config_.initial_xy.y(), z / kNumFeet);
+  // The initial velocity is the one the feet imply (all feet on the ground at start): the
+  // estimator may start while the robot is still settling, and with the accelerometer trusted
+  // as it is (config/estimator.toml) a wrong initial velocity would be slow to decay.
+  Eigen::Vector3d v0 = Eigen::Vector3d::Zero();
+  for (int f = 0; f < kNumFeet; ++f) v0 -= model_.foot_jacobian(f) * model_.velocity();
+  v0 /= kNumFeet;
+  kf_.initialize(p0, r, config_.initial_position_stddev, config_.initial_velocity_stddev,
+                 config_.initial_foot_stddev, v0);
+  v_kin_prev_ = v0;
+  have_v_kin_prev_ = true;
+  init_utime_ = utime;
+  initialized_ = true;
+  last_utime_ = utime;
+}
 
+// Predict with the world acceleration (over a time gap: the change of the legs' kinematic
+// velocity), then correct with each stance foot.
+void BaseEstimator::filter(int64_t utime, bool joints_ok, const std::array<bool, kNumFeet>& stance,
+                           StepReport& rep) {
+  const double dt = step_dt(utime, rep);
+  int n_stance = 0;
+  const Eigen::Vector3d v_kin = stance_velocity(joints_ok, stance, n_stance);
+  const Eigen::Matrix3d R = imu_q_.toRotationMatrix();
+  Eigen::Vector3d a = R * imu_f_ + Eigen::Vector3d(0, 0, -9.81);
+  if (rep.time_gap && n_stance > 0 && have_v_kin_prev_ && dt > 0) a = (v_kin - v_kin_prev_) / dt;
+  kf_.predict(dt, a, stance);
+  if (rep.time_gap) kf_.inflate_velocity(config_.gap_velocity_stddev * config_.gap_velocity_stddev);
+  const bool settling = (utime - init_utime_) * 1e-6 < config_.initial_kinematic_velocity_time;
+  if (joints_ok) {
+    for (int f = 0; f < kNumFeet; ++f) {
+      if (!stance[f]) continue;
+      const Eigen::Vector3d v_foot = model_.foot_jacobian(f) * model_.velocity();
+      kf_.update_foot(f, model_.foot_position(f), -v_foot, settling ? config_.initial_kinematic_velocity_stddev : 0.0);
+    }
+  }
+  have_v_kin_prev_ = n_stance > 0;
+  v_kin_prev_ = v_kin;
+}
+
+// The time since the last step [s], clamped to [0, max_dt]; a gap (or time going back) is
+// reported.
+double BaseEstimator::step_dt(int64_t utime, StepReport& rep) {
+  double dt = (utime - last_utime_) * 1e-6;
+  last_utime_ = utime;
+  if (dt > config_.gap_dt) rep.time_gap = true;
+  if (dt > config_.max_dt) dt = config_.max_dt;
+  if (dt < 0) {
+    rep.time_gap = true;
+    dt = 0;
+  }
+  return dt;
+}
+
+// Trunk velocity implied by the stance feet (their mean), for bridging a time gap; n_stance
+// feet contribute (none without joint data).
+Eigen::Vector3d BaseEstimator::stance_velocity(bool joints_ok, const std::array<bool, kNumFeet>& stance,
+                                               int& n_stance) const {
+  Eigen::Vector3d v_kin = Eigen::Vector3d::Zero();
+  if (joints_ok) {
+    for (int f = 0; f < kNumFeet; ++f) {
+      if (!stance[f]) continue;
+      v_kin -= model_.foot_jacobian(f) * model_.velocity();
+      ++n_stance;
+    }
+  }
+  if (n_stance > 0) v_kin /= n_stance;
+  return v_kin;
+}
+
+void BaseEstimator::write_estimate(const std::array<bool, kNumFeet>& stance) {
   est_.valid = true;
   est_.position = kf_.position();
   est_.linear_velocity = kf_.velocity();
@@ -234,7 +278,6 @@ StepReport BaseEstimator::step(const EstimatorInput& in) {
     est_.position_stddev[k] = std::sqrt(std::max(0.0, P(k, k)));
     est_.velocity_stddev[k] = std::sqrt(std::max(0.0, P(3 + k, 3 + k)));
   }
-  return rep;
 }
 
 }  // namespace qm::estimator

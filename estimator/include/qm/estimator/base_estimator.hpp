@@ -129,8 +129,18 @@ class BaseEstimator {
   const EstimatorConfig& config() const { return config_; }
 
  private:
-  const char* check_imu(const EstimatorInput& in, Eigen::Quaterniond& q) ;
+  // step(), in its order (the header's comment numbers them).
+  void accept_imu(const EstimatorInput& in, StepReport& rep);
+  const char* check_imu(const EstimatorInput& in, Eigen::Quaterniond& q);  // why a sample is refused, or null
+  static bool joints_finite(const EstimatorInput& in);
+  void update_legs(const EstimatorInput& in);
   void contacts_from_force(const std::array<double, kNumJoints>& tau);
+  std::array<bool, kNumFeet> stance_feet(int64_t utime, StepReport& rep) const;
+  void initialize(int64_t utime);
+  void filter(int64_t utime, bool joints_ok, const std::array<bool, kNumFeet>& stance, StepReport& rep);
+  double step_dt(int64_t utime, StepReport& rep);
+  Eigen::Vector3d stance_velocity(bool joints_ok, const std::array<bool, kNumFeet>& stance, int& n_stance) const;
+  void write_estimate(const std::array<bool, kNumFeet>& stance);
 
   EstimatorConfig config_;
   model::RobotModel model_;
