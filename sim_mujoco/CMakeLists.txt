@@ -25,7 +25,7 @@ add_executable(qm_virtual_robot src/virtual_robot_main.cpp)
 target_link_libraries(qm_virtual_robot PRIVATE qm_virtual_robot_node)
 qm_add_gtest(virtual_robot_config_test SOURCES test/virtual_robot_config_test.cpp LIBS qm_virtual_robot_lib)
 
-# qm_render: headless OSMesa pictures of logged poses (tools/experiments/render.py).
+# qm_render: headless OSMesa pictures of logged poses (python/qmtools/experiments/render.py).
 pkg_check_modules(OSMESA IMPORTED_TARGET osmesa)
 if(OSMESA_FOUND)
   add_library(qm_pose_renderer src/pose_renderer.cpp)

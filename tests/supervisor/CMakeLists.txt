@@ -1,4 +1,4 @@
-# Tests of tools/supervisor (qm_supervisor) and tools/log (lcmlog.py, qmlog.py).
+# Tests of tools/supervisor (qm_supervisor) and the log tools (python/qmtools/lcmlog.py, qmlog.py).
 
 # Fixture: a fake qm process with scripted failures, used by test_supervisor.py.
 add_executable(qm_test_heartbeat_process heartbeat_process.cpp)

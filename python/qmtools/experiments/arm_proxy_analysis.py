@@ -2,7 +2,7 @@
 """The analysis behind the arm's proxy gains in config/admittance.toml ([gains.arm]).
 
 With tight tracking and tau_f the measured joint torque, the six arm proxies behave like the
-linear system (ALGORITHM.md, "A note on tuning")
+linear system (docs/algorithm.md, "Tuning the arm proxy")
 
     (Mo + I) p'' + (Do + D_imp) p' + (Ko + K_imp) p = J^T F_ext
 

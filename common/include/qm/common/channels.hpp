@@ -1,5 +1,5 @@
 #pragma once
-// LCM channel names (DESIGN.md, "Processes and channels").
+// LCM channel names (docs/architecture.md, "Processes and channels").
 namespace qm::channel {
 inline constexpr const char* kRobotState = "ROBOT_STATE";
 inline constexpr const char* kJointCommand = "JOINT_CMD";
