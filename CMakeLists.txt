@@ -11,6 +11,18 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
+# Habits (docs/architecture.md, "Build options"): CI builds with QM_WERROR=ON; QM_SANITIZE=address,undefined
+# builds everything with those sanitizers (`./qm sanitize` runs the unit tests under them).
+option(QM_WERROR "treat compiler warnings as errors" OFF)
+if(QM_WERROR)
+  add_compile_options(-Werror)
+endif()
+set(QM_SANITIZE "" CACHE STRING "comma-separated sanitizers for every target, e.g. address,undefined (empty: none)")
+if(QM_SANITIZE)
+  add_compile_options(-fsanitize=${QM_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=${QM_SANITIZE})
+endif()
+
 # Python used by tests and tools: the project-local venv when ./qm configured us, else the system's.
 set(QM_PYTHON "/usr/bin/python3" CACHE FILEPATH "Python interpreter for tests and tools")
 
@@ -34,6 +46,9 @@ set(QM_SOURCE_DIR ${CMAKE_SOURCE_DIR})
 set(QM_PYTHONPATH "${CMAKE_BINARY_DIR}/python:${CMAKE_SOURCE_DIR}/python")
 
 include(cmake/qm_test.cmake)
+
+# The formatting check: the C++ follows .clang-format (a ctest where clang-format is installed).
+find_program(QM_CLANG_FORMAT clang-format)
 
 add_subdirectory(lcmtypes)
 add_subdirectory(common)

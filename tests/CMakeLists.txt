@@ -4,3 +4,9 @@ foreach(dir supervisor integration estimator admittance wbc vcan experiments)
     add_subdirectory(${dir})
   endif()
 endforeach()
+
+# The C++ follows .clang-format; checked where clang-format is installed (./qm setup installs it).
+if(QM_CLANG_FORMAT)
+  add_test(NAME format_check COMMAND ${CMAKE_SOURCE_DIR}/tools/format/format.sh --check)
+  set_tests_properties(format_check PROPERTIES ENVIRONMENT "CLANG_FORMAT=${QM_CLANG_FORMAT}" TIMEOUT 120)
+endif()
