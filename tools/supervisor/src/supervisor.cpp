@@ -173,236 +173,308 @@ std::string default_log_path(const std::string& launch_path) {
   return "logs/" + stem + "-" + ts + ".lcmlog";
 }
 
-int run(const LaunchConfig& cfg, const RunOptions& opts) {
-  // ---- everything that can be checked is checked before anything starts -------------------
-  std::vector<Proc> procs;
-  for (const auto& spec : cfg.processes) {
-    std::string path = resolve_executable(spec.exec, opts.exec_search_dirs);
-    if (path.empty()) {
-      std::string dirs;
-      for (const auto& d : opts.exec_search_dirs)
-        if (!d.empty()) dirs += d + ", ";
-      say("error: " + cfg.path + ": process '" + spec.name + "': executable '" + spec.exec +
-          "' not found (looked in " + dirs + "$PATH)");
-      return kExitConfig;
-    }
-    procs.push_back(Proc{&spec, path, nullptr});
-  }
-  std::string url = opts.lcm_url;
-  if (url.empty() && cfg.lcm_url) url = *cfg.lcm_url;
-  if (url.empty()) {
-    const char* env = std::getenv("LCM_DEFAULT_URL");
-    url = env && *env ? env : kDefaultLcmUrl;
-  }
-  const int hb_timeout_ms = opts.heartbeat_timeout_ms > 0 ? opts.heartbeat_timeout_ms : cfg.heartbeat_timeout_ms;
-  std::string log_path = opts.log_path.empty() ? default_log_path(cfg.path) : opts.log_path;
-  if (opts.log_path.empty()) {
-    // Never overwrite an earlier run's log started within the same second.
-    std::string base = log_path.substr(0, log_path.size() - 7);
-    for (int i = 1; file_exists(log_path); ++i) log_path = base + "-" + std::to_string(i) + ".lcmlog";
-  }
-  {
-    auto slash = log_path.find_last_of('/');
-    if (slash != std::string::npos && !mkdirs(log_path.substr(0, slash))) {
-      say("error: cannot create the log directory for '" + log_path + "': " + std::strerror(errno));
-      return kExitConfig;
-    }
-  }
+namespace {
 
-  SignalGuard signals;
+// One run of a launch file: check, start the logger, start and watch the processes, stop them,
+// summarize. The steps share the state below, so they are methods of one object that lives as
+// long as the run.
+class Supervision {
+ public:
+  Supervision(const LaunchConfig& cfg, const RunOptions& opts) : cfg_(cfg), opts_(opts), heartbeats_(cfg) {}
+  int run();
+
+ private:
+  bool find_executables();
+  void choose_lcm_url();
+  bool choose_log_path();
+  bool start_logger();
+  void start_due();
+  int pump(int max_ms);
+  void watch();
+  void check_exits();
+  void check_heartbeats(Clock::time_point now);
+  void stop_everything();
+  std::string summary() const;
+  int exit_code();
+
+  const LaunchConfig& cfg_;
+  const RunOptions& opts_;
+  // Declared in the order of the former locals of run(), so that they are destroyed in the same
+  // order: the logger first, then the signal handlers restored, then the children.
+  std::vector<Proc> procs_;
+  std::string url_;
+  int hb_timeout_ms_ = 0;
+  std::string log_path_;
+  std::optional<SignalGuard> signals_;
+  mutable HeartbeatTable heartbeats_;
+  std::unique_ptr<LcmLogger> logger_;
+  Clock::time_point t_start_, t_end_;
+  std::optional<std::string> failure_;    // set: the run failed, with this reason
+  std::optional<std::string> clean_end_;  // set: the run ends cleanly, with this reason
+  std::vector<std::pair<std::string, std::string>> env_;
+  std::size_t next_to_start_ = 0;
+  std::vector<pollfd> fds_;
+  std::vector<std::pair<Child*, int>> fd_owner_;
+  std::map<std::string, std::function<void(bool, const std::string&)>> forwarders_;
+  std::vector<Child*> children_;  // the started ones, once stopping
+  LoggerStats logger_stats_;
+};
+
+int Supervision::run() {
+  // Everything that can be checked is checked before anything starts.
+  if (!find_executables()) return kExitConfig;
+  choose_lcm_url();
+  hb_timeout_ms_ = opts_.heartbeat_timeout_ms > 0 ? opts_.heartbeat_timeout_ms : cfg_.heartbeat_timeout_ms;
+  if (!choose_log_path()) return kExitConfig;
+  signals_.emplace();
   {  // forget signals from an earlier run in this process (tests)
     unsigned char b;
     while (::read(g_sig_pipe[0], &b, 1) == 1) {
     }
   }
+  if (!start_logger()) return kExitConfig;  // 1.
+  watch();                                  // 2., 3.
+  stop_everything();                        // 4.
+  write_all(2, summary());                  // 5.
+  return exit_code();
+}
 
-  // ---- 1. logger -------------------------------------------------------------------------------
-  HeartbeatTable heartbeats(cfg);
-  std::unique_ptr<LcmLogger> logger;
+bool Supervision::find_executables() {
+  for (const auto& spec : cfg_.processes) {
+    std::string path = resolve_executable(spec.exec, opts_.exec_search_dirs);
+    if (path.empty()) {
+      std::string dirs;
+      for (const auto& d : opts_.exec_search_dirs)
+        if (!d.empty()) dirs += d + ", ";
+      say("error: " + cfg_.path + ": process '" + spec.name + "': executable '" + spec.exec +
+          "' not found (looked in " + dirs + "$PATH)");
+      return false;
+    }
+    procs_.push_back(Proc{&spec, path, nullptr});
+  }
+  return true;
+}
+
+// The command line's, else the launch file's, else $LCM_DEFAULT_URL, else the default.
+void Supervision::choose_lcm_url() {
+  url_ = opts_.lcm_url;
+  if (url_.empty() && cfg_.lcm_url) url_ = *cfg_.lcm_url;
+  if (url_.empty()) {
+    const char* env = std::getenv("LCM_DEFAULT_URL");
+    url_ = env && *env ? env : kDefaultLcmUrl;
+  }
+}
+
+bool Supervision::choose_log_path() {
+  log_path_ = opts_.log_path.empty() ? default_log_path(cfg_.path) : opts_.log_path;
+  if (opts_.log_path.empty()) {
+    // Never overwrite an earlier run's log started within the same second.
+    std::string base = log_path_.substr(0, log_path_.size() - 7);
+    for (int i = 1; file_exists(log_path_); ++i) log_path_ = base + "-" + std::to_string(i) + ".lcmlog";
+  }
+  auto slash = log_path_.find_last_of('/');
+  if (slash != std::string::npos && !mkdirs(log_path_.substr(0, slash))) {
+    say("error: cannot create the log directory for '" + log_path_ + "': " + std::strerror(errno));
+    return false;
+  }
+  return true;
+}
+
+// 1. The logger, which also feeds the heartbeat table: it runs before any process starts, so
+// that the log holds every message of the run.
+bool Supervision::start_logger() {
   try {
-    logger = std::make_unique<LcmLogger>(url, log_path, opts.recv_buf_bytes,
-                                         [&](const qm::heartbeat_t& hb, int64_t) { heartbeats.update(hb); });
+    logger_ = std::make_unique<LcmLogger>(url_, log_path_, opts_.recv_buf_bytes,
+                                          [this](const qm::heartbeat_t& hb, int64_t) { heartbeats_.update(hb); });
   } catch (const std::exception& e) {
     say(std::string("error: ") + e.what());
-    return kExitConfig;
+    return false;
   }
-  logger->start();
-  const auto t_start = Clock::now();
-  if (!opts.quiet) {
-    say("launch " + cfg.path + (cfg.description.empty() ? "" : " (" + cfg.description + ")"));
-    say("lcm url " + url + ", logging to " + log_path);
+  logger_->start();
+  t_start_ = Clock::now();
+  if (!opts_.quiet) {
+    say("launch " + cfg_.path + (cfg_.description.empty() ? "" : " (" + cfg_.description + ")"));
+    say("lcm url " + url_ + ", logging to " + log_path_);
   }
+  return true;
+}
 
-  // ---- 2. processes, in file order -----------------------------------------------------------
-  auto forward = [&](const std::string& name) {
-    return [&opts, name](bool is_err, const std::string& line) {
-      if (!is_err && opts.quiet) return;
+// 2. Processes, in file order. With ordered_start, a process starts once the one before it sent
+// its first heartbeat (a process subscribes before it heartbeats, so e.g. the HAL listed last
+// cannot step before its consumers listen). Otherwise all start at once.
+void Supervision::start_due() {
+  while (!failure_ && next_to_start_ < procs_.size()) {
+    if (cfg_.ordered_start && next_to_start_ > 0) {
+      const auto& prev = procs_[next_to_start_ - 1];
+      if (prev.spec->heartbeat && !heartbeats_.get(prev.spec->name).seen) return;
+    }
+    auto& p = procs_[next_to_start_++];
+    SpawnOptions so;
+    so.name = p.spec->name;
+    so.path = p.path;
+    so.args = p.spec->args;
+    so.env = env_;
+    try {
+      p.child = Child::spawn(so);
+    } catch (const std::exception& e) {
+      failure_ = "process '" + p.spec->name + "' could not be started: " + e.what();
+      return;
+    }
+    if (!opts_.quiet) {
+      std::string cmd = p.path;
+      for (const auto& a : p.spec->args) cmd += " " + a;
+      say("started '" + p.spec->name + "' (pid " + std::to_string(p.child->pid()) + "): " + cmd);
+    }
+  }
+}
+
+// Waits up to max_ms for output or a signal; forwards output; returns a received signal or 0.
+int Supervision::pump(int max_ms) {
+  fds_.clear();
+  fd_owner_.clear();
+  fds_.push_back({g_sig_pipe[0], POLLIN, 0});
+  fd_owner_.push_back({nullptr, -1});
+  for (auto& p : procs_) {
+    if (!p.child) continue;
+    for (int fd : {p.child->out_fd(), p.child->err_fd()}) {
+      if (fd < 0) continue;
+      fds_.push_back({fd, POLLIN, 0});
+      fd_owner_.push_back({p.child.get(), fd});
+    }
+  }
+  int sig = 0;
+  int r = ::poll(fds_.data(), fds_.size(), max_ms);
+  if (r <= 0) return 0;
+  for (size_t i = 0; i < fds_.size(); ++i) {
+    if (!(fds_[i].revents & (POLLIN | POLLHUP | POLLERR))) continue;
+    if (i == 0) {
+      unsigned char b;
+      while (::read(g_sig_pipe[0], &b, 1) == 1) sig = b;
+    } else {
+      Child* c = fd_owner_[i].first;
+      c->read_output(fd_owner_[i].second, forwarders_[c->name()]);
+    }
+  }
+  return sig;
+}
+
+// 3. Watch until a process fails or finishes, a signal arrives or the duration is over.
+void Supervision::watch() {
+  env_ = {{"LCM_DEFAULT_URL", url_}};
+  for (auto& p : procs_) {
+    const std::string name = p.spec->name;
+    forwarders_[name] = [this, name](bool is_err, const std::string& line) {
+      if (!is_err && opts_.quiet) return;
       write_all(is_err ? 2 : 1, "[" + name + "] " + line + "\n");
     };
-  };
-  std::optional<std::string> failure;   // set: the run failed, with this reason
-  std::optional<std::string> clean_end;  // set: the run ends cleanly, with this reason
-  std::vector<std::pair<std::string, std::string>> env = {{"LCM_DEFAULT_URL", url}};
-  // With ordered_start, a process starts once the one before it sent its first heartbeat (a
-  // process subscribes before it heartbeats, so e.g. the HAL listed last cannot step before its
-  // consumers listen). Otherwise all start at once.
-  std::size_t next_to_start = 0;
-  auto start_due = [&] {
-    while (!failure && next_to_start < procs.size()) {
-      if (cfg.ordered_start && next_to_start > 0) {
-        const auto& prev = procs[next_to_start - 1];
-        if (prev.spec->heartbeat && !heartbeats.get(prev.spec->name).seen) return;
-      }
-      auto& p = procs[next_to_start++];
-      SpawnOptions so;
-      so.name = p.spec->name;
-      so.path = p.path;
-      so.args = p.spec->args;
-      so.env = env;
-      try {
-        p.child = Child::spawn(so);
-      } catch (const std::exception& e) {
-        failure = "process '" + p.spec->name + "' could not be started: " + e.what();
-        return;
-      }
-      if (!opts.quiet) {
-        std::string cmd = p.path;
-        for (const auto& a : p.spec->args) cmd += " " + a;
-        say("started '" + p.spec->name + "' (pid " + std::to_string(p.child->pid()) + "): " + cmd);
-      }
-    }
-  };
-
-  // ---- 3. watch ------------------------------------------------------------------------------
-  std::vector<pollfd> fds;
-  std::vector<std::pair<Child*, int>> fd_owner;
-  std::map<std::string, std::function<void(bool, const std::string&)>> forwarders;
-  for (auto& p : procs) forwarders[p.spec->name] = forward(p.spec->name);
-
-  // Waits up to max_ms for output or a signal; forwards output; returns a received signal or 0.
-  auto pump = [&](int max_ms) -> int {
-    fds.clear();
-    fd_owner.clear();
-    fds.push_back({g_sig_pipe[0], POLLIN, 0});
-    fd_owner.push_back({nullptr, -1});
-    for (auto& p : procs) {
-      if (!p.child) continue;
-      for (int fd : {p.child->out_fd(), p.child->err_fd()}) {
-        if (fd < 0) continue;
-        fds.push_back({fd, POLLIN, 0});
-        fd_owner.push_back({p.child.get(), fd});
-      }
-    }
-    int sig = 0;
-    int r = ::poll(fds.data(), fds.size(), max_ms);
-    if (r <= 0) return 0;
-    for (size_t i = 0; i < fds.size(); ++i) {
-      if (!(fds[i].revents & (POLLIN | POLLHUP | POLLERR))) continue;
-      if (i == 0) {
-        unsigned char b;
-        while (::read(g_sig_pipe[0], &b, 1) == 1) sig = b;
-      } else {
-        Child* c = fd_owner[i].first;
-        c->read_output(fd_owner[i].second, forwarders[c->name()]);
-      }
-    }
-    return sig;
-  };
-
-  const auto duration = std::chrono::duration<double>(opts.duration_s);
+  }
+  const auto duration = std::chrono::duration<double>(opts_.duration_s);
   start_due();
-  while (!failure && !clean_end) {
+  while (!failure_ && !clean_end_) {
     int sig = pump(20);
     if (sig) {
-      clean_end = "received " + signal_name(sig);
+      clean_end_ = "received " + signal_name(sig);
       break;
     }
     auto now = Clock::now();
-    for (auto& p : procs) {
-      if (!p.child) continue;
-      Child& c = *p.child;
-      const ProcessSpec& s = *p.spec;
-      if (c.reaped() || !c.poll_exit()) continue;
-      const ExitStatus& st = c.status();
-      if (st.exited && st.code == 0 && s.on_exit == OnExit::Finish) {
-        clean_end = "process '" + s.name + "' finished (exit code 0)";
-      } else {
-        failure = "process '" + s.name + "' " + st.describe();
-      }
-      break;
-    }
-    if (failure || clean_end) break;
-    for (auto& p : procs) {
-      const ProcessSpec& s = *p.spec;
-      if (!p.child || !s.heartbeat || p.child->reaped()) continue;
-      HeartbeatInfo h = heartbeats.get(s.name);
-      if (h.fault) {
-        failure = "process '" + s.name + "' reported FAULT: " + h.fault_status;
-        break;
-      }
-      if (!h.seen) {
-        if (now - p.child->start_time() > std::chrono::milliseconds(cfg.startup_timeout_ms)) {
-          failure = "process '" + s.name + "' sent no heartbeat within " +
-                    std::to_string(cfg.startup_timeout_ms) + " ms of its start";
-          break;
-        }
-        continue;
-      }
-      if (!p.announced_up) {
-        p.announced_up = true;
-        if (!opts.quiet) say("'" + s.name + "' is up (first heartbeat)");
-      }
-      if (now - h.last > std::chrono::milliseconds(hb_timeout_ms)) {
-        failure = "process '" + s.name + "' missed heartbeat for " + std::to_string(hb_timeout_ms) + " ms";
-        break;
-      }
-    }
-    if (failure) break;
+    check_exits();
+    if (failure_ || clean_end_) break;
+    check_heartbeats(now);
+    if (failure_) break;
     start_due();
-    if (opts.duration_s > 0 && now - t_start >= duration) {
-      clean_end = "duration of " + fmt_seconds(opts.duration_s) + " elapsed";
+    if (opts_.duration_s > 0 && now - t_start_ >= duration) {
+      clean_end_ = "duration of " + fmt_seconds(opts_.duration_s) + " elapsed";
     }
   }
+}
 
-  // ---- 4. stop everything, then the logger ----------------------------------------------------
-  if (!opts.quiet) say(std::string("stopping: ") + (failure ? *failure : *clean_end));
-  std::vector<Child*> children;
-  for (auto& p : procs)
-    if (p.child) children.push_back(p.child.get());
+// The first process found exited ends the run: cleanly if it was meant to finish and did.
+void Supervision::check_exits() {
+  for (auto& p : procs_) {
+    if (!p.child) continue;
+    Child& c = *p.child;
+    const ProcessSpec& s = *p.spec;
+    if (c.reaped() || !c.poll_exit()) continue;
+    const ExitStatus& st = c.status();
+    if (st.exited && st.code == 0 && s.on_exit == OnExit::Finish) {
+      clean_end_ = "process '" + s.name + "' finished (exit code 0)";
+    } else {
+      failure_ = "process '" + s.name + "' " + st.describe();
+    }
+    return;
+  }
+}
+
+// A FAULT heartbeat, no first heartbeat within the startup timeout, or one missed: failure.
+void Supervision::check_heartbeats(Clock::time_point now) {
+  for (auto& p : procs_) {
+    const ProcessSpec& s = *p.spec;
+    if (!p.child || !s.heartbeat || p.child->reaped()) continue;
+    HeartbeatInfo h = heartbeats_.get(s.name);
+    if (h.fault) {
+      failure_ = "process '" + s.name + "' reported FAULT: " + h.fault_status;
+      return;
+    }
+    if (!h.seen) {
+      if (now - p.child->start_time() > std::chrono::milliseconds(cfg_.startup_timeout_ms)) {
+        failure_ = "process '" + s.name + "' sent no heartbeat within " + std::to_string(cfg_.startup_timeout_ms) +
+                   " ms of its start";
+        return;
+      }
+      continue;
+    }
+    if (!p.announced_up) {
+      p.announced_up = true;
+      if (!opts_.quiet) say("'" + s.name + "' is up (first heartbeat)");
+    }
+    if (now - h.last > std::chrono::milliseconds(hb_timeout_ms_)) {
+      failure_ = "process '" + s.name + "' missed heartbeat for " + std::to_string(hb_timeout_ms_) + " ms";
+      return;
+    }
+  }
+}
+
+// 4. Stop everything (forwarding their output meanwhile), then the logger.
+void Supervision::stop_everything() {
+  if (!opts_.quiet) say(std::string("stopping: ") + (failure_ ? *failure_ : *clean_end_));
+  for (auto& p : procs_)
+    if (p.child) children_.push_back(p.child.get());
   bool second_signal = false;
-  StopTimeouts timeouts = opts.stop;
-  stop_all(children, timeouts, [&](int max_ms) {
+  StopTimeouts timeouts = opts_.stop;
+  stop_all(children_, timeouts, [&](int max_ms) {
     int sig = pump(max_ms);
     if (sig && !second_signal) {
       second_signal = true;
       // A second Ctrl-C: do not wait politely any longer.
       say("received " + signal_name(sig) + " again: killing all");
-      for (Child* c : children)
+      for (Child* c : children_)
         if (c->alive()) c->signal_group(SIGKILL);
     }
   });
   // Forward what is left in the pipes (bounded: a grandchild could keep a pipe open).
   auto drain_deadline = Clock::now() + std::chrono::milliseconds(200);
   auto pipes_open = [&] {
-    for (Child* c : children)
+    for (Child* c : children_)
       if (c->out_fd() >= 0 || c->err_fd() >= 0) return true;
     return false;
   };
   while (pipes_open() && Clock::now() < drain_deadline) pump(10);
-  for (Child* c : children) c->close_output(forwarders[c->name()]);
-  const auto t_end = Clock::now();
+  for (Child* c : children_) c->close_output(forwarders_[c->name()]);
+  t_end_ = Clock::now();
+  logger_->stop();
+  logger_stats_ = logger_->stats();
+}
 
-  logger->stop();
-  LoggerStats ls = logger->stats();
-
-  // ---- 5. summary ---------------------------------------------------------------------------
+// 5. How the run ended, each process, and what was logged.
+std::string Supervision::summary() const {
+  const LoggerStats& ls = logger_stats_;
   std::string sum;
   sum += "qm run: summary\n";
-  sum += "  ended:    " + (failure ? "FAILED: " + *failure : *clean_end) + "\n";
-  sum += "  duration: " + fmt_seconds(std::chrono::duration<double>(t_end - t_start).count()) + "\n";
+  sum += "  ended:    " + (failure_ ? "FAILED: " + *failure_ : *clean_end_) + "\n";
+  sum += "  duration: " + fmt_seconds(std::chrono::duration<double>(t_end_ - t_start_).count()) + "\n";
   size_t w = 0;
-  for (auto& p : procs) w = std::max(w, p.spec->name.size());
-  for (auto& p : procs) {
+  for (auto& p : procs_) w = std::max(w, p.spec->name.size());
+  for (auto& p : procs_) {
     std::string line = "  process  " + p.spec->name + std::string(w - p.spec->name.size() + 2, ' ');
     if (!p.child) {
       line += "not started";
@@ -410,7 +482,7 @@ int run(const LaunchConfig& cfg, const RunOptions& opts) {
       const Child& c = *p.child;
       line += c.reaped() ? c.status().describe() : "could not be stopped (pid " + std::to_string(c.pid()) + ")";
       if (c.last_stop_signal()) line += " after " + signal_name(c.last_stop_signal());
-      auto hb = heartbeats.get(p.spec->name);
+      auto hb = heartbeats_.get(p.spec->name);
       if (p.spec->heartbeat) line += ", " + std::to_string(hb.count) + " heartbeats";
     }
     sum += line + "\n";
@@ -421,7 +493,7 @@ int run(const LaunchConfig& cfg, const RunOptions& opts) {
   sum += "\n";
   size_t cw = 0;
   for (const auto& [ch, n] : ls.counts) cw = std::max(cw, ch.size());
-  const double secs = std::max(1e-3, std::chrono::duration<double>(t_end - t_start).count());
+  const double secs = std::max(1e-3, std::chrono::duration<double>(t_end_ - t_start_).count());
   for (const auto& [ch, n] : ls.counts) {
     char b[64];
     std::snprintf(b, sizeof b, "%10llu  (%.1f/s)", static_cast<unsigned long long>(n), n / secs);
@@ -429,16 +501,26 @@ int run(const LaunchConfig& cfg, const RunOptions& opts) {
   }
   if (ls.write_failed) sum += "  WARNING: writing the log failed (disk full?); it is incomplete\n";
   if (ls.kernel_drops > 0) sum += "  WARNING: the kernel dropped " + std::to_string(ls.kernel_drops) + " UDP packets for the logger; the log has gaps\n";
-  sum += "  log:      " + log_path + "\n";
-  write_all(2, sum);
+  sum += "  log:      " + log_path_ + "\n";
+  return sum;
+}
 
-  for (auto& p : procs)
-    if (p.child && !p.child->reaped()) failure = failure ? failure : "process '" + p.spec->name + "' could not be stopped";
-  if (failure) {
-    say("FAILED: " + *failure);
+// A process that could not be stopped fails a run that had not failed yet.
+int Supervision::exit_code() {
+  for (auto& p : procs_)
+    if (p.child && !p.child->reaped()) failure_ = failure_ ? failure_ : "process '" + p.spec->name + "' could not be stopped";
+  if (failure_) {
+    say("FAILED: " + *failure_);
     return kExitFailed;
   }
   return kExitOk;
+}
+
+}  // namespace
+
+int run(const LaunchConfig& cfg, const RunOptions& opts) {
+  Supervision supervision(cfg, opts);
+  return supervision.run();
 }
 
 }  // namespace qm::supervisor
