@@ -125,100 +125,115 @@ void CanBackend::drain(int b) {
 }
 
 void CanBackend::handle(int b, const Frame& f) {
-  const CanLayout& l = config_.layout;
   if (f.error) {
     ++c_error_frames_;
     if (f.id & CAN_ERR_BUSOFF) bus_down(b, "bus-off error frame");
     return;
   }
-  auto mark = [&](int dev) {
-    Device& d = devices_[dev];
-    d.replied = true;
-    d.misses = 0;
-  };
   if (b < kNumLegBuses) {
-    if (f.id != l.leg_reply_id || f.len != 6 || f.rtr || f.extended) {
-      ++c_malformed_;
-      return;
-    }
-    int k = -1;
-    for (int i = 0; i < 3; ++i) {
-      if (l.leg_motor_ids[i] == f.data[0]) k = i;
-    }
-    if (k < 0) {
-      ++c_malformed_;
-      return;
-    }
-    const int j = b * 3 + k;
-    auto r = decode_motor_reply(f, l.leg_models[j]);
-    sample_.q[j] = r->p + (l.zero_at_start ? l.zero_position[j] : 0.0);
-    sample_.qd[j] = r->v;
-    sample_.tau[j] = r->t;
-    mark(j);
+    handle_leg_reply(b, f);
   } else if (b == kArmBus) {
-    if (auto fb = decode_arm_feedback(f)) {
-      const int j = kFirstArmJoint + fb->node - 1;
-      sample_.q[j] = fb->position;
-      sample_.qd[j] = fb->velocity;
-      sample_.tau[j] = fb->torque;
-      mark(j);
-    } else if (auto h = decode_ft(f)) {
-      auto& dst = f.id == kFtForceId ? ft_pending_force_ : ft_pending_torque_;
-      for (int i = 0; i < 3; ++i) dst[i] = h->xyz[i];
-      (f.id == kFtForceId ? ft_force_counter_ : ft_torque_counter_) = h->counter;
-      if (ft_force_counter_ == ft_torque_counter_ && ft_force_counter_ != ft_taken_) {
-        ft_taken_ = ft_force_counter_;
-        for (int i = 0; i < 3; ++i) {
-          sample_.wrist_force[i] = ft_pending_force_[i];
-          sample_.wrist_torque[i] = ft_pending_torque_[i];
-        }
-        mark(kFtDevice);
+    handle_arm_frame(f);
+  } else {
+    handle_imu_frame(f);
+  }
+  note_round_trip(b);
+}
+
+void CanBackend::mark_replied(int dev) {
+  Device& d = devices_[dev];
+  d.replied = true;
+  d.misses = 0;
+}
+
+void CanBackend::handle_leg_reply(int b, const Frame& f) {
+  const CanLayout& l = config_.layout;
+  if (f.id != l.leg_reply_id || f.len != 6 || f.rtr || f.extended) {
+    ++c_malformed_;
+    return;
+  }
+  int k = -1;
+  for (int i = 0; i < 3; ++i) {
+    if (l.leg_motor_ids[i] == f.data[0]) k = i;
+  }
+  if (k < 0) {
+    ++c_malformed_;
+    return;
+  }
+  const int j = b * 3 + k;
+  auto r = decode_motor_reply(f, l.leg_models[j]);
+  sample_.q[j] = r->p + (l.zero_at_start ? l.zero_position[j] : 0.0);
+  sample_.qd[j] = r->v;
+  sample_.tau[j] = r->t;
+  mark_replied(j);
+}
+
+void CanBackend::handle_arm_frame(const Frame& f) {
+  const CanLayout& l = config_.layout;
+  if (auto fb = decode_arm_feedback(f)) {
+    const int j = kFirstArmJoint + fb->node - 1;
+    sample_.q[j] = fb->position;
+    sample_.qd[j] = fb->velocity;
+    sample_.tau[j] = fb->torque;
+    mark_replied(j);
+  } else if (auto h = decode_ft(f)) {
+    auto& dst = f.id == kFtForceId ? ft_pending_force_ : ft_pending_torque_;
+    for (int i = 0; i < 3; ++i) dst[i] = h->xyz[i];
+    (f.id == kFtForceId ? ft_force_counter_ : ft_torque_counter_) = h->counter;
+    // Force and torque of one sample carry the same counter: take the pair once both are in.
+    if (ft_force_counter_ == ft_torque_counter_ && ft_force_counter_ != ft_taken_) {
+      ft_taken_ = ft_force_counter_;
+      for (int i = 0; i < 3; ++i) {
+        sample_.wrist_force[i] = ft_pending_force_[i];
+        sample_.wrist_torque[i] = ft_pending_torque_[i];
       }
-    } else if (auto s = decode_status(f)) {
-      bool was_fault = node_status_seen_[s->node] && node_status_[s->node].state == NodeState::kFault;
-      node_status_[s->node] = *s;
-      node_status_seen_[s->node] = true;
-      if (s->state == NodeState::kFault && !was_fault) {
-        ++c_node_faults_;
-        char bits[8];
-        std::snprintf(bits, sizeof bits, "0x%02X", s->faults);
-        latch_fault((s->node == kFtNode ? ft_device_name(l) : joint_device_name(l, kFirstArmJoint + s->node - 1)) +
-                    " reports a fault (bits " + bits + ")");
-      }
-    } else {
-      ++c_malformed_;
+      mark_replied(kFtDevice);
+    }
+  } else if (auto s = decode_status(f)) {
+    const bool was_fault = node_status_seen_[s->node] && node_status_[s->node].state == NodeState::kFault;
+    node_status_[s->node] = *s;
+    node_status_seen_[s->node] = true;
+    if (s->state == NodeState::kFault && !was_fault) {
+      ++c_node_faults_;
+      char bits[8];
+      std::snprintf(bits, sizeof bits, "0x%02X", s->faults);
+      latch_fault((s->node == kFtNode ? ft_device_name(l) : joint_device_name(l, kFirstArmJoint + s->node - 1)) +
+                  " reports a fault (bits " + bits + ")");
     }
   } else {
-    if (auto q = decode_imu_quat(f)) {
-      for (int i = 0; i < 4; ++i) imu_pending_quat_[i] = q->wxyz[i];
-      imu_quat_seen_ = true;
-    } else if (auto v = decode_imu_vector(f)) {
-      auto& dst = f.id == kImuGyroId ? imu_pending_gyro_ : imu_pending_acc_;
-      for (int i = 0; i < 3; ++i) dst[i] = v->xyz[i];
-      (f.id == kImuGyroId ? imu_gyro_counter_ : imu_acc_counter_) = v->counter;
-      if (imu_quat_seen_ && imu_gyro_counter_ == imu_acc_counter_ && imu_acc_counter_ != imu_taken_) {
-        imu_taken_ = imu_acc_counter_;
-        sample_.imu_orientation_wxyz = imu_pending_quat_;
-        sample_.imu_angular_velocity = imu_pending_gyro_;
-        sample_.imu_linear_acceleration = imu_pending_acc_;
-        mark(kImuDevice);
-      }
-    } else {
-      ++c_malformed_;
-    }
+    ++c_malformed_;
   }
-  // Round trip of this bus: from its first command to the last reply it owed.
+}
+
+void CanBackend::handle_imu_frame(const Frame& f) {
+  if (auto q = decode_imu_quat(f)) {
+    for (int i = 0; i < 4; ++i) imu_pending_quat_[i] = q->wxyz[i];
+    imu_quat_seen_ = true;
+  } else if (auto v = decode_imu_vector(f)) {
+    auto& dst = f.id == kImuGyroId ? imu_pending_gyro_ : imu_pending_acc_;
+    for (int i = 0; i < 3; ++i) dst[i] = v->xyz[i];
+    (f.id == kImuGyroId ? imu_gyro_counter_ : imu_acc_counter_) = v->counter;
+    if (imu_quat_seen_ && imu_gyro_counter_ == imu_acc_counter_ && imu_acc_counter_ != imu_taken_) {
+      imu_taken_ = imu_acc_counter_;
+      sample_.imu_orientation_wxyz = imu_pending_quat_;
+      sample_.imu_angular_velocity = imu_pending_gyro_;
+      sample_.imu_linear_acceleration = imu_pending_acc_;
+      mark_replied(kImuDevice);
+    }
+  } else {
+    ++c_malformed_;
+  }
+}
+
+// Round trip of a bus: from its first command to the last reply it owed.
+void CanBackend::note_round_trip(int b) {
   Bus& bus = buses_[b];
-  if (bus.sent_ns > 0) {
-    bool complete = true;
-    for (const Device& d : devices_) {
-      if (d.bus == b && d.expected && !d.replied) complete = false;
-    }
-    if (complete) {
-      bus.rtt_us.add((monotonic_ns() - bus.sent_ns) * 1e-3);
-      bus.sent_ns = 0;
-    }
+  if (bus.sent_ns <= 0) return;
+  for (const Device& d : devices_) {
+    if (d.bus == b && d.expected && !d.replied) return;
   }
+  bus.rtt_us.add((monotonic_ns() - bus.sent_ns) * 1e-3);
+  bus.sent_ns = 0;
 }
 
 bool CanBackend::all_replied() const {
@@ -318,12 +333,11 @@ bool CanBackend::read(RobotSample& out) {
 }
 
 WriteResult CanBackend::write(const JointCommand& requested) {
-  const CanLayout& l = config_.layout;
   WriteResult result;
   retry_buses();
   JointCommand safe;  // damping with the default gains
   const JointCommand& c = fault_.empty() ? requested : safe;
-  TorqueResult t = compute_joint_torques(c, sample_.q, sample_.qd, config_.effort_limits, config_.default_damping);
+  const TorqueResult t = compute_joint_torques(c, sample_.q, sample_.qd, config_.effort_limits, config_.default_damping);
   result.clamped_mask = t.clamped_mask;
 
   for (int i = 0; i < kNumDevices; ++i) {
@@ -333,7 +347,21 @@ WriteResult CanBackend::write(const JointCommand& requested) {
   }
   const int64_t start = monotonic_ns();
   for (int b = 0; b < kNumBuses; ++b) buses_[b].sent_ns = buses_[b].down ? 0 : start;
-  // legs: the motors run the PD from the packed fields
+  send_leg_commands(c);
+  send_arm_torques(c, t);
+  const int64_t timeout_ns = config_.lockstep ? config_.layout.lockstep_reply_timeout_ms * kMs
+                                               : config_.layout.realtime_reply_timeout_us * 1000LL;
+  wait_replies(start + timeout_ns);
+  count_missed_replies();
+  ++ticks_;
+  sample_.time = ticks_ * config_.control_period;
+  result.fault = fault_;
+  return result;
+}
+
+// Legs: the motors run the PD from the packed fields.
+void CanBackend::send_leg_commands(const JointCommand& c) {
+  const CanLayout& l = config_.layout;
   for (int j = 0; j < kNumLegJoints; ++j) {
     const MotorModel& m = l.leg_models[j];
     const double zero = l.zero_at_start ? l.zero_position[j] : 0.0;
@@ -353,7 +381,10 @@ WriteResult CanBackend::write(const JointCommand& requested) {
     send(leg_bus_of(j), encode_motor_command(l.leg_motor_ids[j % 3], mc, m, &sat));
     if (sat) ++c_saturated_;
   }
-  // arm: torque commands from the joint law evaluated here (the arm takes torques)
+}
+
+// Arm: torque commands from the joint law evaluated here (the arm takes torques).
+void CanBackend::send_arm_torques(const JointCommand& c, const TorqueResult& t) {
   ++arm_counter_;
   for (int n = 1; n <= kArmNodes; ++n) {
     const int j = kFirstArmJoint + n - 1;
@@ -361,13 +392,12 @@ WriteResult CanBackend::write(const JointCommand& requested) {
     send(kArmBus, encode_arm_torque({uint8_t(n), t.tau[j], arm_counter_, c.mode != CommandMode::kOff}, &sat));
     if (sat) ++c_saturated_;
   }
-  const int64_t timeout_ns = config_.lockstep ? config_.layout.lockstep_reply_timeout_ms * kMs
-                                               : config_.layout.realtime_reply_timeout_us * 1000LL;
-  wait_replies(start + timeout_ns);
+}
 
+void CanBackend::count_missed_replies() {
   for (int i = 0; i < kNumDevices; ++i) {
     Device& d = devices_[i];
-    bool owed = i < kNumJoints ? d.expected : (!d.dead && !buses_[d.bus].down);  // realtime sensors: owe a fresh sample too
+    const bool owed = i < kNumJoints ? d.expected : (!d.dead && !buses_[d.bus].down);  // realtime sensors: owe a fresh sample too
     if (!owed || d.replied) continue;
     ++d.misses;
     ++c_missed_;
@@ -377,10 +407,6 @@ WriteResult CanBackend::write(const JointCommand& requested) {
       latch_fault("device " + d.name + " stopped answering (" + std::to_string(d.misses) + " missed replies)");
     }
   }
-  ++ticks_;
-  sample_.time = ticks_ * config_.control_period;
-  result.fault = fault_;
-  return result;
 }
 
 void CanBackend::deactivate() {

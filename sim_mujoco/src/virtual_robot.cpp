@@ -117,92 +117,103 @@ void VirtualRobot::send_sensors() {
 }
 
 void VirtualRobot::handle(int bus, const Frame& f) {
-  const double t = sim_.time();
   if (bus < kNumLegBuses) {
-    int k = -1;
-    for (int i = 0; i < 3; ++i) {
-      if (config_.layout.leg_motor_ids[i] == f.id) k = i;
-    }
-    if (k < 0 || f.len != 8 || f.extended || f.rtr || f.error) {
-      ++c_malformed_;
-      return;
-    }
-    const int j = bus * 3 + k;
-    Motor& m = motors_[j];
-    switch (motor_special(f)) {
-      case MotorSpecial::kEnterMotorMode:
-        m.enabled = true;
-        m.last_command_t = t;
-        reply_leg(j);
-        return;
-      case MotorSpecial::kExitMotorMode:
-        m.enabled = false;
-        reply_leg(j);
-        return;
-      case MotorSpecial::kZero:
-        m.offset = s_.q[j];
-        reply_leg(j);
-        return;
-      case MotorSpecial::kNone:
-        break;
-    }
-    auto c = decode_motor_command(f, config_.layout.leg_models[j]);
-    ++c_commands_;
-    if (!m.commanded && cycle_first_ns_ == 0) cycle_first_ns_ = monotonic_ns();
-    m.commanded = true;
-    if (m.dead) return;
-    m.cmd = *c;
-    m.last_command_t = t;
-    m.timed_out = false;
-    if (config_.lockstep) {
-      ++m.pending_replies;
-    } else {
-      reply_leg(j);
-    }
+    handle_leg_frame(bus, f);
   } else if (bus == kArmBus) {
     if (auto c = decode_arm_control(f)) {
-      for (int n = 1; n <= kFtNode; ++n) {
-        if (c->node != 0 && c->node != n) continue;
-        if (n < kFtNode) {
-          Motor& m = motors_[kFirstArmJoint + n - 1];
-          if (c->command == ArmControl::kEnable) {
-            m.enabled = true;
-            m.last_command_t = t;
-          } else if (c->command == ArmControl::kDisable) {
-            m.enabled = false;
-          } else {
-            m.timed_out = false;
-          }
-        }
-      }
-      // The F/T node follows the arm's enable (it shares the actuators' power stage here).
-      for (int n = 1; n <= kFtNode; ++n) {
-        if (c->node != 0 && c->node != n) continue;
-        send_status(n);
-        if (n < kFtNode && c->command == ArmControl::kEnable) reply_arm(kFirstArmJoint + n - 1);
-      }
-      if (c->command == ArmControl::kEnable) send_sensors();
-      return;
+      handle_arm_control(*c);
+    } else if (auto c = decode_arm_torque(f)) {
+      handle_arm_torque(*c);
+    } else {
+      ++c_malformed_;
     }
-    if (auto c = decode_arm_torque(f)) {
-      const int j = kFirstArmJoint + c->node - 1;
-      Motor& m = motors_[j];
-      ++c_commands_;
-      if (!m.commanded && cycle_first_ns_ == 0) cycle_first_ns_ = monotonic_ns();
-      m.commanded = true;
-      if (m.dead) return;
-      m.torque_cmd = c->torque;
-      m.drive = c->drive;
-      m.last_command_t = t;
-      m.timed_out = false;
-      if (config_.lockstep) {
-        ++m.pending_replies;
-      } else {
-        reply_arm(j);
-      }
-      return;
-    }
+  }
+}
+
+void VirtualRobot::handle_leg_frame(int bus, const Frame& f) {
+  const double t = sim_.time();
+  int k = -1;
+  for (int i = 0; i < 3; ++i) {
+    if (config_.layout.leg_motor_ids[i] == f.id) k = i;
+  }
+  if (k < 0 || f.len != 8 || f.extended || f.rtr || f.error) {
     ++c_malformed_;
+    return;
+  }
+  const int j = bus * 3 + k;
+  Motor& m = motors_[j];
+  switch (motor_special(f)) {
+    case MotorSpecial::kEnterMotorMode:
+      m.enabled = true;
+      m.last_command_t = t;
+      reply_leg(j);
+      return;
+    case MotorSpecial::kExitMotorMode:
+      m.enabled = false;
+      reply_leg(j);
+      return;
+    case MotorSpecial::kZero:
+      m.offset = s_.q[j];
+      reply_leg(j);
+      return;
+    case MotorSpecial::kNone:
+      break;
+  }
+  auto c = decode_motor_command(f, config_.layout.leg_models[j]);
+  ++c_commands_;
+  if (!m.commanded && cycle_first_ns_ == 0) cycle_first_ns_ = monotonic_ns();
+  m.commanded = true;
+  if (m.dead) return;
+  m.cmd = *c;
+  m.last_command_t = t;
+  m.timed_out = false;
+  if (config_.lockstep) {
+    ++m.pending_replies;
+  } else {
+    reply_leg(j);
+  }
+}
+
+void VirtualRobot::handle_arm_control(const ArmControlFrame& c) {
+  const double t = sim_.time();
+  for (int n = 1; n <= kFtNode; ++n) {
+    if (c.node != 0 && c.node != n) continue;
+    if (n < kFtNode) {
+      Motor& m = motors_[kFirstArmJoint + n - 1];
+      if (c.command == ArmControl::kEnable) {
+        m.enabled = true;
+        m.last_command_t = t;
+      } else if (c.command == ArmControl::kDisable) {
+        m.enabled = false;
+      } else {
+        m.timed_out = false;
+      }
+    }
+  }
+  // The F/T node follows the arm's enable (it shares the actuators' power stage here).
+  for (int n = 1; n <= kFtNode; ++n) {
+    if (c.node != 0 && c.node != n) continue;
+    send_status(n);
+    if (n < kFtNode && c.command == ArmControl::kEnable) reply_arm(kFirstArmJoint + n - 1);
+  }
+  if (c.command == ArmControl::kEnable) send_sensors();
+}
+
+void VirtualRobot::handle_arm_torque(const ArmTorqueCommand& c) {
+  const int j = kFirstArmJoint + c.node - 1;
+  Motor& m = motors_[j];
+  ++c_commands_;
+  if (!m.commanded && cycle_first_ns_ == 0) cycle_first_ns_ = monotonic_ns();
+  m.commanded = true;
+  if (m.dead) return;
+  m.torque_cmd = c.torque;
+  m.drive = c.drive;
+  m.last_command_t = sim_.time();
+  m.timed_out = false;
+  if (config_.lockstep) {
+    ++m.pending_replies;
+  } else {
+    reply_arm(j);
   }
 }
 

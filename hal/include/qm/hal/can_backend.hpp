@@ -17,6 +17,7 @@
 #include "qm/can/layout.hpp"
 #include "qm/hal/hal_config.hpp"
 #include "qm/hal/hardware_interface.hpp"
+#include "qm/hal/joint_control.hpp"
 
 namespace qm::hal {
 
@@ -75,6 +76,14 @@ class CanBackend final : public HardwareBackend {
   void send(int bus, const can::Frame& f);
   void drain(int bus);
   void handle(int bus, const can::Frame& f);
+  void handle_leg_reply(int bus, const can::Frame& f);
+  void send_leg_commands(const JointCommand& c);
+  void send_arm_torques(const JointCommand& c, const TorqueResult& t);
+  void count_missed_replies();
+  void handle_arm_frame(const can::Frame& f);
+  void handle_imu_frame(const can::Frame& f);
+  void mark_replied(int device);
+  void note_round_trip(int bus);  // the bus's round trip, once every reply it owed is in
   void bus_down(int bus, const std::string& why);
   void retry_buses();
   void latch_fault(const std::string& what);

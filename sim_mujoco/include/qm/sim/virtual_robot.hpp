@@ -65,6 +65,9 @@ class VirtualRobot {
 
   void drain(int bus);
   void handle(int bus, const can::Frame& f);
+  void handle_leg_frame(int bus, const can::Frame& f);
+  void handle_arm_control(const can::ArmControlFrame& c);
+  void handle_arm_torque(const can::ArmTorqueCommand& c);
   bool step_due(int64_t now_ns) const;
   void step();
   void send(int bus, const can::Frame& f);
