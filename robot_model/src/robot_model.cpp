@@ -172,8 +172,17 @@ void RobotModel::point_jdot_v(int body, const double* point, double* lin, double
 }
 
 void RobotModel::compute_kinematics() {
-  // Spatial accelerations of all bodies at qacc = 0, gravity off: the same recursion as
-  // MuJoCo's mj_rne, cacc[b] = cacc[parent] + sum over b's dofs of cdof_dot * qvel.
+  compute_body_accelerations();  // first: the Jdot v of every point below use them
+  compute_end_effector();
+  compute_feet();
+  compute_trunk();
+  compute_gravity();
+  compute_admittance_coordinates();
+}
+
+// Spatial accelerations of all bodies at qacc = 0, gravity off: the same recursion as MuJoCo's
+// mj_rne, cacc[b] = cacc[parent] + sum over b's dofs of cdof_dot * qvel.
+void RobotModel::compute_body_accelerations() {
   std::fill(cacc_.begin(), cacc_.begin() + 6, 0.0);
   for (int b = 1; b < m_->nbody; ++b) {
     double* a = cacc_.data() + 6 * b;
@@ -186,8 +195,10 @@ void RobotModel::compute_kinematics() {
       for (int i = 0; i < 6; ++i) a[i] += cd[i] * qv;
     }
   }
+}
 
-  // End effector: Jacobian rows kept in MuJoCo order too (for the operational-space terms).
+// End effector: Jacobian rows kept in MuJoCo order too (for the operational-space terms).
+void RobotModel::compute_end_effector() {
   mj_jacSite(m_, d_, jacp_.data(), jacr_.data(), ee_site_);
   std::copy(jacp_.begin(), jacp_.end(), ee_rows_.begin());
   std::copy(jacr_.begin(), jacr_.end(), ee_rows_.begin() + 3 * kNv);
@@ -203,7 +214,9 @@ void RobotModel::compute_kinematics() {
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) R_ee_(r, c) = Ree[3 * r + c];
   point_jdot_v(ee_body_, pee, Jdv_ee_.data(), Jdv_ee_.data() + 3);
+}
 
+void RobotModel::compute_feet() {
   for (int f = 0; f < kNumFeet; ++f) {
     mj_jacSite(m_, d_, jacp_.data(), nullptr, foot_site_[f]);
     for (int r = 0; r < 3; ++r)
@@ -213,7 +226,10 @@ void RobotModel::compute_kinematics() {
     double ang[3];
     point_jdot_v(foot_body_[f], pf, Jdv_foot_[f].data(), ang);
   }
+}
 
+// The trunk's Jacobian and Jdot v at its origin, and the robot's centre of mass.
+void RobotModel::compute_trunk() {
   mj_jacBody(m_, d_, jacp_.data(), jacr_.data(), base_body_);
   for (int r = 0; r < 3; ++r) {
     for (int i = 0; i < kNv; ++i) {
@@ -225,10 +241,12 @@ void RobotModel::compute_kinematics() {
 
   const double* com = d_->subtree_com + 3 * base_body_;
   com_ = Eigen::Vector3d(com[0], com[1], com[2]);
+}
 
-  // Gravity alone: each dof carries the weight of the subtree of its body, acting at the
-  // subtree's centre of mass. With the dof's spatial axis (w, v) at c, the generalized
-  // gravity force is f . (v + w x (com_sub - c)); g is its negative (it sits in n).
+// Gravity alone: each dof carries the weight of the subtree of its body, acting at the
+// subtree's centre of mass. With the dof's spatial axis (w, v) at c, the generalized gravity
+// force is f . (v + w x (com_sub - c)); g is its negative (it sits in n).
+void RobotModel::compute_gravity() {
   const double* grav = m_->opt.gravity;
   for (int i = 0; i < kNv; ++i) {
     const int j = dof_of_[i];
@@ -245,8 +263,11 @@ void RobotModel::compute_kinematics() {
     for (int k = 0; k < 3; ++k) q += f[k] * (cd[3 + k] + wxr[k]);
     g_[i] = -q;
   }
+}
 
-  // Admittance coordinates (header comment).
+// Admittance coordinates y = (trunk position, trunk roll-pitch-yaw, arm joints), ydot = T v and
+// Tdot v (header comment).
+void RobotModel::compute_admittance_coordinates() {
   Eigen::Matrix3d R;
   const double* xm = d_->xmat + 9 * base_body_;
   for (int r = 0; r < 3; ++r)

@@ -178,7 +178,13 @@ class RobotModel {
 
  private:
   void load_state(const GeneralizedState& s);
-  void compute_kinematics();
+  void compute_kinematics();  // the steps below, in this order
+  void compute_body_accelerations();
+  void compute_end_effector();
+  void compute_feet();
+  void compute_trunk();
+  void compute_gravity();
+  void compute_admittance_coordinates();
   void compute_dynamics();
   void point_jdot_v(int body, const double* point, double* lin, double* ang) const;
 
