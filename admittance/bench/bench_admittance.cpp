@@ -44,7 +44,7 @@ int main(int argc, char** argv) {
     m.update(x);
     const auto t1 = Clock::now();
     admittance::BankInputs in;
-    in.tau_d = admittance::commanded_force(m, target, config.ee_stiffness, config.ee_damping);
+    in.tau_d = admittance::commanded_force(m, target, config.impedance_stiffness, config.impedance_damping);
     const auto t2 = Clock::now();
     for (int i = 0; i < admittance::kNumCoordinates; ++i) {
       in.q[i] = m.admittance_position()[i];

@@ -38,9 +38,9 @@ AdmittanceConfig load_admittance_config(const Config& c) {
   if (a.mu < 0) c.fail("admittance.mu", "must not be negative");
   if (c.has("admittance.trunk_force_estimate")) {
     std::string est = c.get_string("admittance.trunk_force_estimate");
-    if (est == "zero") a.trunk_force = TrunkForceEstimate::kZero;
-    else if (est == "gravity") a.trunk_force = TrunkForceEstimate::kGravity;
-    else if (est == "stance") a.trunk_force = TrunkForceEstimate::kStance;
+    if (est == "zero") a.trunk_force_estimate = TrunkForceEstimate::kZero;
+    else if (est == "gravity") a.trunk_force_estimate = TrunkForceEstimate::kGravity;
+    else if (est == "stance") a.trunk_force_estimate = TrunkForceEstimate::kStance;
     else c.fail("admittance.trunk_force_estimate", "must be \"stance\", \"gravity\" or \"zero\", got \"" + est + "\"");
   }
 
@@ -62,11 +62,11 @@ AdmittanceConfig load_admittance_config(const Config& c) {
   if (r[0] > r[1]) c.fail("bounds.trunk_rotation", "lower bound above upper bound");
   a.trunk_lo = {z[0], r[0], r[0], r[0]};
   a.trunk_hi = {z[1], r[1], r[1], r[1]};
-  a.ee_stiffness = c.get_array<6>("impedance.stiffness");
-  a.ee_damping = c.get_array<6>("impedance.damping");
+  a.impedance_stiffness = c.get_array<6>("impedance.stiffness");
+  a.impedance_damping = c.get_array<6>("impedance.damping");
   for (int i = 0; i < 6; ++i) {
-    if (a.ee_stiffness[i] < 0) c.fail("impedance.stiffness", "must not be negative");
-    if (a.ee_damping[i] < 0) c.fail("impedance.damping", "must not be negative");
+    if (a.impedance_stiffness[i] < 0) c.fail("impedance.stiffness", "must not be negative");
+    if (a.impedance_damping[i] < 0) c.fail("impedance.damping", "must not be negative");
   }
   c.reject_unknown_keys();
   return a;

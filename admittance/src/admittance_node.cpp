@@ -152,7 +152,7 @@ BankInputs AdmittanceNode::make_inputs(const qm::robot_state_t& state, const qm:
     return in;
   }
   model_.update(s);
-  in.tau_d = commanded_force(model_, target_, config_.ee_stiffness, config_.ee_damping);
+  in.tau_d = commanded_force(model_, target_, config_.impedance_stiffness, config_.impedance_damping);
   const model::VectorAdm& y = model_.admittance_position();
   const model::VectorAdm& ydot = model_.admittance_velocity();
   for (int i = 0; i < kNumCoordinates; ++i) {
@@ -173,10 +173,10 @@ BankInputs AdmittanceNode::make_inputs(const qm::robot_state_t& state, const qm:
 void AdmittanceNode::fill_measured_force(const qm::robot_state_t& state, BankInputs& in) {
   for (int i = 0; i < 6; ++i) in.tau_f[kFirstArmCoordinate + i] = state.tau[kFirstArmJoint + i];
   Vector12 trunk{};
-  if (config_.trunk_force == TrunkForceEstimate::kGravity ||
-      (config_.trunk_force == TrunkForceEstimate::kStance && !have_wbc_)) {
+  if (config_.trunk_force_estimate == TrunkForceEstimate::kGravity ||
+      (config_.trunk_force_estimate == TrunkForceEstimate::kStance && !have_wbc_)) {
     trunk = to_admittance_force(model_, model_.gravity());
-  } else if (config_.trunk_force == TrunkForceEstimate::kStance) {
+  } else if (config_.trunk_force_estimate == TrunkForceEstimate::kStance) {
     model::VectorNv w = model::VectorNv::Zero();
     for (int i = 0; i < 6; ++i) w[i] = stance_wrench_[i];
     trunk = to_admittance_force(model_, w);

@@ -37,7 +37,7 @@ TEST(AdmittanceBank, ShippedConfigLoads) {
   EXPECT_DOUBLE_EQ(c.gains[0].Do, 700);
   EXPECT_DOUBLE_EQ(c.gains[kFirstArmCoordinate + 1].Ko, 30);
   EXPECT_DOUBLE_EQ(c.arm_torque_limit[1], 20);
-  EXPECT_DOUBLE_EQ(c.ee_stiffness[0], 2000);
+  EXPECT_DOUBLE_EQ(c.impedance_stiffness[0], 2000);
 }
 
 TEST(AdmittanceBank, TrackingInertiaIsTheModelsAndTheTrackingLoopIsCriticallyDamped) {

@@ -22,44 +22,44 @@ double positive(const Config& c, const std::string& key, bool allow_zero = false
 
 EstimatorConfig load_estimator_config(const Config& c) {
   EstimatorConfig e;
-  e.model_path = resolve_path(c.get_string("estimator.model"), c.origin_of("estimator.model"));
+  e.model = resolve_path(c.get_string("estimator.model"), c.origin_of("estimator.model"));
   FilterNoise& n = e.noise;
-  n.accel_noise = positive(c, "process.accel_noise_density");
-  n.stance_foot_noise = positive(c, "process.stance_foot_noise_density");
-  n.swing_foot_noise = positive(c, "process.swing_foot_noise_density");
-  if (n.swing_foot_noise < n.stance_foot_noise) {
+  n.process_accel_noise_density = positive(c, "process.accel_noise_density");
+  n.process_stance_foot_noise_density = positive(c, "process.stance_foot_noise_density");
+  n.process_swing_foot_noise_density = positive(c, "process.swing_foot_noise_density");
+  if (n.process_swing_foot_noise_density < n.process_stance_foot_noise_density) {
     c.fail("process.swing_foot_noise_density", "must be >= process.stance_foot_noise_density");
   }
-  n.kinematic_position_stddev = positive(c, "measurement.kinematic_position_stddev");
-  n.kinematic_velocity_stddev = positive(c, "measurement.kinematic_velocity_stddev", true);
-  n.foot_height_stddev = positive(c, "measurement.foot_height_stddev", true);
-  n.foot_height = c.get_double("measurement.foot_height");
+  n.measurement_kinematic_position_stddev = positive(c, "measurement.kinematic_position_stddev");
+  n.measurement_kinematic_velocity_stddev = positive(c, "measurement.kinematic_velocity_stddev", true);
+  n.measurement_foot_height_stddev = positive(c, "measurement.foot_height_stddev", true);
+  n.measurement_foot_height = c.get_double("measurement.foot_height");
   auto xy = c.get_doubles("initial.base_xy", 2);
-  e.initial_xy = Eigen::Vector2d(xy[0], xy[1]);
+  e.initial_base_xy = Eigen::Vector2d(xy[0], xy[1]);
   e.initial_position_stddev = positive(c, "initial.position_stddev");
   e.initial_velocity_stddev = positive(c, "initial.velocity_stddev");
   e.initial_foot_stddev = positive(c, "initial.foot_stddev");
   e.initial_kinematic_velocity_time = positive(c, "initial.kinematic_velocity_time", true);
   e.initial_kinematic_velocity_stddev = positive(c, "initial.kinematic_velocity_stddev");
-  e.max_acceleration = positive(c, "imu.max_acceleration");
-  if (e.max_acceleration < 9.81 * 1.5) {
-    c.fail("imu.max_acceleration", "must be well above gravity (>= 14.7 m/s^2), got " + std::to_string(e.max_acceleration));
+  e.imu_max_acceleration = positive(c, "imu.max_acceleration");
+  if (e.imu_max_acceleration < 9.81 * 1.5) {
+    c.fail("imu.max_acceleration", "must be well above gravity (>= 14.7 m/s^2), got " + std::to_string(e.imu_max_acceleration));
   }
-  e.max_angular_velocity = positive(c, "imu.max_angular_velocity");
-  e.quaternion_norm_tolerance = positive(c, "imu.quaternion_norm_tolerance");
-  e.max_orientation_jump = positive(c, "imu.max_orientation_jump");
+  e.imu_max_angular_velocity = positive(c, "imu.max_angular_velocity");
+  e.imu_quaternion_norm_tolerance = positive(c, "imu.quaternion_norm_tolerance");
+  e.imu_max_orientation_jump = positive(c, "imu.max_orientation_jump");
   int64_t mcr = c.get_int("imu.max_consecutive_rejections");
   if (mcr < 1 || mcr > 1000000) c.fail("imu.max_consecutive_rejections", "must be in [1, 1000000]");
-  e.max_consecutive_rejections = int(mcr);
+  e.imu_max_consecutive_rejections = int(mcr);
   e.contact_force_on = positive(c, "contact.force_on");
   e.contact_force_off = positive(c, "contact.force_off", true);
   if (!(e.contact_force_off < e.contact_force_on)) {
     c.fail("contact.force_off", "must be below contact.force_on (hysteresis)");
   }
-  e.max_dt = positive(c, "timing.max_dt");
-  e.gap_dt = positive(c, "timing.gap_dt");
-  if (!(e.gap_dt < e.max_dt)) c.fail("timing.gap_dt", "must be below timing.max_dt");
-  e.gap_velocity_stddev = positive(c, "timing.gap_velocity_stddev");
+  e.timing_max_dt = positive(c, "timing.max_dt");
+  e.timing_gap_dt = positive(c, "timing.gap_dt");
+  if (!(e.timing_gap_dt < e.timing_max_dt)) c.fail("timing.gap_dt", "must be below timing.max_dt");
+  e.timing_gap_velocity_stddev = positive(c, "timing.gap_velocity_stddev");
   c.reject_unknown_keys();
   return e;
 }
@@ -72,7 +72,7 @@ std::array<bool, kNumFeet> trot_schedule(const GaitCommand& g, int64_t utime) {
 }
 
 BaseEstimator::BaseEstimator(const EstimatorConfig& config)
-    : config_(config), model_(config.model_path), kf_(config.noise) {}
+    : config_(config), model_(config.model), kf_(config.noise) {}
 
 const char* BaseEstimator::check_imu(const EstimatorInput& in, Eigen::Quaterniond& q) {
   const auto& o = in.imu_orientation_wxyz;
@@ -85,12 +85,12 @@ const char* BaseEstimator::check_imu(const EstimatorInput& in, Eigen::Quaternion
     if (!std::isfinite(f[i])) return "non-finite acceleration";
   }
   q = Eigen::Quaterniond(o[0], o[1], o[2], o[3]);
-  if (std::abs(q.norm() - 1.0) > config_.quaternion_norm_tolerance) return "orientation not a unit quaternion";
+  if (std::abs(q.norm() - 1.0) > config_.imu_quaternion_norm_tolerance) return "orientation not a unit quaternion";
   q.normalize();
-  if (Eigen::Vector3d(f[0], f[1], f[2]).norm() > config_.max_acceleration) return "acceleration beyond imu.max_acceleration";
-  if (Eigen::Vector3d(w[0], w[1], w[2]).norm() > config_.max_angular_velocity) return "angular velocity beyond imu.max_angular_velocity";
-  if (have_imu_ && q.angularDistance(imu_q_) > config_.max_orientation_jump) {
-    if (++consecutive_jump_rejections_ <= config_.max_consecutive_rejections) {
+  if (Eigen::Vector3d(f[0], f[1], f[2]).norm() > config_.imu_max_acceleration) return "acceleration beyond imu.max_acceleration";
+  if (Eigen::Vector3d(w[0], w[1], w[2]).norm() > config_.imu_max_angular_velocity) return "angular velocity beyond imu.max_angular_velocity";
+  if (have_imu_ && q.angularDistance(imu_q_) > config_.imu_max_orientation_jump) {
+    if (++consecutive_jump_rejections_ <= config_.imu_max_consecutive_rejections) {
       return "orientation jump beyond imu.max_orientation_jump";
     }
   }
@@ -191,9 +191,9 @@ void BaseEstimator::initialize(int64_t utime) {
   double z = 0;
   for (int f = 0; f < kNumFeet; ++f) {
     r[f] = model_.foot_position(f);
-    z += config_.noise.foot_height - r[f].z();
+    z += config_.noise.measurement_foot_height - r[f].z();
   }
-  const Eigen::Vector3d p0(config_.initial_xy.x(), config_.initial_xy.y(), z / kNumFeet);
+  const Eigen::Vector3d p0(config_.initial_base_xy.x(), config_.initial_base_xy.y(), z / kNumFeet);
   // The initial velocity is the one the feet imply (all feet on the ground at start): the
   // estimator may start while the robot is still settling, and with the accelerometer trusted
   // as it is (config/estimator.toml) a wrong initial velocity would be slow to decay.
@@ -220,7 +220,7 @@ void BaseEstimator::filter(int64_t utime, bool joints_ok, const std::array<bool,
   Eigen::Vector3d a = R * imu_f_ + Eigen::Vector3d(0, 0, -9.81);
   if (rep.time_gap && n_stance > 0 && have_v_kin_prev_ && dt > 0) a = (v_kin - v_kin_prev_) / dt;
   kf_.predict(dt, a, stance);
-  if (rep.time_gap) kf_.inflate_velocity(config_.gap_velocity_stddev * config_.gap_velocity_stddev);
+  if (rep.time_gap) kf_.inflate_velocity(config_.timing_gap_velocity_stddev * config_.timing_gap_velocity_stddev);
   const bool settling = (utime - init_utime_) * 1e-6 < config_.initial_kinematic_velocity_time;
   if (joints_ok) {
     for (int f = 0; f < kNumFeet; ++f) {
@@ -238,8 +238,8 @@ void BaseEstimator::filter(int64_t utime, bool joints_ok, const std::array<bool,
 double BaseEstimator::step_dt(int64_t utime, StepReport& rep) {
   double dt = (utime - last_utime_) * 1e-6;
   last_utime_ = utime;
-  if (dt > config_.gap_dt) rep.time_gap = true;
-  if (dt > config_.max_dt) dt = config_.max_dt;
+  if (dt > config_.timing_gap_dt) rep.time_gap = true;
+  if (dt > config_.timing_max_dt) dt = config_.timing_max_dt;
   if (dt < 0) {
     rep.time_gap = true;
     dt = 0;

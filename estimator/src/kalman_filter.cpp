@@ -45,13 +45,13 @@ void LegKinematicsKF::predict(double dt, const Eigen::Vector3d& a, const std::ar
   P_.block<3, kStateDim>(0, 0) += dt * P_.block<3, kStateDim>(3, 0);
   P_.block<kStateDim, 3>(0, 0) += dt * P_.block<kStateDim, 3>(0, 3);
   // Q: white acceleration of density q_a: [T^3/3 T^2/2; T^2/2 T] q_a^2 per axis.
-  const double qa = noise_.accel_noise * noise_.accel_noise;
+  const double qa = noise_.process_accel_noise_density * noise_.process_accel_noise_density;
   P_.block<3, 3>(0, 0).diagonal().array() += qa * dt * dt * dt / 3.0;
   P_.block<3, 3>(0, 3).diagonal().array() += qa * dt * dt / 2.0;
   P_.block<3, 3>(3, 0).diagonal().array() += qa * dt * dt / 2.0;
   P_.block<3, 3>(3, 3).diagonal().array() += qa * dt;
   for (int i = 0; i < 4; ++i) {
-    const double q = stance[i] ? noise_.stance_foot_noise : noise_.swing_foot_noise;
+    const double q = stance[i] ? noise_.process_stance_foot_noise_density : noise_.process_swing_foot_noise_density;
     P_.block<3, 3>(6 + 3 * i, 6 + 3 * i).diagonal().array() += q * q * dt;
   }
   P_ = 0.5 * (P_ + P_.transpose());
@@ -65,7 +65,7 @@ bool LegKinematicsKF::update_foot(int foot, const Eigen::Vector3d& r, const Eige
                                   double velocity_stddev) {
   if (foot < 0 || foot > 3 || !r.allFinite() || !vf.allFinite()) return false;
   constexpr int kMaxRows = 7;
-  const bool height = noise_.foot_height_stddev > 0;
+  const bool height = noise_.measurement_foot_height_stddev > 0;
   const int k = 6 + 3 * foot;
   Eigen::Matrix<double, kMaxRows, kStateDim> H = Eigen::Matrix<double, kMaxRows, kStateDim>::Zero();
   Eigen::Matrix<double, kMaxRows, 1> z = Eigen::Matrix<double, kMaxRows, 1>::Zero();
@@ -73,8 +73,8 @@ bool LegKinematicsKF::update_foot(int foot, const Eigen::Vector3d& r, const Eige
   H.block<3, 3>(0, 0) = -Eigen::Matrix3d::Identity();
   H.block<3, 3>(0, k) = Eigen::Matrix3d::Identity();
   z.segment<3>(0) = r;
-  rdiag.segment<3>(0).setConstant(noise_.kinematic_position_stddev * noise_.kinematic_position_stddev);
-  const double sv = velocity_stddev > 0 ? velocity_stddev : noise_.kinematic_velocity_stddev;
+  rdiag.segment<3>(0).setConstant(noise_.measurement_kinematic_position_stddev * noise_.measurement_kinematic_position_stddev);
+  const double sv = velocity_stddev > 0 ? velocity_stddev : noise_.measurement_kinematic_velocity_stddev;
   if (sv > 0) {
     H.block<3, 3>(3, 3) = Eigen::Matrix3d::Identity();
     z.segment<3>(3) = vf;
@@ -82,8 +82,8 @@ bool LegKinematicsKF::update_foot(int foot, const Eigen::Vector3d& r, const Eige
   }
   if (height) {
     H(6, k + 2) = 1.0;
-    z[6] = noise_.foot_height;
-    rdiag[6] = noise_.foot_height_stddev * noise_.foot_height_stddev;
+    z[6] = noise_.measurement_foot_height;
+    rdiag[6] = noise_.measurement_foot_height_stddev * noise_.measurement_foot_height_stddev;
   }
   // A disabled measurement keeps a zero row of H with noise 1: a decoupled dummy that changes nothing.
   const Eigen::Matrix<double, kMaxRows, 1> innovation = z - H * x_;

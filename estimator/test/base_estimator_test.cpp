@@ -100,7 +100,7 @@ TEST(BaseEstimator, AccelerationSpikeIsRejected) {
   EXPECT_LT(dev, 1e-3);
   // The same spike accepted (bound raised) does disturb the estimate: the check matters.
   EstimatorConfig lax = default_config();
-  lax.max_acceleration = 1e9;
+  lax.imu_max_acceleration = 1e9;
   dev = deviation_after_bad_sample(lax, 700, spike, rejected);
   EXPECT_EQ(rejected, 0);
   EXPECT_GT(dev, 0.05);
@@ -123,7 +123,7 @@ TEST(BaseEstimator, OrientationSpikeIsRejected) {
 
 TEST(BaseEstimator, PersistentOrientationChangeIsEventuallyAccepted) {
   EstimatorConfig cfg = default_config();
-  cfg.max_consecutive_rejections = 5;
+  cfg.imu_max_consecutive_rejections = 5;
   StandingSim sim;
   BaseEstimator est(cfg);
   int rejected = 0;
@@ -264,7 +264,7 @@ void expect_refused(const std::string& name, const std::string& replace, const s
 
 TEST(EstimatorConfig, TheShippedFileLoads) {
   EstimatorConfig c = default_config();
-  EXPECT_GT(c.noise.accel_noise, 0);
+  EXPECT_GT(c.noise.process_accel_noise_density, 0);
   BaseEstimator est(c);  // and its model path resolves
 }
 

@@ -46,10 +46,10 @@ TEST(LegKinematicsKF, ConvergesFromAWrongStartAndStaysConsistent) {
   int late = 0, outside_3sigma = 0;
   for (int k = 1; k <= 5000; ++k) {
     const double t = k * dt;
-    kf.predict(dt, s.a(t - dt) + gauss3(noise.accel_noise / std::sqrt(dt)), all);
+    kf.predict(dt, s.a(t - dt) + gauss3(noise.process_accel_noise_density / std::sqrt(dt)), all);
     for (int i = 0; i < 4; ++i) {
-      kf.update_foot(i, s.feet[i] - s.p(t) + gauss3(noise.kinematic_position_stddev),
-                     s.v(t) + gauss3(noise.kinematic_velocity_stddev));
+      kf.update_foot(i, s.feet[i] - s.p(t) + gauss3(noise.measurement_kinematic_position_stddev),
+                     s.v(t) + gauss3(noise.measurement_kinematic_velocity_stddev));
     }
     ASSERT_TRUE(kf.state().allFinite());
     if (t > 1.0) {
@@ -135,7 +135,7 @@ TEST(LegKinematicsKF, SwingFootUncertaintyGrowsAndStanceFootStaysTight) {
     const int k = 6 + 3 * foot;
     return std::sqrt(P(k, k) - 2 * P(k, 0) + P(0, 0));
   };
-  EXPECT_GT(rel_sd(3), 0.5 * kf.noise().swing_foot_noise * std::sqrt(0.5));
+  EXPECT_GT(rel_sd(3), 0.5 * kf.noise().process_swing_foot_noise_density * std::sqrt(0.5));
   EXPECT_LT(rel_sd(0), 0.003);
 }
 

@@ -172,7 +172,7 @@ void WbcNode::publish_debug(const qm::robot_state_t& s, const WbcOutput& out) {
 void WbcNode::fill_damping() {
   cmd_.mode = qm::joint_command_t::MODE_DAMPING;
   for (int i = 0; i < kNumJoints; ++i) cmd_.tau_ff[i] = cmd_.q_des[i] = cmd_.qd_des[i] = cmd_.kp[i] = 0;
-  for (int i = 0; i < kNumJoints; ++i) cmd_.kd[i] = config_.fallback_kd[i];
+  for (int i = 0; i < kNumJoints; ++i) cmd_.kd[i] = config_.failure_fallback_kd[i];
 }
 
 void WbcNode::fill_last_with_damping() {
@@ -180,7 +180,7 @@ void WbcNode::fill_last_with_damping() {
   for (int i = 0; i < kNumJoints; ++i) {
     cmd_.tau_ff[i] = have_last_ ? last_tau_[i] : 0.0;
     cmd_.q_des[i] = cmd_.qd_des[i] = cmd_.kp[i] = 0;
-    cmd_.kd[i] = config_.fallback_kd[i];
+    cmd_.kd[i] = config_.failure_fallback_kd[i];
   }
 }
 
@@ -210,7 +210,7 @@ void WbcNode::publish_command(const qm::robot_state_t& s, const WbcOutput& out) 
 
 void WbcNode::on_failure(const qm::robot_state_t& s) {
   heartbeat_.increment_counter(c_fail_);
-  if (consecutive_failures_ >= config_.max_failures_before_damping) {
+  if (consecutive_failures_ >= config_.failure_max_in_a_row) {
     fill_damping();
     damping_requested_ = true;
     heartbeat_.increment_counter(c_damp_);

@@ -40,12 +40,12 @@ WbcConfig load_wbc_config(const Config& wbc, const Config& adm, const std::array
   if (c.swing_kp < 0 || c.swing_kd < 0) wbc.fail("swing", "gains must not be negative");
   c.regularization_weight = wbc.get_double("wbc.regularization_weight", c.regularization_weight);
   if (!(c.regularization_weight > 0)) wbc.fail("wbc.regularization_weight", "must be positive");
-  c.max_failures_before_damping = int(wbc.get_int("failure.max_in_a_row", c.max_failures_before_damping));
-  if (c.max_failures_before_damping < 1) wbc.fail("failure.max_in_a_row", "must be at least 1");
+  c.failure_max_in_a_row = int(wbc.get_int("failure.max_in_a_row", c.failure_max_in_a_row));
+  if (c.failure_max_in_a_row < 1) wbc.fail("failure.max_in_a_row", "must be at least 1");
   auto kd = wbc.get_doubles("failure.fallback_kd", kNumJoints);
   for (int i = 0; i < kNumJoints; ++i) {
     if (kd[i] < 0) wbc.fail("failure.fallback_kd", "gains must not be negative");
-    c.fallback_kd[i] = kd[i];
+    c.failure_fallback_kd[i] = kd[i];
   }
   wbc.reject_unknown_keys();
   // The whole of admittance.toml, checked as qm_admittance checks it (unknown keys too): the WBC
@@ -55,8 +55,8 @@ WbcConfig load_wbc_config(const Config& wbc, const Config& adm, const std::array
   for (int i = 0; i < kNumCoordinates; ++i) {
     if (!(c.tracking[i].Ms > 0)) adm.fail(i < 6 ? "gains.trunk.Ms" : "gains.arm.Ms", "the WBC divides by Ms: must be positive");
   }
-  c.ee_stiffness = a.ee_stiffness;
-  c.ee_damping = a.ee_damping;
+  c.impedance_stiffness = a.impedance_stiffness;
+  c.impedance_damping = a.impedance_damping;
   return c;
 }
 
@@ -244,7 +244,7 @@ void WholeBodyController::fill_force_tracking(const model::RobotModel& m, const 
                                               std::vector<Level>& levels, WbcOutput& out) {
   admittance::Vector12 tau_o = in.tau;
   if (config_.mode == Mode::kCi) {
-    out.tau_d = admittance::commanded_force(m, in.ee_target, config_.ee_stiffness, config_.ee_damping);
+    out.tau_d = admittance::commanded_force(m, in.ee_target, config_.impedance_stiffness, config_.impedance_damping);
     tau_o = out.tau_d;
   }
   Task& base = levels[kTrunkWrench].tasks[0];

@@ -91,12 +91,12 @@ TEST_F(WbcNodeTest, QpFailuresSendTheLastTorquesWithDampingThenLatchDamping) {
   const auto& c = commands.messages();
   const WbcConfig config = load_wbc_config(Config::load(o.config_paths[0]), Config::load(o.admittance_paths[0]),
                                            actuator_effort_limits(model::RobotModel(o.model_path)));
-  const int latch_at = 3 + config.max_failures_before_damping - 1;  // the failure that reaches the bound
+  const int latch_at = 3 + config.failure_max_in_a_row - 1;  // the failure that reaches the bound
   for (int k = 3; k < latch_at; ++k) {
     EXPECT_EQ(c[k].mode, qm::joint_command_t::MODE_TORQUE) << k;
     for (int j = 0; j < kNumJoints; ++j) {
       EXPECT_EQ(c[k].tau_ff[j], c[2].tau_ff[j]) << "tick " << k << ": the last valid torques";
-      EXPECT_EQ(c[k].kd[j], config.fallback_kd[j]) << "tick " << k << ": with damping added";
+      EXPECT_EQ(c[k].kd[j], config.failure_fallback_kd[j]) << "tick " << k << ": with damping added";
     }
   }
   for (int k = latch_at; k < 20; ++k) {

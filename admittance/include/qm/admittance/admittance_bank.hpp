@@ -35,8 +35,8 @@ struct AdmittanceConfig {
   std::array<double, 6> arm_torque_limit{};  // bounds.arm_torque_limit: tau_max per arm joint [N m] (required)
   double mu = 0.1;                           // admittance.mu (required): friction coefficient the controller assumes
   std::array<double, 4> trunk_lo{}, trunk_hi{};  // bounds.trunk_z [N], bounds.trunk_rotation [N m] (required)
-  TrunkForceEstimate trunk_force = TrunkForceEstimate::kGravity;  // admittance.trunk_force_estimate
-  std::array<double, 6> ee_stiffness{}, ee_damping{};  // impedance.stiffness, .damping: K_d, D_d (required)
+  TrunkForceEstimate trunk_force_estimate = TrunkForceEstimate::kGravity;
+  std::array<double, 6> impedance_stiffness{}, impedance_damping{};  // K_d, D_d (required)
 };
 
 // Reads config/admittance.toml; refuses lo > hi, T <= 0, negative masses or gains, naming the

@@ -17,7 +17,7 @@
 //     F_i = J_i^-T (g_i - tau_i) (quasi-static leg), with hysteresis on its world z component.
 //  3. Kalman predict with a = R f + g, then one update per stance foot (kalman_filter.hpp).
 //  Non-finite joint data: predict only (counted). Lost samples (a step > timing.gap_dt): the
-//  prediction bridges the gap with the legs' kinematic velocity change (EstimatorConfig::gap_dt).
+//  prediction bridges the gap with the legs' kinematic velocity change (EstimatorConfig::timing_gap_dt).
 // Output orientation and angular velocity are the IMU's (the filter does not estimate them).
 #include <array>
 #include <cstdint>
@@ -34,12 +34,14 @@
 
 namespace qm::estimator {
 
+// config/estimator.toml; its own table is [estimator], noise holds [process] and [measurement]
+// (config.hpp, naming rule).
 struct EstimatorConfig {
-  std::string model_path;  // MJCF for the RobotModel (robots/scene.xml)
+  std::string model;  // MJCF for the RobotModel (robots/scene.xml), resolved against the file's directory
   FilterNoise noise;
   // Initialization at the first valid sample: x, y given; z from the leg kinematics with all
-  // feet at noise.foot_height (the robot starts standing on flat ground).
-  Eigen::Vector2d initial_xy = Eigen::Vector2d::Zero();
+  // feet at noise.measurement_foot_height (the robot starts standing on flat ground).
+  Eigen::Vector2d initial_base_xy = Eigen::Vector2d::Zero();
   double initial_position_stddev = 0.005;  // [m]
   double initial_velocity_stddev = 0.05;   // [m/s]
   double initial_foot_stddev = 0.005;      // [m]
@@ -49,24 +51,24 @@ struct EstimatorConfig {
   double initial_kinematic_velocity_time = 1.0;
   double initial_kinematic_velocity_stddev = 0.02;
   // IMU sample validation.
-  double max_acceleration = 100.0;         // [m/s^2] norm of the specific force
-  double max_angular_velocity = 30.0;      // [rad/s]
-  double quaternion_norm_tolerance = 0.01;
-  double max_orientation_jump = 0.1;       // [rad] between consecutive samples
-  int max_consecutive_rejections = 200;
+  double imu_max_acceleration = 100.0;         // [m/s^2] norm of the specific force
+  double imu_max_angular_velocity = 30.0;      // [rad/s]
+  double imu_quaternion_norm_tolerance = 0.01;
+  double imu_max_orientation_jump = 0.1;       // [rad] between consecutive samples
+  int imu_max_consecutive_rejections = 200;
   // Foot-force contact fallback, world z component of F_i [N]; hysteresis on > off.
   double contact_force_on = 30.0;
   double contact_force_off = 15.0;
   // Steps longer than this [s] (a gap in the input) are clamped to it.
-  double max_dt = 0.05;
-  // A step longer than gap_dt [s] means samples were lost: the held IMU acceleration is wrong for
+  double timing_max_dt = 0.05;
+  // A step longer than timing_gap_dt [s] means samples were lost: the held IMU acceleration is wrong for
   // the gap. The prediction over a gap uses instead the change of the stance feet's kinematic
   // velocity across it (v_kin now - v_kin before the gap) / dt: exact for the trunk's own motion,
   // and blind to a slide of all feet at constant speed (the kinematics' bias cancels in the
-  // difference, unlike a re-anchoring on v_kin itself). gap_velocity_stddev^2 is added to the
+  // difference, unlike a re-anchoring on v_kin itself). timing_gap_velocity_stddev^2 is added to the
   // velocity covariance. Counted as a time gap.
-  double gap_dt = 0.0015;
-  double gap_velocity_stddev = 0.02;
+  double timing_gap_dt = 0.0015;
+  double timing_gap_velocity_stddev = 0.02;
 };
 
 // Reads config/estimator.toml; every bad or missing value is refused naming file and key.

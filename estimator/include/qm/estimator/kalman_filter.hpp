@@ -30,14 +30,15 @@ inline constexpr int kStateDim = 18;
 using StateVector = Eigen::Matrix<double, kStateDim, 1>;
 using StateMatrix = Eigen::Matrix<double, kStateDim, kStateDim>;
 
+// config/estimator.toml [process] and [measurement] (no table of its own: fields table_key).
 struct FilterNoise {
-  double accel_noise = 0.5;             // [m/s^2/sqrt(Hz)]
-  double stance_foot_noise = 0.002;     // [m/sqrt(s)]
-  double swing_foot_noise = 1.0;        // [m/sqrt(s)]
-  double kinematic_position_stddev = 0.003;  // [m] per axis, relative foot position
-  double kinematic_velocity_stddev = 0.03;   // [m/s] per axis, trunk velocity from a foot; <= 0 disables
-  double foot_height_stddev = 0.005;    // [m]; <= 0 disables the flat-ground measurement
-  double foot_height = 0.0265;          // [m] height of a stance foot centre (ground + radius)
+  double process_accel_noise_density = 0.5;             // [m/s^2/sqrt(Hz)]
+  double process_stance_foot_noise_density = 0.002;     // [m/sqrt(s)]
+  double process_swing_foot_noise_density = 1.0;        // [m/sqrt(s)]
+  double measurement_kinematic_position_stddev = 0.003;  // [m] per axis, relative foot position
+  double measurement_kinematic_velocity_stddev = 0.03;   // [m/s] per axis, trunk velocity from a foot; <= 0 disables
+  double measurement_foot_height_stddev = 0.005;    // [m]; <= 0 disables the flat-ground measurement
+  double measurement_foot_height = 0.0265;          // [m] height of a stance foot centre (ground + radius)
 };
 
 class LegKinematicsKF {

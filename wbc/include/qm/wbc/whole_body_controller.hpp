@@ -44,11 +44,11 @@ struct WbcConfig {
   double mu = 0.1;                                   // wbc.mu (required): friction coefficient the controller assumes
   std::array<double, kNumJoints> torque_limit{};     // legs from the robot, arm: limits.arm_torque_limit [N m]
   std::array<admittance::Gains, admittance::kNumCoordinates> tracking;  // admittance.toml [gains.*]: Ms, Ks, Ds used here
-  std::array<double, 6> ee_stiffness{}, ee_damping{};  // admittance.toml [impedance]: cI's impedance command
+  std::array<double, 6> impedance_stiffness{}, impedance_damping{};  // admittance.toml: cI's impedance command
   double swing_kp = 350, swing_kd = 37;              // swing.kp [1/s^2], swing.kd [1/s] (eq. 16)
   double regularization_weight = 1e-6;               // wbc.regularization_weight: level 4
-  int max_failures_before_damping = 5;               // failure.max_in_a_row: QP failures in a row, then damping
-  std::array<double, kNumJoints> fallback_kd{};      // failure.fallback_kd (required): damping added to the last valid command [N m s/rad]
+  int failure_max_in_a_row = 5;                      // QP failures in a row, then damping
+  std::array<double, kNumJoints> failure_fallback_kd{};  // (required) damping added to the last valid command [N m s/rad]
 };
 
 // From config/wbc.toml (mode, mu, limits, swing gains, failure policy) and
