@@ -38,10 +38,14 @@ AdmittanceConfig load_admittance_config(const Config& c) {
   if (a.mu < 0) c.fail("admittance.mu", "must not be negative");
   if (c.has("admittance.trunk_force_estimate")) {
     std::string est = c.get_string("admittance.trunk_force_estimate");
-    if (est == "zero") a.trunk_force_estimate = TrunkForceEstimate::kZero;
-    else if (est == "gravity") a.trunk_force_estimate = TrunkForceEstimate::kGravity;
-    else if (est == "stance") a.trunk_force_estimate = TrunkForceEstimate::kStance;
-    else c.fail("admittance.trunk_force_estimate", "must be \"stance\", \"gravity\" or \"zero\", got \"" + est + "\"");
+    if (est == "zero")
+      a.trunk_force_estimate = TrunkForceEstimate::kZero;
+    else if (est == "gravity")
+      a.trunk_force_estimate = TrunkForceEstimate::kGravity;
+    else if (est == "stance")
+      a.trunk_force_estimate = TrunkForceEstimate::kStance;
+    else
+      c.fail("admittance.trunk_force_estimate", "must be \"stance\", \"gravity\" or \"zero\", got \"" + est + "\"");
   }
 
   for (int i = 0; i < 6; ++i) {
@@ -92,8 +96,8 @@ void reset(BankState& s, const Vector12& q, const Vector12& qd) {
 }
 
 BankOutputs step(const AdmittanceConfig& c, BankState& s, const BankInputs& in) {
-  const bool ok = finite(in.q) && finite(in.qd) && finite(in.tau_d) && finite(in.tau_f) &&
-                  finite(in.q0) && finite(in.dq0) && finite(in.ddq0) && std::isfinite(in.fz);
+  const bool ok = finite(in.q) && finite(in.qd) && finite(in.tau_d) && finite(in.tau_f) && finite(in.q0) &&
+                  finite(in.dq0) && finite(in.ddq0) && std::isfinite(in.fz);
   auto hold = [&] {
     BankOutputs held = s.last;
     held.status = s.have_valid ? BankOutputs::Status::kHeld : BankOutputs::Status::kInvalid;

@@ -61,7 +61,8 @@ void AdmittanceNode::on_operator(const lcm::ReceiveBuffer*, const std::string&, 
   t.orientation = Eigen::Quaterniond(m->ee_target_orientation_wxyz[0], m->ee_target_orientation_wxyz[1],
                                      m->ee_target_orientation_wxyz[2], m->ee_target_orientation_wxyz[3]);
   bool finite = t.position.allFinite() && t.orientation.coeffs().allFinite() && t.orientation.norm() > 0.5;
-  for (int i = 0; i < 3; ++i) finite = finite && std::isfinite(m->base_target_position[i]) && std::isfinite(m->base_target_rpy[i]);
+  for (int i = 0; i < 3; ++i)
+    finite = finite && std::isfinite(m->base_target_position[i]) && std::isfinite(m->base_target_rpy[i]);
   if (!finite) {
     heartbeat_.increment_counter(c_bad_operator_);
     std::fprintf(stderr, "qm_admittance: ignored an OPERATOR_CMD with non-finite or invalid targets\n");
@@ -106,7 +107,8 @@ void AdmittanceNode::update_arm_reference() {
     arm_reference_ = arm;
   } else {
     heartbeat_.increment_counter(c_ik_);
-    std::fprintf(stderr, "qm_admittance: no arm configuration reaches the end-effector target; keeping the last reference\n");
+    std::fprintf(stderr,
+                 "qm_admittance: no arm configuration reaches the end-effector target; keeping the last reference\n");
   }
 }
 
@@ -135,10 +137,11 @@ void AdmittanceNode::try_step(int64_t seq) {
 BankInputs AdmittanceNode::make_inputs(const qm::robot_state_t& state, const qm::base_state_t& base) {
   GeneralizedState s;
   s.base_position = Eigen::Vector3d(base.position[0], base.position[1], base.position[2]);
-  s.base_orientation = Eigen::Quaterniond(base.orientation_wxyz[0], base.orientation_wxyz[1],
-                                          base.orientation_wxyz[2], base.orientation_wxyz[3]);
+  s.base_orientation = Eigen::Quaterniond(base.orientation_wxyz[0], base.orientation_wxyz[1], base.orientation_wxyz[2],
+                                          base.orientation_wxyz[3]);
   s.base_linear_velocity = Eigen::Vector3d(base.linear_velocity[0], base.linear_velocity[1], base.linear_velocity[2]);
-  s.base_angular_velocity = Eigen::Vector3d(base.angular_velocity[0], base.angular_velocity[1], base.angular_velocity[2]);
+  s.base_angular_velocity =
+      Eigen::Vector3d(base.angular_velocity[0], base.angular_velocity[1], base.angular_velocity[2]);
   for (int i = 0; i < kNumJoints; ++i) {
     s.q[i] = state.q[i];
     s.qd[i] = state.qd[i];

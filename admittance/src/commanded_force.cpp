@@ -16,8 +16,8 @@ Vector6 pose_error(const RobotModel& m, const EndEffectorTarget& target) {
   return e;
 }
 
-Vector6 impedance_wrench(const RobotModel& m, const EndEffectorTarget& target,
-                         const std::array<double, 6>& stiffness, const std::array<double, 6>& damping) {
+Vector6 impedance_wrench(const RobotModel& m, const EndEffectorTarget& target, const std::array<double, 6>& stiffness,
+                         const std::array<double, 6>& damping) {
   const Vector6 e = pose_error(m, target);
   const Vector6 de = m.ee_velocity() - target.velocity;
   Vector6 f = m.ee_lambda() * target.acceleration;
@@ -40,9 +40,8 @@ Vector12 to_admittance_force(const RobotModel& m, const model::VectorNv& tau_v) 
   return out;
 }
 
-Vector12 commanded_force(const RobotModel& m, const EndEffectorTarget& target,
-                         const std::array<double, 6>& stiffness, const std::array<double, 6>& damping,
-                         Vector6* f_imp) {
+Vector12 commanded_force(const RobotModel& m, const EndEffectorTarget& target, const std::array<double, 6>& stiffness,
+                         const std::array<double, 6>& damping, Vector6* f_imp) {
   const Vector6 f = impedance_wrench(m, target, stiffness, damping);
   if (f_imp) *f_imp = f;
   const model::VectorNv tau_v = m.gravity() + m.ee_jacobian().transpose() * f;

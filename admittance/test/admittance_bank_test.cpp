@@ -13,7 +13,9 @@ namespace {
 
 const std::string kConfig = std::string(QM_SOURCE_DIR) + "/config/admittance.toml";
 
-AdmittanceConfig shipped() { return load_admittance_config(Config::load(kConfig)); }
+AdmittanceConfig shipped() {
+  return load_admittance_config(Config::load(kConfig));
+}
 
 std::string refusal(const std::string& from, const std::string& to) {
   Config original = Config::load(kConfig);
@@ -62,9 +64,9 @@ TEST(AdmittanceBank, BadConfigurationIsRefusedNamingTheValue) {
   EXPECT_EQ(refusal("trunk_z = [-400.0, 400.0]", "trunk_z = [900.0, 800.0]"),
             "admittance.toml: bounds.trunk_z: lower bound above upper bound");
   EXPECT_EQ(refusal("period = 0.001", "period = 0.0"), "admittance.toml: admittance.period: must be positive");
-  EXPECT_EQ(refusal("Mo = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]\nDo = [41.0",
-                    "Mo = [1.0, -1.0, 1.0, 1.0, 1.0, 1.0]\nDo = [41.0"),
-            "admittance.toml: gains.arm.Mo: must not be negative, got -1.000000");
+  EXPECT_EQ(
+      refusal("Mo = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]\nDo = [41.0", "Mo = [1.0, -1.0, 1.0, 1.0, 1.0, 1.0]\nDo = [41.0"),
+      "admittance.toml: gains.arm.Mo: must not be negative, got -1.000000");
   EXPECT_EQ(refusal("Ks = [370.8, 1296.0, 760.0, 102.0, 35.88, 2.32]\nDs = [11.726",
                     "Ks = [370.8, 1296.0, 760.0, 102.0, -5.0, 2.32]\nDs = [11.726"),
             "admittance.toml: gains.arm.Ks: must not be negative, got -5.000000");
@@ -141,7 +143,6 @@ TEST(AdmittanceBank, AnOverflowingFiniteInputIsHeldWithoutPoisoningTheState) {
     EXPECT_LE(after.tau[i], after.hi[i]);
   }
 }
-
 
 TEST(AdmittanceBank, UnknownKeysAreRefusedNamingFileAndKey) {
   EXPECT_EQ(refusal("period = 0.001", "perod = 0.001"),

@@ -30,7 +30,8 @@ const std::array<double, 6> kD = {20, 100, 100, 10, 10, 10};
 TEST(CommandedForce, AtTheTargetAndAtRestItIsGravityAlone) {
   RobotModel m(kSource + "/robots/scene.xml");
   GeneralizedState s = nominal();
-  s.base_orientation = Eigen::AngleAxisd(0.2, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitX());
+  s.base_orientation =
+      Eigen::AngleAxisd(0.2, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitX());
   m.update(s);
   model::Vector6 f;
   Vector12 tau = commanded_force(m, target_at(m), kK, kD, &f);
@@ -61,7 +62,8 @@ TEST(CommandedForce, AdmittanceForcesDoTheSameWorkAsTheWrench) {
   // (legs still), F_imp . dx of the end-effector equals (tau_d - g_y) . dy.
   RobotModel m(kSource + "/robots/scene.xml");
   GeneralizedState s = nominal();
-  s.base_orientation = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(0.2, Eigen::Vector3d::UnitY());
+  s.base_orientation =
+      Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(0.2, Eigen::Vector3d::UnitY());
   m.update(s);
   EndEffectorTarget t = target_at(m);
   t.position += Eigen::Vector3d(0.02, -0.01, 0.015);

@@ -17,7 +17,9 @@ constexpr double kT = 0.001;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // The paper's arm gains (Sec. IV).
-Gains paper_arm() { return {10, 30, 300, 5, 20000, 10, 5}; }
+Gains paper_arm() {
+  return {10, 30, 300, 5, 20000, 10, 5};
+}
 
 TEST(SetValuedAdmittance, EqualsTheUnboundedLawWhileInsideTheBounds) {
   std::mt19937 rng(1);
@@ -81,16 +83,18 @@ struct Trace {
   std::vector<double> t, q, p, tau;
 };
 
-constexpr double kKimp = 300, kDimp = 3;     // impedance the end-effector law induces on the joint
-constexpr double kLimit = 10;                // torque limit [N m]
-constexpr double kPush = 15;                 // external torque [N m], beyond the limit
+constexpr double kKimp = 300, kDimp = 3;  // impedance the end-effector law induces on the joint
+constexpr double kLimit = 10;             // torque limit [N m]
+constexpr double kPush = 15;              // external torque [N m], beyond the limit
 constexpr double kPushStart = 0.5, kPushEnd = 2.5;
 
 // Gains for the 1-DoF check, chosen for a well-damped unsaturated loop. With tight tracking and
 // tau_f = applied torque the proxy loop is (Mo + I) p'' + (Do + Dimp + b) p' + (Ko + Kimp) p =
 // tau_ext: zeta = (160 + 3 + 20) / (2 sqrt(600 * 10.3)) = 1.16. Tracking: Ms = I, Ks = 20000,
 // Ds = 150 give zeta_track = 150 / (2 sqrt(20000 * 0.3)) = 0.97.
-Gains damped() { return {10, 160, 300, 0.3, 20000, 150, 5}; }
+Gains damped() {
+  return {10, 160, 300, 0.3, 20000, 150, 5};
+}
 
 Trace simulate(const Gains& g, bool free_proxy, double seconds = 8.0) {
   Plant plant;
@@ -118,11 +122,11 @@ Trace simulate(const Gains& g, bool free_proxy, double seconds = 8.0) {
 }
 
 struct Response {
-  double peak = 0;        // largest deviation while pushed
-  double overshoot = 0;   // largest deviation past the target after release, fraction of peak
-  int band_exits = 0;     // times the error left the +-2 % band after first entering it
-  double settle = -1;     // time after release until it stays inside the band
-  bool monotone = true;   // |error| never grows by more than the band after release
+  double peak = 0;       // largest deviation while pushed
+  double overshoot = 0;  // largest deviation past the target after release, fraction of peak
+  int band_exits = 0;    // times the error left the +-2 % band after first entering it
+  double settle = -1;    // time after release until it stays inside the band
+  bool monotone = true;  // |error| never grows by more than the band after release
 };
 
 Response analyse(const Trace& tr) {

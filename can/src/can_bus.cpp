@@ -25,9 +25,13 @@ int64_t realtime_ns() {
   return int64_t(ts.tv_sec) * 1000000000 + ts.tv_nsec;
 }
 
-std::string errno_text(int e) { return std::strerror(e); }
+std::string errno_text(int e) {
+  return std::strerror(e);
+}
 
-bool is_down_errno(int e) { return e == ENETDOWN || e == ENODEV || e == ENXIO || e == ENETUNREACH; }
+bool is_down_errno(int e) {
+  return e == ENETDOWN || e == ENODEV || e == ENXIO || e == ENETUNREACH;
+}
 
 class SocketCanBus final : public CanBus {
  public:

@@ -17,15 +17,18 @@ CanLayout load_can_layout(const Config& c) {
   for (int b = 0; b < kNumBuses; ++b) {
     std::string key = std::string("buses.") + kBusNames[b];
     l.interfaces[b] = c.get_string(key);
-    if (l.interfaces[b].empty() || l.interfaces[b].size() > 15) c.fail(key, "must be an interface name of 1..15 characters");
+    if (l.interfaces[b].empty() || l.interfaces[b].size() > 15)
+      c.fail(key, "must be an interface name of 1..15 characters");
     for (int a = 0; a < b; ++a) {
-      if (l.interfaces[a] == l.interfaces[b]) c.fail(key, "interface '" + l.interfaces[b] + "' is already bus " + kBusNames[a]);
+      if (l.interfaces[a] == l.interfaces[b])
+        c.fail(key, "interface '" + l.interfaces[b] + "' is already bus " + kBusNames[a]);
     }
   }
   l.leg_reply_id = uint32_t(c.get_int("legs.reply_id", l.leg_reply_id));
   auto ids = c.get_doubles("legs.motor_ids", 3);
   for (int i = 0; i < 3; ++i) {
-    if (ids[i] < 1 || ids[i] > 0x7F || ids[i] != int(ids[i])) c.fail("legs.motor_ids", "ids must be whole numbers in 1..127");
+    if (ids[i] < 1 || ids[i] > 0x7F || ids[i] != int(ids[i]))
+      c.fail("legs.motor_ids", "ids must be whole numbers in 1..127");
     l.leg_motor_ids[i] = uint32_t(ids[i]);
     if (l.leg_motor_ids[i] == l.leg_reply_id) c.fail("legs.motor_ids", "a motor id equals legs.reply_id");
   }
@@ -91,7 +94,11 @@ std::string joint_device_name(const CanLayout& l, int joint) {
   return std::string(kJointNames[joint]) + " (node " + std::to_string(joint - kFirstArmJoint + 1) + " on arm/" +
          l.interfaces[kArmBus] + ")";
 }
-std::string ft_device_name(const CanLayout& l) { return "wrist F/T (node 7 on arm/" + l.interfaces[kArmBus] + ")"; }
-std::string imu_device_name(const CanLayout& l) { return "IMU (imu/" + l.interfaces[kImuBus] + ")"; }
+std::string ft_device_name(const CanLayout& l) {
+  return "wrist F/T (node 7 on arm/" + l.interfaces[kArmBus] + ")";
+}
+std::string imu_device_name(const CanLayout& l) {
+  return "IMU (imu/" + l.interfaces[kImuBus] + ")";
+}
 
 }  // namespace qm::can

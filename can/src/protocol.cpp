@@ -62,7 +62,9 @@ void put16(Frame& f, int at, int16_t v) {
   f.data[at] = uint8_t(uint16_t(v) & 0xFF);
   f.data[at + 1] = uint8_t(uint16_t(v) >> 8);
 }
-int16_t get16(const Frame& f, int at) { return int16_t(uint16_t(f.data[at] | (f.data[at + 1] << 8))); }
+int16_t get16(const Frame& f, int at) {
+  return int16_t(uint16_t(f.data[at] | (f.data[at + 1] << 8)));
+}
 void put32(Frame& f, int at, int32_t v) {
   for (int i = 0; i < 4; ++i) f.data[at + i] = uint8_t(uint32_t(v) >> (8 * i));
 }
@@ -77,16 +79,21 @@ Frame make(uint32_t id, uint8_t len) {
   f.len = len;
   return f;
 }
-bool plain(const Frame& f, uint8_t len) { return !f.error && !f.rtr && !f.extended && f.len == len; }
+bool plain(const Frame& f, uint8_t len) {
+  return !f.error && !f.rtr && !f.extended && f.len == len;
+}
 }  // namespace
 
-int16_t to_int16(double x, double scale, bool* saturated) { return to_int<int16_t>(x, scale, saturated); }
-int32_t to_int32(double x, double scale, bool* saturated) { return to_int<int32_t>(x, scale, saturated); }
+int16_t to_int16(double x, double scale, bool* saturated) {
+  return to_int<int16_t>(x, scale, saturated);
+}
+int32_t to_int32(double x, double scale, bool* saturated) {
+  return to_int<int32_t>(x, scale, saturated);
+}
 
 // ---- leg motors ----------------------------------------------------------------------------
 // Command: p[15:8] p[7:0] v[11:4] v[3:0]|kp[11:8] kp[7:0] kd[11:4] kd[3:0]|t[11:8] t[7:0]
-Frame encode_motor_command(uint32_t motor_id, const MotorCommand& c, const MotorModel& m,
-                           uint8_t* saturated) {
+Frame encode_motor_command(uint32_t motor_id, const MotorCommand& c, const MotorModel& m, uint8_t* saturated) {
   bool sp = false, sv = false, skp = false, skd = false, st = false;
   uint32_t p = float_to_uint(c.p, m.p.lo, m.p.hi, 16, &sp);
   uint32_t v = float_to_uint(c.v, m.v.lo, m.v.hi, 12, &sv);
@@ -94,8 +101,14 @@ Frame encode_motor_command(uint32_t motor_id, const MotorCommand& c, const Motor
   uint32_t kd = float_to_uint(c.kd, m.kd.lo, m.kd.hi, 12, &skd);
   uint32_t t = float_to_uint(c.t, m.t.lo, m.t.hi, 12, &st);
   Frame f = make(motor_id, 8);
-  f.data = {uint8_t(p >> 8), uint8_t(p), uint8_t(v >> 4), uint8_t(((v & 0xF) << 4) | (kp >> 8)),
-            uint8_t(kp), uint8_t(kd >> 4), uint8_t(((kd & 0xF) << 4) | (t >> 8)), uint8_t(t)};
+  f.data = {uint8_t(p >> 8),
+            uint8_t(p),
+            uint8_t(v >> 4),
+            uint8_t(((v & 0xF) << 4) | (kp >> 8)),
+            uint8_t(kp),
+            uint8_t(kd >> 4),
+            uint8_t(((kd & 0xF) << 4) | (t >> 8)),
+            uint8_t(t)};
   // All-ones in bytes 0..6 with FC..FE last is a special frame: a command at the top of every
   // range would read as one, so its torque moves one LSB down (documented in CAN_PROTOCOL.md).
   bool ones = true;
@@ -149,8 +162,8 @@ Frame encode_motor_reply(uint32_t reply_id, const MotorReply& r, const MotorMode
   uint32_t v = float_to_uint(r.v, m.v.lo, m.v.hi, 12);
   uint32_t t = float_to_uint(r.t, m.t.lo, m.t.hi, 12);
   Frame f = make(reply_id, 6);
-  f.data = {r.motor_id, uint8_t(p >> 8), uint8_t(p), uint8_t(v >> 4), uint8_t(((v & 0xF) << 4) | (t >> 8)),
-            uint8_t(t), 0, 0};
+  f.data = {
+      r.motor_id, uint8_t(p >> 8), uint8_t(p), uint8_t(v >> 4), uint8_t(((v & 0xF) << 4) | (t >> 8)), uint8_t(t), 0, 0};
   return f;
 }
 
@@ -227,8 +240,12 @@ Frame encode_ft(uint32_t id, double scale, const FtHalf& h) {
 }
 }  // namespace
 
-Frame encode_ft_force(const FtHalf& h) { return encode_ft(kFtForceId, kFtForceScale, h); }
-Frame encode_ft_torque(const FtHalf& h) { return encode_ft(kFtTorqueId, kFtTorqueScale, h); }
+Frame encode_ft_force(const FtHalf& h) {
+  return encode_ft(kFtForceId, kFtForceScale, h);
+}
+Frame encode_ft_torque(const FtHalf& h) {
+  return encode_ft(kFtTorqueId, kFtTorqueScale, h);
+}
 
 std::optional<FtHalf> decode_ft(const Frame& f) {
   if ((f.id != kFtForceId && f.id != kFtTorqueId) || !plain(f, 8)) return std::nullopt;
@@ -293,8 +310,12 @@ Frame encode_vec(uint32_t id, double scale, const ImuVector& v) {
 }
 }  // namespace
 
-Frame encode_imu_gyro(const ImuVector& v) { return encode_vec(kImuGyroId, kImuGyroScale, v); }
-Frame encode_imu_acc(const ImuVector& v) { return encode_vec(kImuAccId, kImuAccScale, v); }
+Frame encode_imu_gyro(const ImuVector& v) {
+  return encode_vec(kImuGyroId, kImuGyroScale, v);
+}
+Frame encode_imu_acc(const ImuVector& v) {
+  return encode_vec(kImuAccId, kImuAccScale, v);
+}
 
 std::optional<ImuVector> decode_imu_vector(const Frame& f) {
   if ((f.id != kImuGyroId && f.id != kImuAccId) || !plain(f, 8)) return std::nullopt;

@@ -32,7 +32,9 @@ void* realloc(void* p, size_t n) {
   count();
   return __libc_realloc(p, n);
 }
-void free(void* p) { __libc_free(p); }
+void free(void* p) {
+  __libc_free(p);
+}
 void* memalign(size_t a, size_t n) {
   count();
   return __libc_memalign(a, n);
@@ -56,7 +58,11 @@ AllocationCounter::AllocationCounter() {
   g_allocations = 0;
   g_armed = true;
 }
-AllocationCounter::~AllocationCounter() { g_armed = false; }
-long AllocationCounter::count() const { return g_allocations; }
+AllocationCounter::~AllocationCounter() {
+  g_armed = false;
+}
+long AllocationCounter::count() const {
+  return g_allocations;
+}
 
 }  // namespace qm

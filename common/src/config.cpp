@@ -58,8 +58,7 @@ void mark(Origins& origins, const std::string& path, const toml::node& n, std::s
 }
 
 // Merges `from` (layer `layer`) into `into`: tables key by key, everything else replaced whole.
-void merge(toml::table& into, const toml::table& from, const std::string& prefix, std::size_t layer,
-           Origins& origins) {
+void merge(toml::table& into, const toml::table& from, const std::string& prefix, std::size_t layer, Origins& origins) {
   for (auto&& [k, v] : from) {
     std::string path = join(prefix, k.str());
     toml::node* existing = into.get(k.str());
@@ -74,7 +73,9 @@ void merge(toml::table& into, const toml::table& from, const std::string& prefix
   }
 }
 
-const toml::node* find(const toml::table& t, std::string_view key) { return t.at_path(key).node(); }
+const toml::node* find(const toml::table& t, std::string_view key) {
+  return t.at_path(key).node();
+}
 
 std::size_t edit_distance(std::string_view a, std::string_view b) {
   std::vector<std::size_t> row(b.size() + 1);
@@ -93,7 +94,9 @@ std::size_t edit_distance(std::string_view a, std::string_view b) {
 
 }  // namespace
 
-Config Config::load(const std::string& path) { return load_layers({path}); }
+Config Config::load(const std::string& path) {
+  return load_layers({path});
+}
 
 Config Config::load_layers(const std::vector<std::string>& paths) {
   if (paths.empty()) throw ConfigError("no configuration file given");
@@ -285,7 +288,9 @@ std::vector<std::string> Config::keys(std::string_view table) const {
   return out;
 }
 
-void Config::tolerate(std::string_view key) const { impl_->tolerated.emplace(key); }
+void Config::tolerate(std::string_view key) const {
+  impl_->tolerated.emplace(key);
+}
 
 void Config::reject_unknown_keys() const {
   const Impl& m = *impl_;
@@ -324,7 +329,7 @@ void Config::reject_unknown_keys() const {
     fail(path, what);
   };
   std::function<void(const toml::table&, const std::string&)> walk = [&](const toml::table& t,
-                                                                          const std::string& prefix) {
+                                                                         const std::string& prefix) {
     for (auto&& [k, v] : t) {
       std::string path = join(prefix, k.str());
       if (tolerated(path)) continue;

@@ -50,10 +50,12 @@ int run_node_main(const std::string& process, const StandardFlags& flags,
   install_stop_signals();
   if (flags.rt_priority > 0) {
     const std::string why = set_realtime_priority(flags.rt_priority);
-    if (!why.empty()) std::fprintf(stderr, "%s: warning: staying at normal priority: %s\n", process.c_str(), why.c_str());
+    if (!why.empty())
+      std::fprintf(stderr, "%s: warning: staying at normal priority: %s\n", process.c_str(), why.c_str());
   }
   try {
-    auto lcm = open_lcm(flags.receive_buffer_bytes > 0 ? lcm_url_with_receive_buffer("", flags.receive_buffer_bytes) : "");
+    auto lcm =
+        open_lcm(flags.receive_buffer_bytes > 0 ? lcm_url_with_receive_buffer("", flags.receive_buffer_bytes) : "");
     NodeContext ctx{*lcm, monotonic_clock(), process_stop_flag(), flags.name};
     return body(ctx);
   } catch (const std::exception& e) {

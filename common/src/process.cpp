@@ -17,7 +17,9 @@ namespace qm {
 
 namespace {
 std::atomic<bool> g_stop{false};
-extern "C" void on_stop_signal(int) { g_stop.store(true); }
+extern "C" void on_stop_signal(int) {
+  g_stop.store(true);
+}
 }  // namespace
 
 void install_stop_signals() {
@@ -28,9 +30,15 @@ void install_stop_signals() {
   sigaction(SIGTERM, &sa, nullptr);
 }
 
-bool stop_requested() { return g_stop.load(std::memory_order_relaxed); }
-void request_stop() { g_stop.store(true); }
-std::atomic<bool>& process_stop_flag() { return g_stop; }
+bool stop_requested() {
+  return g_stop.load(std::memory_order_relaxed);
+}
+void request_stop() {
+  g_stop.store(true);
+}
+std::atomic<bool>& process_stop_flag() {
+  return g_stop;
+}
 
 std::string set_realtime_priority(int priority) {
   if (priority < 1 || priority > 99) return "realtime priority must be in 1..99";
@@ -98,7 +106,9 @@ int64_t HeartbeatPublisher::counter(const std::string& name) const {
   return -1;
 }
 
-bool HeartbeatPublisher::due() const { return monotonic_ns() - last_publish_ns_ >= period_ns_; }
+bool HeartbeatPublisher::due() const {
+  return monotonic_ns() - last_publish_ns_ >= period_ns_;
+}
 
 void HeartbeatPublisher::maybe_publish() {
   if (due()) publish_now();

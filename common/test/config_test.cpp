@@ -27,9 +27,10 @@ std::string write_file(const std::string& name, const std::string& text) {
 }
 
 TEST(Config, ReadsTypedValuesByDottedPath) {
-  Config c = Config::parse("[loop]\nmode = 'lockstep'\nperiod = 0.001\nticks = 5\n"
-                           "gains = [1, 2.5, 3]\n",
-                           "t.toml");
+  Config c = Config::parse(
+      "[loop]\nmode = 'lockstep'\nperiod = 0.001\nticks = 5\n"
+      "gains = [1, 2.5, 3]\n",
+      "t.toml");
   EXPECT_EQ(c.get_string("loop.mode"), "lockstep");
   EXPECT_DOUBLE_EQ(c.get_double("loop.period"), 0.001);
   EXPECT_DOUBLE_EQ(c.get_double("loop.ticks"), 5.0);  // integers are numbers too
@@ -53,10 +54,8 @@ TEST(Config, RejectsNonFiniteNumbers) {
 }
 
 TEST(Config, SyntaxErrorAndMissingFileAreConfigErrors) {
-  EXPECT_NE(error_of([] { Config::parse("x = = 1", "bad.toml"); }).find("bad.toml:1:"),
-            std::string::npos);
-  EXPECT_NE(error_of([] { Config::load("/nonexistent/qm.toml"); }).find("/nonexistent/qm.toml"),
-            std::string::npos);
+  EXPECT_NE(error_of([] { Config::parse("x = = 1", "bad.toml"); }).find("bad.toml:1:"), std::string::npos);
+  EXPECT_NE(error_of([] { Config::load("/nonexistent/qm.toml"); }).find("/nonexistent/qm.toml"), std::string::npos);
 }
 
 TEST(Config, ArraysOfTablesKeepTheirIndexInErrors) {
@@ -68,18 +67,18 @@ TEST(Config, ArraysOfTablesKeepTheirIndexInErrors) {
   EXPECT_TRUE(c.get_tables("none").empty());
 }
 
-
 TEST(ConfigLayers, LaterFilesOverrideKeyByKeyAndTablesMerge) {
   std::string base = write_file("base.toml",
                                 "[hal]\nmode = 'lockstep'\nperiod = 0.001\n[hal.nested]\na = 1\nb = 2\n"
                                 "[gains]\nkp = [1, 2, 3]\n[other]\nx = 'base'\n");
-  std::string over = write_file("over.toml", "[hal]\nperiod = 0.002\n[hal.nested]\nb = 20\nc = 30\n"
-                                             "[gains]\nkp = [9]\n[extra]\ny = true\n");
+  std::string over = write_file("over.toml",
+                                "[hal]\nperiod = 0.002\n[hal.nested]\nb = 20\nc = 30\n"
+                                "[gains]\nkp = [9]\n[extra]\ny = true\n");
   Config c = Config::load_layers({base, over});
   EXPECT_EQ(c.origin(), base + " + " + over);
-  EXPECT_EQ(c.get_string("hal.mode"), "lockstep");          // kept from the base
-  EXPECT_DOUBLE_EQ(c.get_double("hal.period"), 0.002);      // overridden
-  EXPECT_EQ(c.get_int("hal.nested.a"), 1);                  // nested table merged, not replaced
+  EXPECT_EQ(c.get_string("hal.mode"), "lockstep");      // kept from the base
+  EXPECT_DOUBLE_EQ(c.get_double("hal.period"), 0.002);  // overridden
+  EXPECT_EQ(c.get_int("hal.nested.a"), 1);              // nested table merged, not replaced
   EXPECT_EQ(c.get_int("hal.nested.b"), 20);
   EXPECT_EQ(c.get_int("hal.nested.c"), 30);
   EXPECT_EQ(c.get_doubles("gains.kp"), (std::vector<double>{9}));  // arrays replaced whole
@@ -130,7 +129,9 @@ TEST(ConfigLayers, MissingFileSyntaxErrorAndEmptyListAreConfigErrors) {
   std::string base = write_file("ok.toml", "x = 1\n");
   std::string bad = write_file("bad.toml", "x = = 1\n");
   EXPECT_NE(error_of([&] { Config::load_layers({base, bad}); }).find(bad + ":1:"), std::string::npos);
-  EXPECT_NE(error_of([&] { Config::load_layers({base, "/nonexistent/over.toml"}); }).find("/nonexistent/over.toml"),
+  EXPECT_NE(error_of([&] {
+              Config::load_layers({base, "/nonexistent/over.toml"});
+            }).find("/nonexistent/over.toml"),
             std::string::npos);
   EXPECT_FALSE(error_of([] { Config::load_layers({}); }).empty());
   EXPECT_EQ(Config::load(base).origin(), base);
@@ -147,8 +148,7 @@ TEST(ConfigUnknownKeys, KeysNoGetterLookedAtAreRefusedWithFileAndKey) {
 TEST(ConfigUnknownKeys, AnUnknownTableIsNamedAsAWhole) {
   Config c = Config::parse("[watchdgo]\nstale_ms = 5\n", "hal.toml");
   EXPECT_EQ(c.get_int("watchdog.stale_ms", 20), 20);
-  EXPECT_EQ(error_of([&] { c.reject_unknown_keys(); }),
-            "hal.toml: watchdgo: unknown key (did you mean 'watchdog'?)");
+  EXPECT_EQ(error_of([&] { c.reject_unknown_keys(); }), "hal.toml: watchdgo: unknown key (did you mean 'watchdog'?)");
   Config e = Config::parse("[empty]\n", "e.toml");
   EXPECT_EQ(error_of([&] { e.reject_unknown_keys(); }), "e.toml: empty: unknown key");
 }
@@ -160,9 +160,10 @@ TEST(ConfigUnknownKeys, NoSuggestionWhenNothingIsClose) {
 }
 
 TEST(ConfigUnknownKeys, AllKeysReadOrToleratedPass) {
-  Config c = Config::parse("a = 1\n[t]\nx = [1, 2]\ns = 'q'\n[t.sub]\nb = true\n[other]\nz = 3\n"
-                           "[[d]]\nk = 1\n[[d]]\nk = 2\n",
-                           "ok.toml");
+  Config c = Config::parse(
+      "a = 1\n[t]\nx = [1, 2]\ns = 'q'\n[t.sub]\nb = true\n[other]\nz = 3\n"
+      "[[d]]\nk = 1\n[[d]]\nk = 2\n",
+      "ok.toml");
   c.get_int("a");
   c.get_doubles("t.x");
   c.get_string("t.s", "");
@@ -177,8 +178,7 @@ TEST(ConfigUnknownKeys, AllKeysReadOrToleratedPass) {
 TEST(ConfigUnknownKeys, ElementsOfArraysOfTablesAreCheckedOneByOne) {
   Config c = Config::parse("[[d]]\nkind = 'a'\n[[d]]\nkind = 'b'\nknid = 'c'\n", "s.toml");
   for (const Config& d : c.get_tables("d")) d.get_string("kind");
-  EXPECT_EQ(error_of([&] { c.reject_unknown_keys(); }),
-            "s.toml [[d]] #2: knid: unknown key (did you mean 'kind'?)");
+  EXPECT_EQ(error_of([&] { c.reject_unknown_keys(); }), "s.toml [[d]] #2: knid: unknown key (did you mean 'kind'?)");
   Config never = Config::parse("[[d]]\nkind = 'a'\n", "n.toml");
   EXPECT_EQ(error_of([&] { never.reject_unknown_keys(); }), "n.toml: d: unknown key");
 }
@@ -192,10 +192,10 @@ TEST(ConfigUnknownKeys, UnknownKeyOfAnOverlayNamesTheOverlay) {
             over + ": w.stale_mss: unknown key (did you mean 'w.stale_ms'?)");
 }
 
-
 TEST(RobotConfig, NominalPoseRefusesUnknownKeys) {
-  const std::string pose = "[nominal]\nbase_position=[0,0,0.4]\nbase_orientation_wxyz=[1,0,0,0]\n"
-                           "joint_positions=[0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0]\n";
+  const std::string pose =
+      "[nominal]\nbase_position=[0,0,0.4]\nbase_orientation_wxyz=[1,0,0,0]\n"
+      "joint_positions=[0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0]\n";
   EXPECT_EQ(load_nominal_pose(Config::parse(pose, "robot.toml")).base_position[2], 0.4);
   EXPECT_EQ(error_of([&] { load_nominal_pose(Config::parse(pose + "joint_position = [0]\n", "robot.toml")); }),
             "robot.toml: nominal.joint_position: unknown key (did you mean 'nominal.joint_positions'?)");

@@ -43,7 +43,8 @@ EstimatorConfig load_estimator_config(const Config& c) {
   e.initial_kinematic_velocity_stddev = positive(c, "initial.kinematic_velocity_stddev");
   e.imu_max_acceleration = positive(c, "imu.max_acceleration");
   if (e.imu_max_acceleration < 9.81 * 1.5) {
-    c.fail("imu.max_acceleration", "must be well above gravity (>= 14.7 m/s^2), got " + std::to_string(e.imu_max_acceleration));
+    c.fail("imu.max_acceleration",
+           "must be well above gravity (>= 14.7 m/s^2), got " + std::to_string(e.imu_max_acceleration));
   }
   e.imu_max_angular_velocity = positive(c, "imu.max_angular_velocity");
   e.imu_quaternion_norm_tolerance = positive(c, "imu.quaternion_norm_tolerance");
@@ -67,7 +68,7 @@ EstimatorConfig load_estimator_config(const Config& c) {
 std::array<bool, kNumFeet> trot_schedule(const GaitCommand& g, int64_t utime) {
   double phase = g.phase_offset + (utime - g.utime) * 1e-6 / g.period;
   phase -= std::floor(phase);
-  const bool first = phase < 0.5;  // RF + LH
+  const bool first = phase < 0.5;         // RF + LH
   return {first, !first, !first, first};  // RF, LF, RH, LH
 }
 
@@ -87,8 +88,10 @@ const char* BaseEstimator::check_imu(const EstimatorInput& in, Eigen::Quaternion
   q = Eigen::Quaterniond(o[0], o[1], o[2], o[3]);
   if (std::abs(q.norm() - 1.0) > config_.imu_quaternion_norm_tolerance) return "orientation not a unit quaternion";
   q.normalize();
-  if (Eigen::Vector3d(f[0], f[1], f[2]).norm() > config_.imu_max_acceleration) return "acceleration beyond imu.max_acceleration";
-  if (Eigen::Vector3d(w[0], w[1], w[2]).norm() > config_.imu_max_angular_velocity) return "angular velocity beyond imu.max_angular_velocity";
+  if (Eigen::Vector3d(f[0], f[1], f[2]).norm() > config_.imu_max_acceleration)
+    return "acceleration beyond imu.max_acceleration";
+  if (Eigen::Vector3d(w[0], w[1], w[2]).norm() > config_.imu_max_angular_velocity)
+    return "angular velocity beyond imu.max_angular_velocity";
   if (have_imu_ && q.angularDistance(imu_q_) > config_.imu_max_orientation_jump) {
     if (++consecutive_jump_rejections_ <= config_.imu_max_consecutive_rejections) {
       return "orientation jump beyond imu.max_orientation_jump";
@@ -109,14 +112,16 @@ void BaseEstimator::contacts_from_force(const std::array<double, kNumJoints>& ta
     if (std::abs(J.determinant()) < 1e-4) continue;
     const Eigen::Vector3d F = J.transpose().partialPivLu().solve(rhs);
     est_.foot_force[f] = F;
-    if (force_contact_[f] && F.z() < config_.contact_force_off) force_contact_[f] = false;
-    else if (!force_contact_[f] && F.z() > config_.contact_force_on) force_contact_[f] = true;
+    if (force_contact_[f] && F.z() < config_.contact_force_off)
+      force_contact_[f] = false;
+    else if (!force_contact_[f] && F.z() > config_.contact_force_on)
+      force_contact_[f] = true;
   }
 }
 
 StepReport BaseEstimator::step(const EstimatorInput& in) {
   StepReport rep;
-  accept_imu(in, rep);              // 1. IMU
+  accept_imu(in, rep);  // 1. IMU
   const bool joints_ok = joints_finite(in);
   rep.joints_rejected = !joints_ok;
   est_.utime = in.utime;
@@ -142,7 +147,8 @@ void BaseEstimator::accept_imu(const EstimatorInput& in, StepReport& rep) {
   } else {
     imu_q_ = q;
     imu_w_ = Eigen::Vector3d(in.imu_angular_velocity[0], in.imu_angular_velocity[1], in.imu_angular_velocity[2]);
-    imu_f_ = Eigen::Vector3d(in.imu_linear_acceleration[0], in.imu_linear_acceleration[1], in.imu_linear_acceleration[2]);
+    imu_f_ =
+        Eigen::Vector3d(in.imu_linear_acceleration[0], in.imu_linear_acceleration[1], in.imu_linear_acceleration[2]);
     have_imu_ = true;
   }
 }
@@ -200,8 +206,8 @@ void BaseEstimator::initialize(int64_t utime) {
   Eigen::Vector3d v0 = Eigen::Vector3d::Zero();
   for (int f = 0; f < kNumFeet; ++f) v0 -= model_.foot_jacobian(f) * model_.velocity();
   v0 /= kNumFeet;
-  kf_.initialize(p0, r, config_.initial_position_stddev, config_.initial_velocity_stddev,
-                 config_.initial_foot_stddev, v0);
+  kf_.initialize(p0, r, config_.initial_position_stddev, config_.initial_velocity_stddev, config_.initial_foot_stddev,
+                 v0);
   v_kin_prev_ = v0;
   have_v_kin_prev_ = true;
   init_utime_ = utime;
@@ -211,8 +217,7 @@ void BaseEstimator::initialize(int64_t utime) {
 
 // Predict with the world acceleration (over a time gap: the change of the legs' kinematic
 // velocity), then correct with each stance foot.
-void BaseEstimator::filter(int64_t utime, bool joints_ok, const std::array<bool, kNumFeet>& stance,
-                           StepReport& rep) {
+void BaseEstimator::filter(int64_t utime, bool joints_ok, const std::array<bool, kNumFeet>& stance, StepReport& rep) {
   const double dt = step_dt(utime, rep);
   int n_stance = 0;
   const Eigen::Vector3d v_kin = stance_velocity(joints_ok, stance, n_stance);

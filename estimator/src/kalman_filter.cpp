@@ -73,7 +73,8 @@ bool LegKinematicsKF::update_foot(int foot, const Eigen::Vector3d& r, const Eige
   H.block<3, 3>(0, 0) = -Eigen::Matrix3d::Identity();
   H.block<3, 3>(0, k) = Eigen::Matrix3d::Identity();
   z.segment<3>(0) = r;
-  rdiag.segment<3>(0).setConstant(noise_.measurement_kinematic_position_stddev * noise_.measurement_kinematic_position_stddev);
+  rdiag.segment<3>(0).setConstant(noise_.measurement_kinematic_position_stddev *
+                                  noise_.measurement_kinematic_position_stddev);
   const double sv = velocity_stddev > 0 ? velocity_stddev : noise_.measurement_kinematic_velocity_stddev;
   if (sv > 0) {
     H.block<3, 3>(3, 3) = Eigen::Matrix3d::Identity();

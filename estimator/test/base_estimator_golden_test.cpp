@@ -32,8 +32,8 @@ constexpr int kSteps = 2000;
 constexpr std::size_t kRecord = 5 + 2 + 13 + 7 * kNumFeet + 6 + kStateDim;
 
 // Nominal standing pose (config/robot.toml at the time the golden file was made).
-constexpr std::array<double, kNumJoints> kNominal = {0.0, 0.8, -1.6, 0.0, 0.8, -1.6, 0.0,   0.8,  -1.6,
-                                                     0.0, 0.8, -1.6, 3.927, 2.92, 1.0, 4.2, 1.44, 1.32};
+constexpr std::array<double, kNumJoints> kNominal = {0.0, 0.8, -1.6, 0.0,   0.8,  -1.6, 0.0, 0.8,  -1.6,
+                                                     0.0, 0.8, -1.6, 3.927, 2.92, 1.0,  4.2, 1.44, 1.32};
 
 EstimatorInput synthetic_input(int k) {
   EstimatorInput in;
@@ -70,12 +70,12 @@ EstimatorInput synthetic_input(int k) {
   in.imu_linear_acceleration = {0.2 * std::sin(3 * t), -0.15 * std::cos(2 * t), 9.81 + 0.3 * std::sin(5 * t)};
 
   // Faults.
-  if (k < 5) in.imu_orientation_wxyz[0] = NAN;           // no accepted IMU sample yet
-  if (k >= 5 && k < 8) in.q[4] = NAN;                    // joints bad before initialization
-  if (k >= 700 && k < 703) in.qd[7] = INFINITY;          // joints bad after initialization
-  if (k == 300) in.imu_orientation_wxyz[0] *= 1.05;      // not a unit quaternion
-  if (k == 301) in.imu_linear_acceleration[2] = 150.0;   // beyond imu.max_acceleration
-  if (k == 302) in.imu_angular_velocity[1] = 40.0;       // beyond imu.max_angular_velocity
+  if (k < 5) in.imu_orientation_wxyz[0] = NAN;          // no accepted IMU sample yet
+  if (k >= 5 && k < 8) in.q[4] = NAN;                   // joints bad before initialization
+  if (k >= 700 && k < 703) in.qd[7] = INFINITY;         // joints bad after initialization
+  if (k == 300) in.imu_orientation_wxyz[0] *= 1.05;     // not a unit quaternion
+  if (k == 301) in.imu_linear_acceleration[2] = 150.0;  // beyond imu.max_acceleration
+  if (k == 302) in.imu_angular_velocity[1] = 40.0;      // beyond imu.max_angular_velocity
   if (k == 303) in.imu_linear_acceleration[0] = NAN;
   if (k == 304) in.imu_angular_velocity[2] = NAN;
   // Orientation jumps: a short one (rejected throughout) and one longer than

@@ -11,8 +11,8 @@
 namespace {
 
 using namespace qm::estimator;
-using qm::estimator::testing::StandingSim;
 using qm::estimator::testing::default_config;
+using qm::estimator::testing::StandingSim;
 
 struct Errors {
   double pos_xy = 0, pos_z = 0, vel_sq = 0;
@@ -80,14 +80,12 @@ double deviation_after_bad_sample(const EstimatorConfig& cfg, int bad_tick, F co
 
 TEST(BaseEstimator, NanImuSampleIsRejectedAndDoesNotPoisonTheFilter) {
   int rejected = 0;
-  double dev = deviation_after_bad_sample(default_config(), 700, [](EstimatorInput& in) {
-    in.imu_linear_acceleration[2] = NAN;
-  }, rejected);
+  double dev = deviation_after_bad_sample(
+      default_config(), 700, [](EstimatorInput& in) { in.imu_linear_acceleration[2] = NAN; }, rejected);
   EXPECT_EQ(rejected, 1);
   EXPECT_LT(dev, 1e-3);
-  dev = deviation_after_bad_sample(default_config(), 700, [](EstimatorInput& in) {
-    in.imu_orientation_wxyz[0] = NAN;
-  }, rejected);
+  dev = deviation_after_bad_sample(
+      default_config(), 700, [](EstimatorInput& in) { in.imu_orientation_wxyz[0] = NAN; }, rejected);
   EXPECT_EQ(rejected, 1);
   EXPECT_LT(dev, 1e-3);
 }
@@ -108,15 +106,21 @@ TEST(BaseEstimator, AccelerationSpikeIsRejected) {
 
 TEST(BaseEstimator, OrientationSpikeIsRejected) {
   int rejected = 0;
-  double dev = deviation_after_bad_sample(default_config(), 700, [](EstimatorInput& in) {
-    // The trunk suddenly reported upside down for one sample.
-    in.imu_orientation_wxyz = {0.0, 1.0, 0.0, 0.0};
-  }, rejected);
+  double dev = deviation_after_bad_sample(
+      default_config(), 700,
+      [](EstimatorInput& in) {
+        // The trunk suddenly reported upside down for one sample.
+        in.imu_orientation_wxyz = {0.0, 1.0, 0.0, 0.0};
+      },
+      rejected);
   EXPECT_EQ(rejected, 1);
   EXPECT_LT(dev, 1e-3);
-  dev = deviation_after_bad_sample(default_config(), 700, [](EstimatorInput& in) {
-    in.imu_orientation_wxyz = {2.0, 0.0, 0.0, 0.0};  // not a unit quaternion
-  }, rejected);
+  dev = deviation_after_bad_sample(
+      default_config(), 700,
+      [](EstimatorInput& in) {
+        in.imu_orientation_wxyz = {2.0, 0.0, 0.0, 0.0};  // not a unit quaternion
+      },
+      rejected);
   EXPECT_EQ(rejected, 1);
   EXPECT_LT(dev, 1e-3);
 }
@@ -244,7 +248,8 @@ std::string write_config(const std::string& name, const std::string& replace, co
   // model path so that the file resolves.
   const std::string model = "model = \"../robots/scene.xml\"";
   auto mp = text.find(model);
-  if (mp != std::string::npos) text.replace(mp, model.size(), "model = \"" + std::string(QM_SOURCE_DIR) + "/robots/scene.xml\"");
+  if (mp != std::string::npos)
+    text.replace(mp, model.size(), "model = \"" + std::string(QM_SOURCE_DIR) + "/robots/scene.xml\"");
   std::string path = ::testing::TempDir() + "/" + name + ".toml";
   std::ofstream(path) << text;
   return path;
@@ -269,18 +274,22 @@ TEST(EstimatorConfig, TheShippedFileLoads) {
 }
 
 TEST(EstimatorConfig, BadValuesAreRefusedNamingTheKey) {
-  expect_refused("neg_noise", "accel_noise_density = 0.002", "accel_noise_density = -1.0", "process.accel_noise_density");
-  expect_refused("zero_kin", "kinematic_position_stddev = 0.002", "kinematic_position_stddev = 0", "measurement.kinematic_position_stddev");
+  expect_refused("neg_noise", "accel_noise_density = 0.002", "accel_noise_density = -1.0",
+                 "process.accel_noise_density");
+  expect_refused("zero_kin", "kinematic_position_stddev = 0.002", "kinematic_position_stddev = 0",
+                 "measurement.kinematic_position_stddev");
   expect_refused("hyst", "force_off = 15.0", "force_off = 40.0", "contact.force_off");
   expect_refused("acc", "max_acceleration = 100.0", "max_acceleration = 5.0", "imu.max_acceleration");
   expect_refused("missing", "max_dt = 0.05", "", "timing.max_dt");
   expect_refused("string", "velocity_stddev = 0.05", "velocity_stddev = \"big\"", "initial.velocity_stddev");
   expect_refused("xy", "base_xy = [0.0, 0.0]", "base_xy = [0.0]", "initial.base_xy");
-  expect_refused("rej", "max_consecutive_rejections = 200", "max_consecutive_rejections = 0", "imu.max_consecutive_rejections");
+  expect_refused("rej", "max_consecutive_rejections = 200", "max_consecutive_rejections = 0",
+                 "imu.max_consecutive_rejections");
 }
 
 TEST(EstimatorConfig, AMissingModelIsRefusedNamingTheFile) {
-  const std::string path = write_config("nomodel", "model = \"../robots/scene.xml\"", "model = \"/nonexistent/scene.xml\"");
+  const std::string path =
+      write_config("nomodel", "model = \"../robots/scene.xml\"", "model = \"/nonexistent/scene.xml\"");
   EstimatorConfig c = load_estimator_config(qm::Config::load(path));
   try {
     BaseEstimator est(c);
@@ -290,10 +299,10 @@ TEST(EstimatorConfig, AMissingModelIsRefusedNamingTheFile) {
   }
 }
 
-
 TEST(EstimatorConfig, UnknownKeysAreRefusedNamingFileAndKey) {
   expect_refused("unknown_key", "gap_dt = 0.0015", "gap_dt = 0.0015\ngap_dtt = 0.002", "timing.gap_dtt: unknown key");
-  expect_refused("unknown_table", "[contact]", "[contacts]\nforce_on = 30.0\n[contact]", "contacts: unknown key (did you mean 'contact'?)");
+  expect_refused("unknown_table", "[contact]", "[contacts]\nforce_on = 30.0\n[contact]",
+                 "contacts: unknown key (did you mean 'contact'?)");
 }
 
 }  // namespace

@@ -20,8 +20,8 @@ constexpr int64_t kMs = 1000000;
 std::string percentiles_json(WindowStats& w) {
   Percentiles p = w.summarize();
   char buf[160];
-  std::snprintf(buf, sizeof buf, "{\"p50\": %.3f, \"p99\": %.3f, \"max\": %.3f, \"count\": %zu}", p.p50, p.p99,
-                p.max, p.count);
+  std::snprintf(buf, sizeof buf, "{\"p50\": %.3f, \"p99\": %.3f, \"max\": %.3f, \"count\": %zu}", p.p50, p.p99, p.max,
+                p.count);
   return buf;
 }
 }  // namespace
@@ -29,7 +29,7 @@ std::string percentiles_json(WindowStats& w) {
 std::vector<Filter> CanBackend::receive_filters(int bus, const CanLayout& l) {
   if (bus < kNumLegBuses) return {Filter{0x000, 0x700}};                    // replies (and junk) in 0x000..0x0FF
   if (bus == kArmBus) return {Filter{0x180, 0x780}, Filter{0x700, 0x780}};  // feedback, F/T; status
-  return {Filter{0x200, 0x780}};                                           // IMU
+  return {Filter{0x200, 0x780}};                                            // IMU
 }
 
 CanBackend::CanBackend(const CanBackendConfig& config, BusOpener opener)
@@ -90,7 +90,8 @@ void CanBackend::retry_buses() {
     bus.down = false;
     std::fprintf(stderr, "qm_hal: can: bus %s (%s) reopened\n", kBusNames[b], config_.layout.interfaces[b].c_str());
     if (b < kNumLegBuses) {
-      for (int k = 0; k < 3; ++k) send(b, encode_motor_special(config_.layout.leg_motor_ids[k], MotorSpecial::kEnterMotorMode));
+      for (int k = 0; k < 3; ++k)
+        send(b, encode_motor_special(config_.layout.leg_motor_ids[k], MotorSpecial::kEnterMotorMode));
     } else if (b == kArmBus) {
       send(b, encode_arm_control({ArmControl::kEnable, 0}));
     }
@@ -316,7 +317,8 @@ void CanBackend::activate() {
     std::string who = n == kFtNode ? ft_device_name(l) : joint_device_name(l, kFirstArmJoint + n - 1);
     wait_bringup([&] { return node_status_seen_[n] && node_status_[n].state == NodeState::kOperational; },
                  who + " (status 'operational' after enable)", enable);
-    if (n < kFtNode) wait_bringup([&] { return devices_[kFirstArmJoint + n - 1].replied; }, who + " (feedback)", enable);
+    if (n < kFtNode)
+      wait_bringup([&] { return devices_[kFirstArmJoint + n - 1].replied; }, who + " (feedback)", enable);
   }
   wait_bringup([&] { return devices_[kFtDevice].replied; }, ft_device_name(l) + " (wrench frames)");
   // 3. IMU: a complete sample
@@ -337,7 +339,8 @@ WriteResult CanBackend::write(const JointCommand& requested) {
   retry_buses();
   JointCommand safe;  // damping with the default gains
   const JointCommand& c = fault_.empty() ? requested : safe;
-  const TorqueResult t = compute_joint_torques(c, sample_.q, sample_.qd, config_.effort_limits, config_.default_damping);
+  const TorqueResult t =
+      compute_joint_torques(c, sample_.q, sample_.qd, config_.effort_limits, config_.default_damping);
   result.clamped_mask = t.clamped_mask;
 
   for (int i = 0; i < kNumDevices; ++i) {
@@ -350,7 +353,7 @@ WriteResult CanBackend::write(const JointCommand& requested) {
   send_leg_commands(c);
   send_arm_torques(c, t);
   const int64_t timeout_ns = config_.lockstep ? config_.layout.lockstep_reply_timeout_ms * kMs
-                                               : config_.layout.realtime_reply_timeout_us * 1000LL;
+                                              : config_.layout.realtime_reply_timeout_us * 1000LL;
   wait_replies(start + timeout_ns);
   count_missed_replies();
   ++ticks_;
@@ -367,15 +370,11 @@ void CanBackend::send_leg_commands(const JointCommand& c) {
     const double zero = l.zero_at_start ? l.zero_position[j] : 0.0;
     MotorCommand mc;
     switch (c.mode) {
-      case CommandMode::kTorque:
-        mc = {c.q_des[j] - zero, c.qd_des[j], c.kp[j], c.kd[j], c.tau_ff[j]};
-        break;
+      case CommandMode::kTorque: mc = {c.q_des[j] - zero, c.qd_des[j], c.kp[j], c.kd[j], c.tau_ff[j]}; break;
       case CommandMode::kDamping:
         mc = {sample_.q[j] - zero, 0.0, 0.0, c.kd[j] > 0 ? c.kd[j] : config_.default_damping[j], 0.0};
         break;
-      case CommandMode::kOff:
-        mc = {sample_.q[j] - zero, 0.0, 0.0, 0.0, 0.0};
-        break;
+      case CommandMode::kOff: mc = {sample_.q[j] - zero, 0.0, 0.0, 0.0, 0.0}; break;
     }
     uint8_t sat = 0;
     send(leg_bus_of(j), encode_motor_command(l.leg_motor_ids[j % 3], mc, m, &sat));
@@ -397,7 +396,8 @@ void CanBackend::send_arm_torques(const JointCommand& c, const TorqueResult& t) 
 void CanBackend::count_missed_replies() {
   for (int i = 0; i < kNumDevices; ++i) {
     Device& d = devices_[i];
-    const bool owed = i < kNumJoints ? d.expected : (!d.dead && !buses_[d.bus].down);  // realtime sensors: owe a fresh sample too
+    const bool owed =
+        i < kNumJoints ? d.expected : (!d.dead && !buses_[d.bus].down);  // realtime sensors: owe a fresh sample too
     if (!owed || d.replied) continue;
     ++d.misses;
     ++c_missed_;
@@ -423,14 +423,13 @@ void CanBackend::deactivate() {
     std::snprintf(buf, sizeof buf, " %s %.0f/%.0f", kBusNames[b], p.p50, p.p99);
     line += buf;
   }
-  std::fprintf(stderr, "%s; malformed %lld, error frames %lld, missed replies %lld, dead devices %lld\n",
-               line.c_str(), (long long)c_malformed_, (long long)c_error_frames_, (long long)c_missed_,
-               (long long)c_dead_);
+  std::fprintf(stderr, "%s; malformed %lld, error frames %lld, missed replies %lld, dead devices %lld\n", line.c_str(),
+               (long long)c_malformed_, (long long)c_error_frames_, (long long)c_missed_, (long long)c_dead_);
 }
 
 std::vector<std::pair<std::string, int64_t>> CanBackend::counters() const {
-  return {{"malformed_frames", c_malformed_}, {"error_frames", c_error_frames_}, {"missed_replies", c_missed_},
-          {"dead_devices", c_dead_},          {"bus_down_events", c_bus_down_},  {"node_faults", c_node_faults_},
+  return {{"malformed_frames", c_malformed_},  {"error_frames", c_error_frames_}, {"missed_replies", c_missed_},
+          {"dead_devices", c_dead_},           {"bus_down_events", c_bus_down_},  {"node_faults", c_node_faults_},
           {"saturated_commands", c_saturated_}};
 }
 

@@ -4,8 +4,7 @@
 
 namespace qm::hal {
 
-CommandArbiter::Offer CommandArbiter::offer(int64_t seq, const JointCommand& command,
-                                            int64_t current_seq) {
+CommandArbiter::Offer CommandArbiter::offer(int64_t seq, const JointCommand& command, int64_t current_seq) {
   if (seq > current_seq) return Offer::kFromTheFuture;
   if (have_command_ && seq <= last_seq_) return Offer::kDuplicate;
   if (!is_finite(command)) return Offer::kNotFinite;

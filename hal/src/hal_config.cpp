@@ -1,6 +1,5 @@
 #include "qm/hal/hal_config.hpp"
 
-
 namespace qm::hal {
 
 LoopMode parse_loop_mode(const std::string& text) {

@@ -54,8 +54,9 @@ void to_message(const RobotSample& s, int64_t seq, uint32_t clamped, HalState st
 HalRun make_can_backend(const HalNodeOptions& o, const Config& cfg) {
   // The physics lives in the virtual robot (or the real one): simulation options belong there.
   if (o.friction > 0 || !o.scene.empty() || !o.disturbances.empty() || !o.robot_paths.empty()) {
-    throw std::runtime_error("--friction, --scene, --robot and --disturbances are options of the simulated robot; "
-                             "with --backend can give them to qm_virtual_robot");
+    throw std::runtime_error(
+        "--friction, --scene, --robot and --disturbances are options of the simulated robot; "
+        "with --backend can give them to qm_virtual_robot");
   }
   HalRun r;
   r.config = load_hal_loop_config(cfg);
@@ -103,7 +104,8 @@ HalNode::HalNode(const HalConfig& config, std::unique_ptr<HardwareBackend> backe
   c_dist_ok_ = heartbeat_.add_counter("disturbances");
   c_dist_bad_ = heartbeat_.add_counter("rejected_disturbances");
   c_faults_ = heartbeat_.add_counter("backend_faults");
-  for (auto& [counter_name, value] : backend_->counters()) backend_counters_.push_back(heartbeat_.add_counter(counter_name));
+  for (auto& [counter_name, value] : backend_->counters())
+    backend_counters_.push_back(heartbeat_.add_counter(counter_name));
   ctx.lcm.subscribe(channel::kJointCommand, &HalNode::on_command, this);
   if (backend_->simulation()) ctx.lcm.subscribe(channel::kDisturbance, &HalNode::on_disturbance, this);
 }
@@ -268,8 +270,8 @@ void HalNode::on_command(const lcm::ReceiveBuffer*, const std::string&, const qm
                     : o == CommandArbiter::Offer::kDuplicate ? "seq already answered"
                                                              : "seq from the future";
   if (heartbeat_.counter(c_rejected_) <= 10) {
-    std::fprintf(stderr, "qm_hal: rejected JOINT_CMD seq %lld from '%s': %s\n", (long long)m->seq,
-                 m->source.c_str(), why);
+    std::fprintf(stderr, "qm_hal: rejected JOINT_CMD seq %lld from '%s': %s\n", (long long)m->seq, m->source.c_str(),
+                 why);
   }
 }
 
@@ -285,8 +287,9 @@ void HalNode::on_disturbance(const lcm::ReceiveBuffer*, const std::string&, cons
 }
 
 int HalNode::stop(int code) {
-  heartbeat_.set_state(qm::heartbeat_t::STATE_STOPPING,
-                       code != 0 ? "stopping after an error" : fault_.empty() ? "stopping" : "stopping: " + fault_);
+  heartbeat_.set_state(qm::heartbeat_t::STATE_STOPPING, code != 0        ? "stopping after an error"
+                                                        : fault_.empty() ? "stopping"
+                                                                         : "stopping: " + fault_);
   backend_->deactivate();
   update_backend_counters();
   heartbeat_.publish_now();

@@ -14,12 +14,8 @@ TorqueResult compute_joint_torques(const JointCommand& c, const JointArray& q, c
       case CommandMode::kTorque:
         tau = c.tau_ff[i] + c.kp[i] * (c.q_des[i] - q[i]) + c.kd[i] * (c.qd_des[i] - qd[i]);
         break;
-      case CommandMode::kDamping:
-        tau = -(c.kd[i] > 0 ? c.kd[i] : default_damping[i]) * qd[i];
-        break;
-      case CommandMode::kOff:
-        tau = 0;
-        break;
+      case CommandMode::kDamping: tau = -(c.kd[i] > 0 ? c.kd[i] : default_damping[i]) * qd[i]; break;
+      case CommandMode::kOff: tau = 0; break;
     }
     if (tau > limit[i] || tau < -limit[i]) {
       r.clamped_mask |= 1u << i;

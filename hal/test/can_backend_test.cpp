@@ -93,7 +93,8 @@ struct Rig {
     }
     vr = std::make_unique<sim::VirtualRobot>(robot, std::move(robot_ends));
     auto shared = std::make_shared<std::array<std::unique_ptr<can::CanBus>, can::kNumBuses>>(std::move(hal_ends));
-    backend = std::make_unique<CanBackend>(hal, [shared](int b, const std::string&) { return std::move((*shared)[b]); });
+    backend =
+        std::make_unique<CanBackend>(hal, [shared](int b, const std::string&) { return std::move((*shared)[b]); });
     if (serve) {
       thread = std::thread([this] {
         while (!stop) vr->service(monotonic_ns() + 2000000);

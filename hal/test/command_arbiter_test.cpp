@@ -46,7 +46,7 @@ TEST(CommandArbiter, WatchdogTripsOnceAfterTheStaleLimitAndLatches) {
   CommandArbiter a(3);
   ASSERT_EQ(a.offer(10, torque_command(1.0), 10), CommandArbiter::Offer::kAccepted);
   EXPECT_EQ(a.select(13).state, HalState::kRunning);  // 3 ticks old: still fresh
-  auto s = a.select(14);                                // 4 ticks old: stale
+  auto s = a.select(14);                              // 4 ticks old: stale
   EXPECT_TRUE(s.tripped_now);
   EXPECT_EQ(s.state, HalState::kDamping);
   EXPECT_EQ(s.command->mode, CommandMode::kDamping);

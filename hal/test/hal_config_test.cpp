@@ -74,12 +74,13 @@ TEST(HalConfig, UnknownKeysAreRefusedNamingFileAndKey) {
   auto load_layout = [](const Config& c) { can::load_can_layout(c); };
   EXPECT_EQ(refusal("can_vcan.toml", "missed_replies_fault = 3", "missed_reply_fault = 3", load_layout),
             layout + ": exchange.missed_reply_fault: unknown key (did you mean 'exchange.missed_replies_fault'?)");
-  EXPECT_EQ(refusal("can_vcan.toml", "kd = [0.0, 50.0]               # N m s/rad",
-                    "kd = [0.0, 50.0]\nkdd = [0.0, 1.0]", load_layout),
+  EXPECT_EQ(refusal("can_vcan.toml", "kd = [0.0, 50.0]               # N m s/rad", "kd = [0.0, 50.0]\nkdd = [0.0, 1.0]",
+                    load_layout),
             layout + ": motor_model.aliengo_hip.kdd: unknown key (did you mean 'motor_model.aliengo_hip.kd'?)");
   // A model no joint uses is still checked.
-  EXPECT_EQ(refusal("can_vcan.toml", "[exchange]", "[motor_model.spare]\nposition = [1.0, -1.0]\n[exchange]", load_layout),
-            layout + ": motor_model.spare.position: must be [low, high] with low < high");
+  EXPECT_EQ(
+      refusal("can_vcan.toml", "[exchange]", "[motor_model.spare]\nposition = [1.0, -1.0]\n[exchange]", load_layout),
+      layout + ": motor_model.spare.position: must be [low, high] with low < high");
 }
 
 TEST(HalConfig, AnOverlayOverridesKeysAndItsPathsAreRelativeToIt) {
@@ -90,7 +91,8 @@ TEST(HalConfig, AnOverlayOverridesKeysAndItsPathsAreRelativeToIt) {
   EXPECT_EQ(h.loop.watchdog_ms, 50);
   EXPECT_EQ(h.backend.sim.scene_path, dir + "my_scene.xml");
   EXPECT_DOUBLE_EQ(h.loop.control_period, 0.001);  // from the base
-  EXPECT_EQ(h.backend.sim.joint_positions, load_nominal_pose(Config::load(kSource + "/config/robot.toml")).joint_positions);
+  EXPECT_EQ(h.backend.sim.joint_positions,
+            load_nominal_pose(Config::load(kSource + "/config/robot.toml")).joint_positions);
 
   std::ofstream(overlay) << "[watchdog]\nstale_ms = -1\n";
   try {

@@ -64,7 +64,9 @@ HalConfig test_config(LoopMode mode) {
 // Answers every ROBOT_STATE (while `answer` says so) with a torque command tau_ff[0] = seq.
 class ControllerDouble {
  public:
-  explicit ControllerDouble(lcm::LCM& lcm) : lcm_(lcm) { lcm.subscribe(channel::kRobotState, &ControllerDouble::on, this); }
+  explicit ControllerDouble(lcm::LCM& lcm) : lcm_(lcm) {
+    lcm.subscribe(channel::kRobotState, &ControllerDouble::on, this);
+  }
   std::function<bool(int64_t)> answer = [](int64_t) { return true; };
   std::function<void(qm::joint_command_t&)> edit = [](qm::joint_command_t&) {};
   std::vector<qm::robot_state_t> states;
@@ -122,7 +124,9 @@ TEST(HalNode, RealtimeWatchdogLatchesDampingWhenCommandsStop) {
   bool tripped = false;
   for (const JointCommand& w : log.writes) {
     if (w.mode == CommandMode::kDamping) tripped = true;
-    if (tripped) EXPECT_EQ(w.mode, CommandMode::kDamping);
+    if (tripped) {
+      EXPECT_EQ(w.mode, CommandMode::kDamping);
+    }
   }
   // The trip is named and counted in the heartbeat.
   ASSERT_GT(heartbeats.size(), 0u);

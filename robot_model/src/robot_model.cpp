@@ -19,8 +19,7 @@ GeneralizedState standing_state(const NominalPose& p) {
 
 namespace {
 
-int require_id(const mjModel* m, int type, const std::string& name, const char* what,
-               const std::string& path) {
+int require_id(const mjModel* m, int type, const std::string& name, const char* what, const std::string& path) {
   int id = mj_name2id(m, type, name.c_str());
   if (id < 0) throw ModelError(path + ": the model has no " + what + " named '" + name + "'");
   return id;
@@ -116,8 +115,8 @@ void RobotModel::to_mujoco(const GeneralizedState& s, double* qpos, double* qvel
 GeneralizedState RobotModel::from_mujoco(const double* qpos, const double* qvel) const {
   GeneralizedState s;
   s.base_position = Eigen::Vector3d(qpos[root_qpos_], qpos[root_qpos_ + 1], qpos[root_qpos_ + 2]);
-  s.base_orientation = Eigen::Quaterniond(qpos[root_qpos_ + 3], qpos[root_qpos_ + 4],
-                                          qpos[root_qpos_ + 5], qpos[root_qpos_ + 6]);
+  s.base_orientation =
+      Eigen::Quaterniond(qpos[root_qpos_ + 3], qpos[root_qpos_ + 4], qpos[root_qpos_ + 5], qpos[root_qpos_ + 6]);
   for (int i = 0; i < 3; ++i) {
     s.base_linear_velocity[i] = qvel[dof_of_[i]];
     s.base_angular_velocity[i] = qvel[dof_of_[3 + i]];
@@ -292,12 +291,8 @@ void RobotModel::compute_admittance_coordinates() {
   const double sr = std::sin(rpy[0]), cr = std::cos(rpy[0]);
   const double sp = std::sin(rpy[1]), cp = std::cos(rpy[1]), tp = sp / cp;
   Eigen::Matrix3d dEr, dEp;
-  dEr << 0, cr * tp, -sr * tp,
-         0, -sr, -cr,
-         0, cr / cp, -sr / cp;
-  dEp << 0, sr / (cp * cp), cr / (cp * cp),
-         0, 0, 0,
-         0, sr * sp / (cp * cp), cr * sp / (cp * cp);
+  dEr << 0, cr * tp, -sr * tp, 0, -sr, -cr, 0, cr / cp, -sr / cp;
+  dEp << 0, sr / (cp * cp), cr / (cp * cp), 0, 0, 0, 0, sr * sp / (cp * cp), cr * sp / (cp * cp);
   Tdot_v_.setZero();
   Tdot_v_.segment<3>(3) = (dEr * rpy_dot[0] + dEp * rpy_dot[1]) * w;
 }
@@ -341,8 +336,7 @@ Eigen::Vector3d RobotModel::rpy_from_rotation(const Eigen::Matrix3d& R) {
 }
 
 Eigen::Matrix3d RobotModel::rotation_from_rpy(const Eigen::Vector3d& rpy) {
-  return (Eigen::AngleAxisd(rpy[2], Eigen::Vector3d::UnitZ()) *
-          Eigen::AngleAxisd(rpy[1], Eigen::Vector3d::UnitY()) *
+  return (Eigen::AngleAxisd(rpy[2], Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(rpy[1], Eigen::Vector3d::UnitY()) *
           Eigen::AngleAxisd(rpy[0], Eigen::Vector3d::UnitX()))
       .toRotationMatrix();
 }
@@ -352,9 +346,7 @@ Eigen::Matrix3d RobotModel::body_rate_from_rpy_rate(const Eigen::Vector3d& rpy) 
   const double sr = std::sin(rpy[0]), cr = std::cos(rpy[0]);
   const double sp = std::sin(rpy[1]), cp = std::cos(rpy[1]);
   Eigen::Matrix3d E;
-  E << 1, 0, -sp,
-       0, cr, sr * cp,
-       0, -sr, cr * cp;
+  E << 1, 0, -sp, 0, cr, sr * cp, 0, -sr, cr * cp;
   return E;
 }
 
@@ -362,9 +354,7 @@ Eigen::Matrix3d RobotModel::rpy_rate_from_body_rate(const Eigen::Vector3d& rpy) 
   const double sr = std::sin(rpy[0]), cr = std::cos(rpy[0]);
   const double sp = std::sin(rpy[1]), cp = std::cos(rpy[1]);
   Eigen::Matrix3d Einv;
-  Einv << 1, sr * sp / cp, cr * sp / cp,
-          0, cr, -sr,
-          0, sr / cp, cr / cp;
+  Einv << 1, sr * sp / cp, cr * sp / cp, 0, cr, -sr, 0, sr / cp, cr / cp;
   return Einv;
 }
 
@@ -378,8 +368,7 @@ void RobotModel::to_admittance(const GeneralizedState& s, VectorAdm& y, VectorAd
   ydot.segment<kNumArmJoints>(6) = s.qd.segment<kNumArmJoints>(kFirstArmJoint);
 }
 
-GeneralizedState RobotModel::from_admittance(const VectorAdm& y, const VectorAdm& ydot,
-                                             const GeneralizedState& legs) {
+GeneralizedState RobotModel::from_admittance(const VectorAdm& y, const VectorAdm& ydot, const GeneralizedState& legs) {
   GeneralizedState s = legs;
   const Eigen::Vector3d rpy = y.segment<3>(3);
   s.base_position = y.segment<3>(0);

@@ -184,7 +184,8 @@ TEST_F(Fixture, JacobiansMatchFiniteDifferencesOfPositions) {
       fd_ee.tail<3>() = rot_diff(plus.ee_rotation(), minus.ee_rotation()) / (2 * h);
       fd_trunk.head<3>() = (plus.admittance_position().head<3>() - minus.admittance_position().head<3>()) / (2 * h);
       fd_trunk.tail<3>() = rot_diff(integrate(s, e, h).base_orientation.toRotationMatrix(),
-                                    integrate(s, e, -h).base_orientation.toRotationMatrix()) / (2 * h);
+                                    integrate(s, e, -h).base_orientation.toRotationMatrix()) /
+                           (2 * h);
       double err = (model.ee_jacobian().col(i) - fd_ee).cwiseAbs().maxCoeff();
       err = std::max(err, (model.trunk_jacobian().col(i) - fd_trunk).cwiseAbs().maxCoeff());
       for (int f = 0; f < qm::kNumFeet; ++f) {
@@ -209,7 +210,7 @@ TEST_F(Fixture, JdotVMatchesFiniteDifferencesOfJv) {
     const double tol = 1e-8 * (1 + std::pow(v.norm(), 3));
     model.update_kinematics(s);
     GeneralizedState sp = integrate(s, v, h), sm = integrate(s, v, -h);
-    plus.update_kinematics(sp);   // v is held constant: same velocity at both points
+    plus.update_kinematics(sp);  // v is held constant: same velocity at both points
     minus.update_kinematics(sm);
     Vector6 fd = (plus.ee_jacobian() * v - minus.ee_jacobian() * v) / (2 * h);
     double err = (model.ee_jdot_v() - fd).cwiseAbs().maxCoeff();

@@ -28,21 +28,21 @@ const std::string kConfigPath = kRepo + "/config/robot.toml";
 
 // THE joint order of the stack (robots/README.md), index 0..17.
 const std::vector<std::string> kJointOrder = {
-    "RF_HAA", "RF_HFE", "RF_KFE", "LF_HAA", "LF_HFE", "LF_KFE",
-    "RH_HAA", "RH_HFE", "RH_KFE", "LH_HAA", "LH_HFE", "LH_KFE",
-    "j2n6s300_joint_1", "j2n6s300_joint_2", "j2n6s300_joint_3",
+    "RF_HAA",           "RF_HFE",           "RF_KFE",           "LF_HAA",           "LF_HFE",
+    "LF_KFE",           "RH_HAA",           "RH_HFE",           "RH_KFE",           "LH_HAA",
+    "LH_HFE",           "LH_KFE",           "j2n6s300_joint_1", "j2n6s300_joint_2", "j2n6s300_joint_3",
     "j2n6s300_joint_4", "j2n6s300_joint_5", "j2n6s300_joint_6"};
 const std::vector<std::string> kFeet = {"RF", "LF", "RH", "LH"};
 
 // Tolerances.
-constexpr double kExact = 1e-12;    // numbers copied as text with full precision: only parse rounding
-constexpr double kMassTol = 1e-9;   // masses: copied verbatim, the brief's bound
+constexpr double kExact = 1e-12;      // numbers copied as text with full precision: only parse rounding
+constexpr double kMassTol = 1e-9;     // masses: copied verbatim, the brief's bound
 constexpr double kInertiaTol = 1e-9;  // MuJoCo stores the eigen-decomposition; rebuilt tensor error ~1e-16
-constexpr double kFkTol = 1e-9;     // ~10 chained double transforms: errors ~1e-15
-constexpr double kWrenchTol = 1e-9; // sensor vs. hand-computed wrench: same arithmetic in double
-constexpr double kFloorTol = 1e-3;  // foot sphere bottoms on z=0 (brief's bound; actual ~1e-16)
-constexpr double kUnlimited = 1e21; // URDF +-1e22 means "unlimited"
-constexpr double kClearance = 0.01; // m, minimum gap between an arm link and the trunk box at "stand"
+constexpr double kFkTol = 1e-9;       // ~10 chained double transforms: errors ~1e-15
+constexpr double kWrenchTol = 1e-9;   // sensor vs. hand-computed wrench: same arithmetic in double
+constexpr double kFloorTol = 1e-3;    // foot sphere bottoms on z=0 (brief's bound; actual ~1e-16)
+constexpr double kUnlimited = 1e21;   // URDF +-1e22 means "unlimited"
+constexpr double kClearance = 0.01;   // m, minimum gap between an arm link and the trunk box at "stand"
 
 using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
@@ -317,9 +317,8 @@ TEST_F(RobotDescription, ForwardKinematicsMatchesUrdfAtRandomConfigurations) {
 
 TEST_F(RobotDescription, SitesAndSensorsExist) {
   const std::map<std::string, std::string> site_body = {
-      {"imu", "unitree_imu"},          {"wrist_ft", "wrist_ft_link"},
-      {"end_effector", "j2n6s300_end_effector"}, {"RF_foot", "RF_FOOT"},
-      {"LF_foot", "LF_FOOT"},          {"RH_foot", "RH_FOOT"},
+      {"imu", "unitree_imu"}, {"wrist_ft", "wrist_ft_link"}, {"end_effector", "j2n6s300_end_effector"},
+      {"RF_foot", "RF_FOOT"}, {"LF_foot", "LF_FOOT"},        {"RH_foot", "RH_FOOT"},
       {"LH_foot", "LH_FOOT"}};
   for (const auto& [site, body] : site_body) {
     SCOPED_TRACE(site);
@@ -327,7 +326,7 @@ TEST_F(RobotDescription, SitesAndSensorsExist) {
     ASSERT_GE(s, 0);
     EXPECT_EQ(model_->site_bodyid[s], id(mjOBJ_BODY, body));
     for (int k = 0; k < 3; ++k) EXPECT_EQ(model_->site_pos[3 * s + k], 0.0);  // at the body origin
-    EXPECT_EQ(model_->site_quat[4 * s], 1.0);  // body orientation
+    EXPECT_EQ(model_->site_quat[4 * s], 1.0);                                 // body orientation
   }
   struct Expect {
     const char* name;
@@ -380,8 +379,7 @@ TEST_F(RobotDescription, SceneTimestepFloorAndContactBits) {
     }
     for (int b = a + 1; b < model_->ngeom; ++b) {
       if (model_->geom_bodyid[b] == 0) continue;
-      EXPECT_FALSE(collide(a, b)) << mj_id2name(model_, mjOBJ_GEOM, a) << " / "
-                                  << mj_id2name(model_, mjOBJ_GEOM, b);
+      EXPECT_FALSE(collide(a, b)) << mj_id2name(model_, mjOBJ_GEOM, a) << " / " << mj_id2name(model_, mjOBJ_GEOM, b);
     }
   }
   EXPECT_GT(robot_colliders, 20);
@@ -441,15 +439,16 @@ TEST_F(RobotDescription, StandKeyframeMatchesConfigAndStands) {
     const std::string g1 = mj_id2name(model_, mjOBJ_GEOM, data_->contact[c].geom1);
     const std::string g2 = mj_id2name(model_, mjOBJ_GEOM, data_->contact[c].geom2);
     EXPECT_TRUE((g1 == "floor" && g2.find("_FOOT_") != std::string::npos) ||
-                (g2 == "floor" && g1.find("_FOOT_") != std::string::npos)) << g1 << " / " << g2;
+                (g2 == "floor" && g1.find("_FOOT_") != std::string::npos))
+        << g1 << " / " << g2;
   }
 
   // Arm: end effector in front of and above the trunk (box 0.647 x 0.15 x 0.112 at the base origin).
   const Vec3 hb(0.647 / 2, 0.15 / 2, 0.112 / 2);
   const Vec3 pb(data_->xpos[3 * base], data_->xpos[3 * base + 1], data_->xpos[3 * base + 2]);
   const int ee = id(mjOBJ_SITE, "end_effector");
-  const Vec3 pee = Rb.transpose() * (Vec3(data_->site_xpos[3 * ee], data_->site_xpos[3 * ee + 1],
-                                          data_->site_xpos[3 * ee + 2]) - pb);
+  const Vec3 pee = Rb.transpose() *
+                   (Vec3(data_->site_xpos[3 * ee], data_->site_xpos[3 * ee + 1], data_->site_xpos[3 * ee + 2]) - pb);
   EXPECT_GT(pee.x(), 0.2) << "EE in front of the trunk centre";
   EXPECT_GT(pee.z(), hb.z() + 0.2) << "EE above the trunk";
   EXPECT_LT(std::abs(pee.y()), 0.05) << "EE on the trunk's centre line";
@@ -536,8 +535,10 @@ TEST_F(RobotDescription, WristFtSensorReadsMinusTheAppliedWrench) {
     const Vec3 t_exp = -(Rs.transpose() * (tau + (pa - ps).cross(f)));
     const Vec3 f_read(data_->sensordata + model_->sensor_adr[fs]);
     const Vec3 t_read(data_->sensordata + model_->sensor_adr[ts]);
-    EXPECT_LT((f_read - f_exp).norm(), kWrenchTol) << "read " << f_read.transpose() << " expected " << f_exp.transpose();
-    EXPECT_LT((t_read - t_exp).norm(), kWrenchTol) << "read " << t_read.transpose() << " expected " << t_exp.transpose();
+    EXPECT_LT((f_read - f_exp).norm(), kWrenchTol)
+        << "read " << f_read.transpose() << " expected " << f_exp.transpose();
+    EXPECT_LT((t_read - t_exp).norm(), kWrenchTol)
+        << "read " << t_read.transpose() << " expected " << t_exp.transpose();
     // The lever arm is the 0.16 m site -> EE offset, so the torque is not trivially tau.
     EXPECT_NEAR((pa - ps).norm(), 0.16, 1e-12);
   };

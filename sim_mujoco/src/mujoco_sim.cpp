@@ -8,8 +8,7 @@ namespace qm::sim {
 
 namespace {
 
-int require_id(const mjModel* m, int type, const std::string& name, const char* what,
-               const std::string& scene) {
+int require_id(const mjModel* m, int type, const std::string& name, const char* what, const std::string& scene) {
   int id = mj_name2id(m, type, name.c_str());
   if (id < 0) throw SimError(scene + ": the model has no " + what + " named '" + name + "'");
   return id;
@@ -18,8 +17,8 @@ int require_id(const mjModel* m, int type, const std::string& name, const char* 
 int sensor_adr(const mjModel* m, const char* name, int dim, const std::string& scene) {
   int id = require_id(m, mjOBJ_SENSOR, name, "sensor", scene);
   if (m->sensor_dim[id] != dim) {
-    throw SimError(scene + ": sensor '" + name + "' has dimension " +
-                   std::to_string(m->sensor_dim[id]) + ", expected " + std::to_string(dim));
+    throw SimError(scene + ": sensor '" + name + "' has dimension " + std::to_string(m->sensor_dim[id]) +
+                   ", expected " + std::to_string(dim));
   }
   return m->sensor_adr[id];
 }
@@ -37,8 +36,7 @@ MujocoSim::MujocoSim(const SimConfig& config) : config_(config) {
   if (!model_) throw SimError("cannot load MuJoCo scene '" + scene + "': " + error);
   try {
     if (!(config.physics_timestep > 0 && config.physics_timestep <= 0.001 + 1e-12)) {
-      throw SimError("physics timestep " + std::to_string(config.physics_timestep) +
-                     " s is out of range (0, 0.001]");
+      throw SimError("physics timestep " + std::to_string(config.physics_timestep) + " s is out of range (0, 0.001]");
     }
     model_->opt.timestep = config.physics_timestep;
     if (model_->nq != 7 + kNumJoints || model_->nv != 6 + kNumJoints) {
@@ -226,12 +224,11 @@ void MujocoSim::add_disturbance(const Disturbance& d) {
     site = mj_name2id(model_, mjOBJ_SITE, d.site.c_str());
     if (site < 0) throw SimError("disturbance " + std::to_string(d.id) + ": unknown site '" + d.site + "'");
     if (model_->site_bodyid[site] != body) {
-      throw SimError("disturbance " + std::to_string(d.id) + ": site '" + d.site +
-                     "' is not on body '" + d.body + "'");
+      throw SimError("disturbance " + std::to_string(d.id) + ": site '" + d.site + "' is not on body '" + d.body + "'");
     }
   }
-  if (!finite3(d.force) || !finite3(d.torque) || !std::isfinite(d.start) ||
-      !std::isfinite(d.duration) || d.duration < 0) {
+  if (!finite3(d.force) || !finite3(d.torque) || !std::isfinite(d.start) || !std::isfinite(d.duration) ||
+      d.duration < 0) {
     throw SimError("disturbance " + std::to_string(d.id) + ": non-finite wrench or bad timing");
   }
   for (ActiveDisturbance& a : disturbances_) {

@@ -55,7 +55,8 @@ class OffscreenScene {
     std::string name;
     ls >> name;
     for (int i = 0; i < m_->nq; ++i) {
-      if (!(ls >> d_->qpos[i])) throw RenderError(2, "pose '" + name + "': expected " + std::to_string(m_->nq) + " qpos values");
+      if (!(ls >> d_->qpos[i]))
+        throw RenderError(2, "pose '" + name + "': expected " + std::to_string(m_->nq) + " qpos values");
     }
     mju_zero(d_->qvel, m_->nv);
     mju_zero(d_->xfrc_applied, 6 * m_->nbody);
@@ -100,7 +101,8 @@ void write_ppm(const std::string& path, const std::vector<unsigned char>& rgb, i
   FILE* fp = std::fopen(path.c_str(), "wb");
   if (!fp) throw RenderError(2, "cannot write " + path);
   std::fprintf(fp, "P6\n%d %d\n255\n", width, height);
-  for (int r = height - 1; r >= 0; --r) std::fwrite(rgb.data() + std::size_t(r) * width * 3, 1, std::size_t(width) * 3, fp);
+  for (int r = height - 1; r >= 0; --r)
+    std::fwrite(rgb.data() + std::size_t(r) * width * 3, 1, std::size_t(width) * 3, fp);
   std::fclose(fp);
 }
 

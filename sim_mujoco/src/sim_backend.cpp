@@ -14,8 +14,7 @@ SimBackend::SimBackend(const SimBackendConfig& config) : config_(config), sim_(c
   substeps_ = int(std::lround(ratio));
   if (substeps_ < 1 || std::abs(ratio - substeps_) > 1e-9) {
     throw sim::SimError("control period " + std::to_string(config.control_period) +
-                        " s is not a whole multiple of the physics timestep " +
-                        std::to_string(sim_.timestep()) + " s");
+                        " s is not a whole multiple of the physics timestep " + std::to_string(sim_.timestep()) + " s");
   }
   for (const sim::Disturbance& d : config.scheduled_disturbances) sim_.add_disturbance(d);
   sim_.reset();
@@ -44,8 +43,8 @@ WriteResult SimBackend::write(const JointCommand& command) {
   WriteResult result;
   for (int s = 0; s < substeps_; ++s) {
     sim_.read_sensors(sensors_);  // the inner loop sees the state of each physics step
-    TorqueResult t = compute_joint_torques(command, sensors_.q, sensors_.qd, sim_.effort_limits(),
-                                           config_.default_damping);
+    TorqueResult t =
+        compute_joint_torques(command, sensors_.q, sensors_.qd, sim_.effort_limits(), config_.default_damping);
     result.clamped_mask |= t.clamped_mask;
     sim_.set_joint_torques(t.tau);
     sim_.step();

@@ -18,7 +18,8 @@ constexpr int64_t kMs = 1000000;
 
 DeviceKill parse_device_kill(const std::string& spec) {
   auto at = spec.find('@');
-  if (at == std::string::npos || at == 0) throw SimError("kill '" + spec + "': expected DEVICE@SECONDS (e.g. RF_KFE@1.5)");
+  if (at == std::string::npos || at == 0)
+    throw SimError("kill '" + spec + "': expected DEVICE@SECONDS (e.g. RF_KFE@1.5)");
   DeviceKill k;
   k.device = spec.substr(0, at);
   try {
@@ -44,7 +45,8 @@ std::vector<Filter> VirtualRobot::receive_filters(int bus, const CanLayout& l) {
 VirtualRobot::VirtualRobot(const VirtualRobotConfig& config, VirtualBuses buses)
     : config_(config), sim_(config.sim), buses_(std::move(buses)) {
   if (std::abs(sim_.timestep() - 0.001) > 1e-12) {
-    throw SimError("the virtual robot steps 1 ms per exchange; the scene's timestep is " + std::to_string(sim_.timestep()));
+    throw SimError("the virtual robot steps 1 ms per exchange; the scene's timestep is " +
+                   std::to_string(sim_.timestep()));
   }
   for (const Disturbance& d : config.disturbances) sim_.add_disturbance(d);
   for (const DeviceKill& k : config.kills) {
@@ -111,8 +113,13 @@ void VirtualRobot::send_sensors() {
     ImuQuat q;
     for (int i = 0; i < 4; ++i) q.wxyz[i] = s_.imu_orientation_wxyz[i];
     send(kImuBus, encode_imu_quat(q));
-    send(kImuBus, encode_imu_gyro({{s_.imu_angular_velocity[0], s_.imu_angular_velocity[1], s_.imu_angular_velocity[2]}, counter, 0}));
-    send(kImuBus, encode_imu_acc({{s_.imu_linear_acceleration[0], s_.imu_linear_acceleration[1], s_.imu_linear_acceleration[2]}, counter, 0}));
+    send(kImuBus,
+         encode_imu_gyro(
+             {{s_.imu_angular_velocity[0], s_.imu_angular_velocity[1], s_.imu_angular_velocity[2]}, counter, 0}));
+    send(kImuBus,
+         encode_imu_acc({{s_.imu_linear_acceleration[0], s_.imu_linear_acceleration[1], s_.imu_linear_acceleration[2]},
+                         counter,
+                         0}));
   }
 }
 
@@ -156,8 +163,7 @@ void VirtualRobot::handle_leg_frame(int bus, const Frame& f) {
       m.offset = s_.q[j];
       reply_leg(j);
       return;
-    case MotorSpecial::kNone:
-      break;
+    case MotorSpecial::kNone: break;
   }
   auto c = decode_motor_command(f, config_.layout.leg_models[j]);
   ++c_commands_;
@@ -333,7 +339,7 @@ bool VirtualRobot::service(int64_t deadline_ns, int extra_fd, bool* extra_ready)
 }
 
 std::vector<std::pair<std::string, int64_t>> VirtualRobot::counters() const {
-  return {{"commands", c_commands_},        {"replies", c_replies_},           {"malformed_frames", c_malformed_},
+  return {{"commands", c_commands_},         {"replies", c_replies_},         {"malformed_frames", c_malformed_},
           {"command_timeouts", c_timeouts_}, {"send_failures", c_send_fail_}, {"partial_cycles", c_partial_cycles_}};
 }
 

@@ -11,7 +11,8 @@ VirtualRobotConfig load_virtual_robot_config(const Config& c) {
     if (m != "lockstep" && m != "realtime") c.fail("robot.mode", "'" + m + "' is neither 'lockstep' nor 'realtime'");
     vc.lockstep = m == "lockstep";
   }
-  vc.layout = can::load_can_layout(Config::load(resolve_path(c.get_string("robot.layout"), c.origin_of("robot.layout"))));
+  vc.layout =
+      can::load_can_layout(Config::load(resolve_path(c.get_string("robot.layout"), c.origin_of("robot.layout"))));
   vc.sim.scene_path = resolve_path(c.get_string("sim.scene"), c.origin_of("sim.scene"));
   vc.sim.physics_timestep = c.get_double("sim.physics_timestep", vc.sim.physics_timestep);
   vc.sim.floor_friction = c.get_double("sim.floor_friction", vc.sim.floor_friction);

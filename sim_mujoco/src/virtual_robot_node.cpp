@@ -50,7 +50,8 @@ VirtualRobotNode::VirtualRobotNode(const VirtualRobotConfig& config, VirtualBuse
 }
 
 int VirtualRobotNode::run() {
-  heartbeat_.set_state(qm::heartbeat_t::STATE_RUNNING, std::string(lockstep_ ? "lockstep" : "realtime") + ", waiting for the host");
+  heartbeat_.set_state(qm::heartbeat_t::STATE_RUNNING,
+                       std::string(lockstep_ ? "lockstep" : "realtime") + ", waiting for the host");
   while (!ctx_.stop_requested()) {
     bool lcm_ready = false;
     const bool stepped = robot_.service(ctx_.clock.now_ns() + 5000000, ctx_.lcm.getFileno(), &lcm_ready);

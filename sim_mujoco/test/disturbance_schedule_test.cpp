@@ -40,21 +40,22 @@ TEST(DisturbanceSchedule, BadValuesAreNamed) {
   EXPECT_TRUE(load_disturbances(Config::parse("", "empty.toml")).empty());
 }
 
-
 TEST(DisturbanceSchedule, TheScenariosLoadAndTheirOtherTablesAreTheToolsBusiness) {
   for (const char* name : {"ee_push", "ee_push_short", "trunk_push_stance", "trunk_push_stance_short"}) {
     auto d = load_disturbances(Config::load(std::string(QM_SOURCE_DIR) + "/config/scenarios/" + name + ".toml"));
     EXPECT_EQ(d.size(), 1u) << name;
   }
-  EXPECT_EQ(load_disturbances(Config::parse("[scenario]\nanything = 1\n[metrics]\nband = 0.02\n", "s.toml")).size(), 0u);
+  EXPECT_EQ(load_disturbances(Config::parse("[scenario]\nanything = 1\n[metrics]\nband = 0.02\n", "s.toml")).size(),
+            0u);
 }
 
 TEST(DisturbanceSchedule, UnknownKeysOfADisturbanceAreRefused) {
   try {
-    load_disturbances(Config::parse("[scenario]\nduration = 1\n[[disturbance]]\nbody='base'\nforce=[1,0,0]\n"
-                                    "start=0\nduration=1\n[[disturbance]]\nbody='base'\nforce=[1,0,0]\n"
-                                    "start=0\ndurration=1\nduration=1\n",
-                                    "s.toml"));
+    load_disturbances(
+        Config::parse("[scenario]\nduration = 1\n[[disturbance]]\nbody='base'\nforce=[1,0,0]\n"
+                      "start=0\nduration=1\n[[disturbance]]\nbody='base'\nforce=[1,0,0]\n"
+                      "start=0\ndurration=1\nduration=1\n",
+                      "s.toml"));
     ADD_FAILURE();
   } catch (const ConfigError& e) {
     EXPECT_EQ(std::string(e.what()), "s.toml [[disturbance]] #2: durration: unknown key (did you mean 'duration'?)");

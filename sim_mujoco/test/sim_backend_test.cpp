@@ -232,6 +232,5 @@ TEST(SimBackend, SameCommandsGiveBitIdenticalStates) {
   EXPECT_EQ(std::memcmp(sa.qd.data(), sb.qd.data(), sizeof(double) * kNumJoints), 0);
 }
 
-
 }  // namespace
 }  // namespace qm::sim

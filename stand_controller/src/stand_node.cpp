@@ -8,7 +8,8 @@ namespace qm::stand {
 
 StandNode::StandNode(const StandNodeOptions& options, const NodeContext& ctx)
     : ctx_(ctx),
-      controller_(load_stand_config(Config::load_layers(options.config_paths), Config::load_layers(options.robot_paths))),
+      controller_(
+          load_stand_config(Config::load_layers(options.config_paths), Config::load_layers(options.robot_paths))),
       heartbeat_(ctx.lcm, ctx.name) {
   c_bad_state_ = heartbeat_.add_counter("non_finite_states");
   cmd_.source = ctx.name;

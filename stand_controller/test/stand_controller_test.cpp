@@ -22,7 +22,7 @@ TEST(StandController, RampsFromTheFirstMeasuredPoseToTheTarget) {
   JointArray q{}, qd{};
   q.fill(1.0);
   StandCommand c0 = s.step(5.0, q, qd);
-  EXPECT_DOUBLE_EQ(c0.q_des[3], 1.0);           // starts where the robot is
+  EXPECT_DOUBLE_EQ(c0.q_des[3], 1.0);  // starts where the robot is
   StandCommand mid = s.step(5.5, q, qd);
   EXPECT_DOUBLE_EQ(mid.q_des[3], 1.0 + 0.5 * (0.3 - 1.0));  // smoothstep(0.5) = 0.5
   StandCommand end = s.step(7.0, q, qd);
@@ -43,10 +43,10 @@ TEST(StandController, NonFiniteInputAsksForDamping) {
 TEST(StandController, BadGainsAreRefusedByName) {
   Config robot = Config::parse(
       "[nominal]\nbase_position=[0,0,0.4]\nbase_orientation_wxyz=[1,0,0,0]\n"
-      "joint_positions=[0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0]\n", "robot.toml");
+      "joint_positions=[0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0]\n",
+      "robot.toml");
   Config stand = Config::parse(
-      "[gains]\nkp=[1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1]\nkd=[1,1,1,1,1,1,1,1,1,1,1,1,1,1,-1,1,1,1]\n",
-      "stand.toml");
+      "[gains]\nkp=[1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1]\nkd=[1,1,1,1,1,1,1,1,1,1,1,1,1,1,-1,1,1,1]\n", "stand.toml");
   try {
     load_stand_config(stand, robot);
     FAIL();
@@ -55,11 +55,12 @@ TEST(StandController, BadGainsAreRefusedByName) {
   }
 }
 
-
 TEST(StandController, UnknownKeysAreRefusedByName) {
-  const std::string pose = "base_position=[0,0,0.4]\nbase_orientation_wxyz=[1,0,0,0]\n"
-                           "joint_positions=[0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0]\n";
-  const std::string gains = "[gains]\nkp=[1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1]\nkd=[1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1]\n";
+  const std::string pose =
+      "base_position=[0,0,0.4]\nbase_orientation_wxyz=[1,0,0,0]\n"
+      "joint_positions=[0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0]\n";
+  const std::string gains =
+      "[gains]\nkp=[1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1]\nkd=[1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1]\n";
   auto error = [&](const std::string& stand, const std::string& robot) {
     try {
       load_stand_config(Config::parse(stand, "stand.toml"), Config::parse(robot, "robot.toml"));

@@ -15,7 +15,9 @@ namespace {
 
 const Vars kVars = {{"QM_SOURCE_DIR", "/src"}, {"QM_BUILD_DIR", "/bld"}, {"LAUNCH_DIR", "/src/config/launch"}};
 
-LaunchConfig parse(const std::string& text) { return parse_launch(text, "test.toml", kVars); }
+LaunchConfig parse(const std::string& text) {
+  return parse_launch(text, "test.toml", kVars);
+}
 
 // Parses text that must be rejected; returns the error message.
 std::string error_of(const std::string& text) {
@@ -136,9 +138,12 @@ TEST(LaunchParse, BadTypes) {
       {"[[process]]\nname = \"a\"\nexec = \"x\"\nargs = \"--flag\"\n", "key 'args' must be an array"},
       {"[[process]]\nname = \"a\"\nexec = \"x\"\nargs = [\"a\", 2]\n", "element 1 must be a string"},
       {"[[process]]\nname = \"a\"\nexec = \"x\"\nheartbeat = \"yes\"\n", "key 'heartbeat' must be true or false"},
-      {"[[process]]\nname = \"a\"\nexec = \"x\"\non_exit = \"restart\"\n", "key 'on_exit' must be \"fail\" or \"finish\""},
-      {"[run]\nheartbeat_timeout_ms = \"1000\"\n[[process]]\nname = \"a\"\nexec = \"x\"\n", "key 'heartbeat_timeout_ms' must be an integer"},
-      {"[run]\nstartup_timeout_ms = -5\n[[process]]\nname = \"a\"\nexec = \"x\"\n", "key 'startup_timeout_ms' must be a positive"},
+      {"[[process]]\nname = \"a\"\nexec = \"x\"\non_exit = \"restart\"\n",
+       "key 'on_exit' must be \"fail\" or \"finish\""},
+      {"[run]\nheartbeat_timeout_ms = \"1000\"\n[[process]]\nname = \"a\"\nexec = \"x\"\n",
+       "key 'heartbeat_timeout_ms' must be an integer"},
+      {"[run]\nstartup_timeout_ms = -5\n[[process]]\nname = \"a\"\nexec = \"x\"\n",
+       "key 'startup_timeout_ms' must be a positive"},
       {"[run]\nlcm_url = 7667\n[[process]]\nname = \"a\"\nexec = \"x\"\n", "key 'lcm_url' must be a string"},
       {"run = 1\n[[process]]\nname = \"a\"\nexec = \"x\"\n", "'run' must be a table"},
       {"[process]\nname = \"a\"\nexec = \"x\"\n", "'process' must be an array of tables"},
@@ -182,8 +187,10 @@ TEST(Substitute, DefaultVarsFromEnvAndLaunchDir) {
   setenv("QM_SOURCE_DIR", "/from/env", 1);
   Vars v = default_vars(file);
   LaunchConfig c = load_launch_file(file);
-  if (old) setenv("QM_SOURCE_DIR", saved.c_str(), 1);
-  else unsetenv("QM_SOURCE_DIR");
+  if (old)
+    setenv("QM_SOURCE_DIR", saved.c_str(), 1);
+  else
+    unsetenv("QM_SOURCE_DIR");
   EXPECT_EQ(v["QM_SOURCE_DIR"], "/from/env");
   EXPECT_EQ(v["LAUNCH_DIR"], dir);
   EXPECT_FALSE(v["QM_BUILD_DIR"].empty());  // compiled-in default

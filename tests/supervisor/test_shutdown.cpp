@@ -23,8 +23,7 @@ struct Output {
   }
 };
 
-std::unique_ptr<Child> spawn_sh(const std::string& script,
-                                std::vector<std::pair<std::string, std::string>> env = {}) {
+std::unique_ptr<Child> spawn_sh(const std::string& script, std::vector<std::pair<std::string, std::string>> env = {}) {
   SpawnOptions o;
   o.name = "t";
   o.path = "/bin/sh";
@@ -62,7 +61,9 @@ const StopTimeouts kShort{300, 300, 2000};
 // waits are bounded, not how fast anything is.
 constexpr double kSlackS = 10.0;
 
-double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+double seconds_since(Clock::time_point t) {
+  return std::chrono::duration<double>(Clock::now() - t).count();
+}
 
 }  // namespace
 

@@ -87,7 +87,8 @@ int main(int argc, char** argv) {
       return 2;
     }
     double buf[kRecord];
-    while (std::fread(buf, sizeof(double), kRecord, f) == kRecord) reference.insert(reference.end(), buf, buf + kRecord);
+    while (std::fread(buf, sizeof(double), kRecord, f) == kRecord)
+      reference.insert(reference.end(), buf, buf + kRecord);
     std::fclose(f);
   }
   try {
@@ -141,11 +142,12 @@ int main(int argc, char** argv) {
       std::sort(s.begin(), s.end());
       auto pct = [&](double q) { return s[std::size_t(q * double(s.size() - 1) + 0.5)]; };
       std::sort(allocations.begin(), allocations.end());
-      std::printf("WBC mode %-4s on %zu recorded ticks: solve time median %.1f us, p99 %.1f us, max %.1f us; "
-                  "QP failures %d; qpOASES hot starts %d, cold starts %d; levels solved in closed form %d; "
-                  "heap allocations per tick median %ld, max %ld\n",
-                  wbc::mode_name(mode), s.size(), pct(0.5), pct(0.99), s.back(), failures, hot, cold, closed_form,
-                  allocations[allocations.size() / 2], allocations.back());
+      std::printf(
+          "WBC mode %-4s on %zu recorded ticks: solve time median %.1f us, p99 %.1f us, max %.1f us; "
+          "QP failures %d; qpOASES hot starts %d, cold starts %d; levels solved in closed form %d; "
+          "heap allocations per tick median %ld, max %ld\n",
+          wbc::mode_name(mode), s.size(), pct(0.5), pct(0.99), s.back(), failures, hot, cold, closed_form,
+          allocations[allocations.size() / 2], allocations.back());
       if (!reference.empty()) {
         // Largest |difference| per quantity over this mode's ticks, and how many ticks differ at all.
         const std::size_t n_ticks = dumped.size() / kRecord - first_record;
@@ -167,8 +169,9 @@ int main(int argc, char** argv) {
           upd(d_vdot, 1 + kNumJoints, model::kNv);
           upd(d_force, 1 + kNumJoints + model::kNv, 3 * kNumFeet + 6);
         }
-        std::printf("  vs %s: ticks not bit-identical %ld of %zu; max |diff| tau %.3g, vdot %.3g, forces %.3g, ok %.0f\n",
-                    compare_path.c_str(), differing, n_ticks, d_tau, d_vdot, d_force, d_ok);
+        std::printf(
+            "  vs %s: ticks not bit-identical %ld of %zu; max |diff| tau %.3g, vdot %.3g, forces %.3g, ok %.0f\n",
+            compare_path.c_str(), differing, n_ticks, d_tau, d_vdot, d_force, d_ok);
       }
     }
     if (!dump_path.empty()) {

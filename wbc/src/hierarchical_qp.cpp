@@ -83,7 +83,7 @@ struct HierarchicalQp::LevelQp {
 
 struct HierarchicalQp::Workspace {
   Buffer A, b, C, d, C_acc, d_acc, Z, Z_next, AZ, residual0, z, w, x_ls, product_n, product_in, product_acc;
-  Buffer Q, N, householder, cod_c, cod_temp, cod_copy;  // null space and least-squares step
+  Buffer Q, N, householder, cod_c, cod_temp, cod_copy;       // null space and least-squares step
   Buffer H, g, Ac, lb, ub, lbA, ubA, sol, AtA, Atr, CZ, Cx;  // a level's QP
   DecompositionCache<Cod> cods;
   DecompositionCache<Qr> qrs;
@@ -216,7 +216,10 @@ void HierarchicalQp::LevelQp::make(int nv_, int nc_, bool reliable, LevelReport&
   qp = std::make_unique<qpOASES::SQProblem>(nv_, nc_);
   rep.new_problem = true;
   qpOASES::Options o;
-  if (reliable) o.setToReliable(); else o.setToMPC();
+  if (reliable)
+    o.setToReliable();
+  else
+    o.setToMPC();
   o.printLevel = qpOASES::PL_NONE;
   o.enableRegularisation = qpOASES::BT_TRUE;
   qp->setOptions(o);
@@ -271,8 +274,8 @@ qpOASES::returnValue HierarchicalQp::LevelQp::solve(QpArrays& a, bool with_slack
 
 HierarchicalQp::QpArrays HierarchicalQp::qp_arrays(int nv, int nc) {
   Workspace& ws = *ws_;
-  return QpArrays{ws.H.row_major(nv, nv), ws.g.vector(nv), ws.Ac.row_major(nc, nv), ws.lb.vector(nv),
-                  ws.ub.vector(nv), ws.lbA.vector(nc), ws.ubA.vector(nc)};
+  return QpArrays{ws.H.row_major(nv, nv), ws.g.vector(nv),   ws.Ac.row_major(nc, nv), ws.lb.vector(nv),
+                  ws.ub.vector(nv),       ws.lbA.vector(nc), ws.ubA.vector(nc)};
 }
 
 // min |AZ z + residual0|^2 + eps |z|^2 + |w|^2 (m_w slack variables w). Each product goes

@@ -9,8 +9,8 @@ namespace qm::wbc {
 
 bool to_generalized_state(const qm::robot_state_t& s, const qm::base_state_t& b, model::GeneralizedState& g) {
   g.base_position = Eigen::Vector3d(b.position[0], b.position[1], b.position[2]);
-  g.base_orientation = Eigen::Quaterniond(b.orientation_wxyz[0], b.orientation_wxyz[1], b.orientation_wxyz[2],
-                                          b.orientation_wxyz[3]);
+  g.base_orientation =
+      Eigen::Quaterniond(b.orientation_wxyz[0], b.orientation_wxyz[1], b.orientation_wxyz[2], b.orientation_wxyz[3]);
   g.base_linear_velocity = Eigen::Vector3d(b.linear_velocity[0], b.linear_velocity[1], b.linear_velocity[2]);
   g.base_angular_velocity = Eigen::Vector3d(b.angular_velocity[0], b.angular_velocity[1], b.angular_velocity[2]);
   for (int i = 0; i < kNumJoints; ++i) {
@@ -66,7 +66,8 @@ bool copy_proxy(const qm::proxy_state_t& p, WbcInputs& in) {
     in.u[i] = p.u[i];
     in.u_dot[i] = p.u_dot[i];
     in.tau[i] = p.tau[i];
-    finite = finite && std::isfinite(p.p[i]) && std::isfinite(p.u[i]) && std::isfinite(p.u_dot[i]) && std::isfinite(p.tau[i]);
+    finite = finite && std::isfinite(p.p[i]) && std::isfinite(p.u[i]) && std::isfinite(p.u_dot[i]) &&
+             std::isfinite(p.tau[i]);
   }
   return finite;
 }

@@ -9,13 +9,15 @@ int main(int argc, char** argv) {
   qm::StandardFlags flags{"wbc"};
   qm::add_standard_flags(app, flags);
   qm::add_config_option(app, "--config", o.config_paths, "controller settings (config/wbc.toml)")->required();
-  qm::add_config_option(app, "--admittance", o.admittance_paths, "tracking gains and impedance (config/admittance.toml)")
+  qm::add_config_option(app, "--admittance", o.admittance_paths,
+                        "tracking gains and impedance (config/admittance.toml)")
       ->required();
   qm::add_config_option(app, "--robot", o.robot_paths, "nominal pose (config/robot.toml)")->required();
   app.add_option("--model", o.model_path, "MJCF of the robot model (robots/scene.xml)")->required();
   app.add_option("--mode", o.mode, "ours | ci, overrides the config")->check(CLI::IsMember({"ours", "ci"}));
   std::vector<int64_t> inject;
-  app.add_option("--inject-qp-failures", inject, "fault injection for tests: treat the solutions of COUNT ticks from SEQ as failed")
+  app.add_option("--inject-qp-failures", inject,
+                 "fault injection for tests: treat the solutions of COUNT ticks from SEQ as failed")
       ->expected(2)
       ->type_name("SEQ COUNT");
   CLI11_PARSE(app, argc, argv);

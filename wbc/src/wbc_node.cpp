@@ -34,7 +34,9 @@ WbcConfig load_config(const WbcNodeOptions& o, const model::RobotModel& model) {
   return c;
 }
 
-std::string running_status(Mode mode) { return std::string("ok, mode ") + mode_name(mode); }
+std::string running_status(Mode mode) {
+  return std::string("ok, mode ") + mode_name(mode);
+}
 }  // namespace
 
 WbcNode::WbcNode(const WbcNodeOptions& options, const NodeContext& ctx)
@@ -87,7 +89,8 @@ void WbcNode::on_operator(const lcm::ReceiveBuffer*, const std::string&, const q
   bool finite = true;
   for (double x : m->ee_target_position) finite = finite && std::isfinite(x);
   for (double x : m->ee_target_orientation_wxyz) finite = finite && std::isfinite(x);
-  for (int i = 0; i < 3; ++i) finite = finite && std::isfinite(m->base_target_position[i]) && std::isfinite(m->base_target_rpy[i]);
+  for (int i = 0; i < 3; ++i)
+    finite = finite && std::isfinite(m->base_target_position[i]) && std::isfinite(m->base_target_rpy[i]);
   double qn = 0;
   for (double x : m->ee_target_orientation_wxyz) qn += x * x;
   if (!finite || !(qn > 0.25)) {  // the same test as qm_admittance: both modes refuse the same commands
@@ -95,9 +98,11 @@ void WbcNode::on_operator(const lcm::ReceiveBuffer*, const std::string&, const q
     std::fprintf(stderr, "qm_wbc: ignored an OPERATOR_CMD with non-finite or invalid targets\n");
     return;
   }
-  inputs_.ee_target.position = Eigen::Vector3d(m->ee_target_position[0], m->ee_target_position[1], m->ee_target_position[2]);
+  inputs_.ee_target.position =
+      Eigen::Vector3d(m->ee_target_position[0], m->ee_target_position[1], m->ee_target_position[2]);
   inputs_.ee_target.orientation = Eigen::Quaterniond(m->ee_target_orientation_wxyz[0], m->ee_target_orientation_wxyz[1],
-                                                     m->ee_target_orientation_wxyz[2], m->ee_target_orientation_wxyz[3]).normalized();
+                                                     m->ee_target_orientation_wxyz[2], m->ee_target_orientation_wxyz[3])
+                                      .normalized();
   for (int i = 0; i < 3; ++i) {
     inputs_.q0[i] = m->base_target_position[i];
     inputs_.q0[3 + i] = m->base_target_rpy[i];
@@ -223,7 +228,8 @@ void WbcNode::on_failure(const qm::robot_state_t& s) {
     const auto& reports = wbc_.hqp().reports();
     std::string why = "QP failed at seq " + std::to_string(s.seq);
     for (std::size_t i = 0; i < reports.size(); ++i) {
-      if (reports[i].status > 0) why += ", level " + std::to_string(i + 1) + " status " + std::to_string(reports[i].status);
+      if (reports[i].status > 0)
+        why += ", level " + std::to_string(i + 1) + " status " + std::to_string(reports[i].status);
     }
     std::fprintf(stderr, "qm_wbc: %s\n", why.c_str());
   }

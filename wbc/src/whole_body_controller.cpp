@@ -17,7 +17,9 @@ Mode parse_mode(const std::string& text) {
   throw ConfigError("controller mode '" + text + "' is neither 'ours' nor 'ci'");
 }
 
-const char* mode_name(Mode m) { return m == Mode::kOurs ? "ours" : "ci"; }
+const char* mode_name(Mode m) {
+  return m == Mode::kOurs ? "ours" : "ci";
+}
 
 WbcConfig load_wbc_config(const Config& wbc, const Config& adm, const std::array<double, kNumJoints>& effort) {
   WbcConfig c;
@@ -53,7 +55,8 @@ WbcConfig load_wbc_config(const Config& wbc, const Config& adm, const std::array
   admittance::AdmittanceConfig a = admittance::load_admittance_config(adm);
   c.tracking = a.gains;
   for (int i = 0; i < kNumCoordinates; ++i) {
-    if (!(c.tracking[i].Ms > 0)) adm.fail(i < 6 ? "gains.trunk.Ms" : "gains.arm.Ms", "the WBC divides by Ms: must be positive");
+    if (!(c.tracking[i].Ms > 0))
+      adm.fail(i < 6 ? "gains.trunk.Ms" : "gains.arm.Ms", "the WBC divides by Ms: must be positive");
   }
   c.impedance_stiffness = a.impedance_stiffness;
   c.impedance_damping = a.impedance_damping;
@@ -121,13 +124,13 @@ WbcOutput WholeBodyController::compute(const model::RobotModel& m, const WbcInpu
   find_contacts(m, in, c);
   std::vector<Level>& levels = level_sets_[int(config_.mode)][c.nc];
   levels_ = &levels;
-  fill_dynamics(m, c, levels);           // level 1a
-  fill_limits(m, c, levels);             // level 1b
-  fill_tracking(m, in, levels);          // level 2
-  fill_swing_feet(m, in, levels);        // level 2
+  fill_dynamics(m, c, levels);     // level 1a
+  fill_limits(m, c, levels);       // level 1b
+  fill_tracking(m, in, levels);    // level 2
+  fill_swing_feet(m, in, levels);  // level 2
   WbcOutput out;
   fill_force_tracking(m, in, c, levels, out);  // levels 3a, 3b
-  fill_regularization(levels);           // level 4
+  fill_regularization(levels);                 // level 4
   Eigen::VectorXd& xi = xi_[c.nc];
   out.ok = hqp_.solve(levels, c.n, xi);
   if (out.ok) read_solution(m, c, xi, out);

@@ -25,7 +25,9 @@ Eigen::MatrixXd row(std::initializer_list<double> v) {
   for (double x : v) m(0, i++) = x;
   return m;
 }
-Eigen::VectorXd vec(double v) { return Eigen::VectorXd::Constant(1, v); }
+Eigen::VectorXd vec(double v) {
+  return Eigen::VectorXd::Constant(1, v);
+}
 
 TEST(HierarchicalQp, LowerLevelsWorkInTheNullSpaceOfHigherOnes) {
   HierarchicalQp hqp;
@@ -51,8 +53,8 @@ TEST(HierarchicalQp, HigherInequalitiesBindLowerLevels) {
 TEST(HierarchicalQp, AnInfeasibleLowerInequalityTakesSlackInsteadOfMovingAHigherOptimum) {
   HierarchicalQp hqp;
   std::vector<Level> levels(2);
-  levels[0].tasks = {equality(row({1, 0}), vec(1))};      // x0 = 1
-  levels[1].tasks = {inequality(row({-1, 0}), vec(-3)),   // x0 >= 3: impossible now
+  levels[0].tasks = {equality(row({1, 0}), vec(1))};     // x0 = 1
+  levels[1].tasks = {inequality(row({-1, 0}), vec(-3)),  // x0 >= 3: impossible now
                      equality(row({0, 1}), vec(7))};
   Eigen::VectorXd x;
   ASSERT_TRUE(hqp.solve(levels, 2, x));
@@ -81,7 +83,8 @@ TEST(HierarchicalQp, ALowerLevelNeverWorsensAHigherLevelsResidual) {
     std::vector<Level> levels(3);
     // Level 1: a rank-deficient equality block (more rows than rank) and feasible inequalities.
     Eigen::MatrixXd A1 = random(3, 2) * random(2, n);
-    levels[0].tasks = {equality(A1, rvec(3)), inequality(random(4, n), rvec(4).cwiseAbs() + Eigen::VectorXd::Constant(4, 1))};
+    levels[0].tasks = {equality(A1, rvec(3)),
+                       inequality(random(4, n), rvec(4).cwiseAbs() + Eigen::VectorXd::Constant(4, 1))};
     // Level 2: an equality block that conflicts with level 1, and inequalities.
     levels[1].tasks = {equality(random(5, n), rvec(5)), inequality(random(3, n), rvec(3))};
     // Level 3: tasks that would like to pull everything elsewhere, and a box.

@@ -56,22 +56,19 @@ using qpOASES::returnValue;
 using qpOASES::SymmetricMatrix;
 
 // Looked up before any counter is armed (dlsym may allocate).
-const auto g_hotstart_arrays =
-    library_function<returnValue (*)(qpOASES::SQProblem*, const real_t*, const real_t*, const real_t*, const real_t*,
-                                     const real_t*, const real_t*, const real_t*, int_t&, real_t*, const Bounds*,
-                                     const Constraints*)>(
-        "_ZN7qpOASES9SQProblem8hotstartEPKdS2_S2_S2_S2_S2_S2_RiPdPKNS_6BoundsEPKNS_11ConstraintsE");
-const auto g_hotstart_matrices =
-    library_function<returnValue (*)(qpOASES::SQProblem*, SymmetricMatrix*, const real_t*, Matrix*, const real_t*,
-                                     const real_t*, const real_t*, const real_t*, int_t&, real_t*, const Bounds*,
-                                     const Constraints*)>(
-        "_ZN7qpOASES9SQProblem8hotstartEPNS_15SymmetricMatrixEPKdPNS_6MatrixES4_S4_S4_S4_RiPdPKNS_6BoundsEPKNS_"
-        "11ConstraintsE");
-const auto g_init_arrays =
-    library_function<returnValue (*)(qpOASES::QProblem*, const real_t*, const real_t*, const real_t*, const real_t*,
-                                     const real_t*, const real_t*, const real_t*, int_t&, real_t*, const real_t*,
-                                     const real_t*, const Bounds*, const Constraints*, const real_t*)>(
-        "_ZN7qpOASES8QProblem4initEPKdS2_S2_S2_S2_S2_S2_RiPdS2_S2_PKNS_6BoundsEPKNS_11ConstraintsES2_");
+const auto g_hotstart_arrays = library_function<returnValue (*)(
+    qpOASES::SQProblem*, const real_t*, const real_t*, const real_t*, const real_t*, const real_t*, const real_t*,
+    const real_t*, int_t&, real_t*, const Bounds*, const Constraints*)>(
+    "_ZN7qpOASES9SQProblem8hotstartEPKdS2_S2_S2_S2_S2_S2_RiPdPKNS_6BoundsEPKNS_11ConstraintsE");
+const auto g_hotstart_matrices = library_function<returnValue (*)(
+    qpOASES::SQProblem*, SymmetricMatrix*, const real_t*, Matrix*, const real_t*, const real_t*, const real_t*,
+    const real_t*, int_t&, real_t*, const Bounds*, const Constraints*)>(
+    "_ZN7qpOASES9SQProblem8hotstartEPNS_15SymmetricMatrixEPKdPNS_6MatrixES4_S4_S4_S4_RiPdPKNS_6BoundsEPKNS_"
+    "11ConstraintsE");
+const auto g_init_arrays = library_function<returnValue (*)(
+    qpOASES::QProblem*, const real_t*, const real_t*, const real_t*, const real_t*, const real_t*, const real_t*,
+    const real_t*, int_t&, real_t*, const real_t*, const real_t*, const Bounds*, const Constraints*, const real_t*)>(
+    "_ZN7qpOASES8QProblem4initEPKdS2_S2_S2_S2_S2_S2_RiPdS2_S2_PKNS_6BoundsEPKNS_11ConstraintsES2_");
 
 }  // namespace
 
@@ -108,7 +105,9 @@ using model::RobotModel;
 
 const std::string kSource = QM_SOURCE_DIR;
 
-WbcConfig config(Mode mode) { return test_support::shipped_wbc_config(mode); }
+WbcConfig config(Mode mode) {
+  return test_support::shipped_wbc_config(mode);
+}
 
 struct Counted {
   long outside_qpoases = 0, in_qpoases = 0;

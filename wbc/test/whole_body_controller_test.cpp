@@ -14,12 +14,14 @@ namespace qm::wbc {
 namespace {
 
 using model::GeneralizedState;
-using model::RobotModel;
 using model::kNv;
+using model::RobotModel;
 
 const std::string kSource = QM_SOURCE_DIR;
 
-WbcConfig config(Mode mode) { return test_support::shipped_wbc_config(mode); }
+WbcConfig config(Mode mode) {
+  return test_support::shipped_wbc_config(mode);
+}
 
 GeneralizedState random_state(std::mt19937& rng) {
   std::uniform_real_distribution<double> U(-1, 1);
@@ -77,8 +79,8 @@ TEST_P(WbcProperties, AtRandomStatesTheSolutionIsPhysicalAndTheHierarchyStrict) 
     const HierarchicalQp& hqp = wbc.hqp();
 
     // Level 1 equalities: the floating-base equations of motion to 1e-8, feet not accelerating.
-    model::Vector6 base = m.mass_matrix().topRows<6>() * out.vdot + m.bias().head<6>() -
-                          out.stance_wrench - (m.ee_jacobian().transpose() * in.ee_wrench_world).head<6>();
+    model::Vector6 base = m.mass_matrix().topRows<6>() * out.vdot + m.bias().head<6>() - out.stance_wrench -
+                          (m.ee_jacobian().transpose() * in.ee_wrench_world).head<6>();
     EXPECT_LT(base.norm(), 1e-8) << "trial " << trial;
     for (int f = 0; f < kNumFeet; ++f) {
       Eigen::Vector3d acc = m.foot_jacobian(f) * out.vdot + m.foot_jdot_v(f);
@@ -117,7 +119,8 @@ TEST_P(WbcProperties, AtRandomStatesTheSolutionIsPhysicalAndTheHierarchyStrict) 
     // v order == MuJoCo dof order for this model (robot_model.hpp checks by name).
     for (int i = 0; i < kNv; ++i) d->qfrc_applied[i] = gen[i];
     mj_forward(mj, d);
-    for (int i = 0; i < kNv; ++i) EXPECT_NEAR(d->qacc[i], out.vdot[i], 1e-6 * (1 + std::abs(out.vdot[i]))) << "trial " << trial << " dof " << i;
+    for (int i = 0; i < kNv; ++i)
+      EXPECT_NEAR(d->qacc[i], out.vdot[i], 1e-6 * (1 + std::abs(out.vdot[i]))) << "trial " << trial << " dof " << i;
   }
   mj_deleteData(d);
   mj_deleteModel(mj);
@@ -164,7 +167,6 @@ TEST(WholeBodyController, ConfigRefusesBadValuesByName) {
     EXPECT_EQ(std::string(e.what()), "w.toml: wbc.mu: must be positive");
   }
 }
-
 
 TEST(WholeBodyController, ConfigRefusesUnknownKeysOfBothFiles) {
   std::array<double, kNumJoints> effort;

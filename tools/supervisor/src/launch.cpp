@@ -38,14 +38,12 @@ class Checker {
     throw LaunchError(file_ + ": " + context + ": " + msg);
   }
 
-  void only_keys(const toml::table& t, const std::string& context,
-                 const std::set<std::string>& allowed) const {
+  void only_keys(const toml::table& t, const std::string& context, const std::set<std::string>& allowed) const {
     for (auto&& [k, v] : t) {
       if (!allowed.count(std::string(k.str()))) {
         std::string list;
         for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-        fail(context, "unknown key '" + std::string(k.str()) + "'" + where(v) +
-                          " (allowed: " + list + ")");
+        fail(context, "unknown key '" + std::string(k.str()) + "'" + where(v) + " (allowed: " + list + ")");
       }
     }
   }
@@ -58,22 +56,19 @@ class Checker {
     return n->value<std::string>();
   }
 
-  std::optional<bool> opt_bool(const toml::table& t, const std::string& key,
-                               const std::string& context) const {
+  std::optional<bool> opt_bool(const toml::table& t, const std::string& key, const std::string& context) const {
     const toml::node* n = t.get(key);
     if (!n) return std::nullopt;
     if (!n->is_boolean()) fail(context, "key '" + key + "' must be true or false" + where(*n));
     return n->value<bool>();
   }
 
-  std::optional<int> opt_positive_int(const toml::table& t, const std::string& key,
-                                      const std::string& context) const {
+  std::optional<int> opt_positive_int(const toml::table& t, const std::string& key, const std::string& context) const {
     const toml::node* n = t.get(key);
     if (!n) return std::nullopt;
     if (!n->is_integer()) fail(context, "key '" + key + "' must be an integer" + where(*n));
     int64_t v = *n->value<int64_t>();
-    if (v <= 0 || v > INT_MAX)
-      fail(context, "key '" + key + "' must be a positive number of milliseconds" + where(*n));
+    if (v <= 0 || v > INT_MAX) fail(context, "key '" + key + "' must be a positive number of milliseconds" + where(*n));
     return static_cast<int>(v);
   }
 
@@ -107,15 +102,13 @@ std::string substitute(const std::string& text, const Vars& vars) {
   for (size_t i = 0; i < text.size();) {
     if (text[i] == '$' && i + 1 < text.size() && text[i + 1] == '{') {
       size_t end = text.find('}', i + 2);
-      if (end == std::string::npos)
-        throw std::invalid_argument("unterminated '${' in \"" + text + "\"");
+      if (end == std::string::npos) throw std::invalid_argument("unterminated '${' in \"" + text + "\"");
       std::string name = text.substr(i + 2, end - i - 2);
       auto it = vars.find(name);
       if (it == vars.end()) {
         std::string known;
         for (const auto& [k, _] : vars) known += (known.empty() ? "" : ", ") + ("${" + k + "}");
-        throw std::invalid_argument("unknown variable '${" + name + "}' in \"" + text +
-                                    "\" (known: " + known + ")");
+        throw std::invalid_argument("unknown variable '${" + name + "}' in \"" + text + "\" (known: " + known + ")");
       }
       out += it->second;
       i = end + 1;
@@ -126,8 +119,7 @@ std::string substitute(const std::string& text, const Vars& vars) {
   return out;
 }
 
-LaunchConfig parse_launch(const std::string& toml_text, const std::string& source_name,
-                          const Vars& vars) {
+LaunchConfig parse_launch(const std::string& toml_text, const std::string& source_name, const Vars& vars) {
   Checker c(source_name);
   toml::table root;
   try {
@@ -146,8 +138,7 @@ LaunchConfig parse_launch(const std::string& toml_text, const std::string& sourc
   if (const toml::node* run = root.get("run")) {
     if (!run->is_table()) c.fail("top level", "'run' must be a table ([run])" + where(*run));
     const toml::table& t = *run->as_table();
-    c.only_keys(t, "[run]", {"description", "lcm_url", "heartbeat_timeout_ms", "startup_timeout_ms",
-                                "ordered_start"});
+    c.only_keys(t, "[run]", {"description", "lcm_url", "heartbeat_timeout_ms", "startup_timeout_ms", "ordered_start"});
     if (auto s = c.opt_string(t, "description", "[run]")) cfg.description = *s;
     if (auto s = c.opt_string(t, "lcm_url", "[run]")) {
       if (s->empty()) c.fail("[run]", "key 'lcm_url' must not be empty");
@@ -195,8 +186,7 @@ LaunchConfig parse_launch(const std::string& toml_text, const std::string& sourc
       if (!a->is_array()) c.fail(ctx, "key 'args' must be an array of strings" + where(*a));
       size_t ai = 0;
       for (const toml::node& e : *a->as_array()) {
-        if (!e.is_string())
-          c.fail(ctx, "key 'args': element " + std::to_string(ai) + " must be a string" + where(e));
+        if (!e.is_string()) c.fail(ctx, "key 'args': element " + std::to_string(ai) + " must be a string" + where(e));
         try {
           p.args.push_back(substitute(*e.value<std::string>(), vars));
         } catch (const std::invalid_argument& ex) {
@@ -207,9 +197,12 @@ LaunchConfig parse_launch(const std::string& toml_text, const std::string& sourc
     }
     if (auto b = c.opt_bool(t, "heartbeat", ctx)) p.heartbeat = *b;
     if (auto s = c.opt_string(t, "on_exit", ctx)) {
-      if (*s == "fail") p.on_exit = OnExit::Fail;
-      else if (*s == "finish") p.on_exit = OnExit::Finish;
-      else c.fail(ctx, "key 'on_exit' must be \"fail\" or \"finish\", not \"" + *s + "\"");
+      if (*s == "fail")
+        p.on_exit = OnExit::Fail;
+      else if (*s == "finish")
+        p.on_exit = OnExit::Finish;
+      else
+        c.fail(ctx, "key 'on_exit' must be \"fail\" or \"finish\", not \"" + *s + "\"");
     }
     cfg.processes.push_back(std::move(p));
   }
@@ -217,7 +210,9 @@ LaunchConfig parse_launch(const std::string& toml_text, const std::string& sourc
   return cfg;
 }
 
-LaunchConfig load_launch_file(const std::string& path) { return load_launch_file(path, default_vars(path)); }
+LaunchConfig load_launch_file(const std::string& path) {
+  return load_launch_file(path, default_vars(path));
+}
 
 LaunchConfig load_launch_file(const std::string& path, const Vars& vars) {
   std::ifstream in(path);

@@ -45,7 +45,9 @@ LogWriter::LogWriter(const std::string& path, size_t buffer_bytes) : path_(path)
   setvbuf(log_->f, buffer_.data(), _IOFBF, buffer_.size());
 }
 
-LogWriter::~LogWriter() { close(); }
+LogWriter::~LogWriter() {
+  close();
+}
 
 void LogWriter::write(const char* channel, const void* data, uint32_t size, int64_t timestamp_us) {
   if (!log_) return;
@@ -59,8 +61,10 @@ void LogWriter::write(const char* channel, const void* data, uint32_t size, int6
   if (lcm_eventlog_write_event(log_, &ev) != 0) write_failed_ = true;
   ++total_;
   auto it = counts_.find(std::string_view(channel, static_cast<size_t>(ev.channellen)));
-  if (it == counts_.end()) counts_.emplace(channel, 1);
-  else ++it->second;
+  if (it == counts_.end())
+    counts_.emplace(channel, 1);
+  else
+    ++it->second;
 }
 
 void LogWriter::flush() {
@@ -104,8 +108,7 @@ LcmLogger::LcmLogger(const std::string& url, const std::string& log_path, int re
   lcm_ = lcm_create(url_.c_str());
   if (!lcm_) throw std::runtime_error("cannot create an LCM instance for '" + url_ + "'");
   lcm_subscription_t* sub = lcm_subscribe(
-      lcm_, ".*",
-      [](const lcm_recv_buf_t* rbuf, const char* channel, void* user) { on_message(rbuf, channel, user); },
+      lcm_, ".*", [](const lcm_recv_buf_t* rbuf, const char* channel, void* user) { on_message(rbuf, channel, user); },
       this);
   if (!sub) {
     lcm_destroy(lcm_);
@@ -137,7 +140,7 @@ void LcmLogger::probe_socket() {
     int type = 0;
     socklen_t len = sizeof type;
     if (getsockopt(fd, SOL_SOCKET, SO_TYPE, &type, &len) != 0 || type != SOCK_DGRAM) continue;
-    sockaddr_in addr {};
+    sockaddr_in addr{};
     socklen_t alen = sizeof addr;
     if (getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &alen) != 0 || addr.sin_family != AF_INET) continue;
     if (ntohs(addr.sin_port) != port_) continue;
@@ -157,8 +160,7 @@ void LcmLogger::on_message(const void* rbuf_v, const char* channel, void* self_v
   self->writer_.write(channel, rbuf->data, rbuf->data_size, rbuf->recv_utime);
   if (self->on_heartbeat_ && std::strcmp(channel, "HEARTBEAT") == 0) {
     qm::heartbeat_t hb;
-    if (hb.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) >= 0)
-      self->on_heartbeat_(hb, rbuf->recv_utime);
+    if (hb.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) >= 0) self->on_heartbeat_(hb, rbuf->recv_utime);
   }
 }
 

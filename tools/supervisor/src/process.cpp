@@ -95,7 +95,10 @@ std::unique_ptr<Child> Child::spawn(const SpawnOptions& opts) {
   pid_t pid = fork();
   if (pid < 0) {
     int e = errno;
-    close(out[0]); close(out[1]); close(err[0]); close(err[1]);
+    close(out[0]);
+    close(out[1]);
+    close(err[0]);
+    close(err[1]);
     throw std::system_error(e, std::generic_category(), "fork");
   }
   if (pid == 0) {
@@ -117,7 +120,10 @@ std::unique_ptr<Child> Child::spawn(const SpawnOptions& opts) {
     }
     dup2(out[1], 1);
     dup2(err[1], 2);
-    close(out[0]); close(out[1]); close(err[0]); close(err[1]);
+    close(out[0]);
+    close(out[1]);
+    close(err[0]);
+    close(err[1]);
     execve(argv[0], argv.data(), envp.data());
     const char* msg = "qm run: exec failed: ";
     ssize_t r = write(2, msg, strlen(msg));
@@ -229,14 +235,15 @@ bool stop_all(const std::vector<Child*>& children, const StopTimeouts& timeouts,
       if (now >= deadline) return false;
       int left = static_cast<int>(std::chrono::duration_cast<std::chrono::milliseconds>(deadline - now).count());
       int step = std::max(1, std::min(left, 10));
-      if (pump) pump(step);
-      else std::this_thread::sleep_for(std::chrono::milliseconds(step));
+      if (pump)
+        pump(step);
+      else
+        std::this_thread::sleep_for(std::chrono::milliseconds(step));
     }
     return true;
   };
-  const std::pair<int, int> steps[] = {{SIGINT, timeouts.sigint_wait_ms},
-                                       {SIGTERM, timeouts.sigterm_wait_ms},
-                                       {SIGKILL, timeouts.sigkill_wait_ms}};
+  const std::pair<int, int> steps[] = {
+      {SIGINT, timeouts.sigint_wait_ms}, {SIGTERM, timeouts.sigterm_wait_ms}, {SIGKILL, timeouts.sigkill_wait_ms}};
   for (const auto& [sig, wait_ms] : steps) {
     bool any = false;
     for (Child* c : children)

@@ -40,7 +40,9 @@ void write_all(int fd, const std::string& s) {
     left -= static_cast<size_t>(n);
   }
 }
-void say(const std::string& line) { write_all(2, "qm run: " + line + "\n"); }
+void say(const std::string& line) {
+  write_all(2, "qm run: " + line + "\n");
+}
 
 // ---- signals: the handler only writes the number into a self-pipe -------------------------
 int g_sig_pipe[2] = {-1, -1};
@@ -53,7 +55,8 @@ void on_signal(int sig) {
 }
 
 struct SignalGuard {
-  struct sigaction old_int {}, old_term {}, old_hup {}, old_pipe {};
+  struct sigaction old_int {
+  }, old_term{}, old_hup{}, old_pipe{};
   SignalGuard() {
     if (g_sig_pipe[0] < 0) {
       if (pipe(g_sig_pipe) == 0) {
@@ -166,7 +169,7 @@ std::string default_log_path(const std::string& launch_path) {
   if (dot != std::string::npos && dot > 0) stem = stem.substr(0, dot);
   if (stem.empty()) stem = "run";
   std::time_t t = std::time(nullptr);
-  std::tm tm {};
+  std::tm tm{};
   localtime_r(&t, &tm);
   char ts[32];
   std::strftime(ts, sizeof ts, "%Y%m%d-%H%M%S", &tm);
@@ -500,7 +503,9 @@ std::string Supervision::summary() const {
     sum += "    " + ch + std::string(cw - ch.size(), ' ') + b + "\n";
   }
   if (ls.write_failed) sum += "  WARNING: writing the log failed (disk full?); it is incomplete\n";
-  if (ls.kernel_drops > 0) sum += "  WARNING: the kernel dropped " + std::to_string(ls.kernel_drops) + " UDP packets for the logger; the log has gaps\n";
+  if (ls.kernel_drops > 0)
+    sum += "  WARNING: the kernel dropped " + std::to_string(ls.kernel_drops) +
+           " UDP packets for the logger; the log has gaps\n";
   sum += "  log:      " + log_path_ + "\n";
   return sum;
 }
@@ -508,7 +513,8 @@ std::string Supervision::summary() const {
 // A process that could not be stopped fails a run that had not failed yet.
 int Supervision::exit_code() {
   for (auto& p : procs_)
-    if (p.child && !p.child->reaped()) failure_ = failure_ ? failure_ : "process '" + p.spec->name + "' could not be stopped";
+    if (p.child && !p.child->reaped())
+      failure_ = failure_ ? failure_ : "process '" + p.spec->name + "' could not be stopped";
   if (failure_) {
     say("FAILED: " + *failure_);
     return kExitFailed;

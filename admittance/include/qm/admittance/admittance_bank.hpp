@@ -44,10 +44,10 @@ struct AdmittanceConfig {
 AdmittanceConfig load_admittance_config(const Config& c);
 
 struct BankInputs {
-  Vector12 q{}, qd{};           // measured coordinates and velocities
-  Vector12 tau_d{}, tau_f{};    // commanded and measured / estimated generalized forces
-  Vector12 q0{}, dq0{}, ddq0{}; // reference trajectory
-  double fz = 0;                // stance force z [N] for the trunk x/y bounds
+  Vector12 q{}, qd{};            // measured coordinates and velocities
+  Vector12 tau_d{}, tau_f{};     // commanded and measured / estimated generalized forces
+  Vector12 q0{}, dq0{}, ddq0{};  // reference trajectory
+  double fz = 0;                 // stance force z [N] for the trunk x/y bounds
 };
 
 struct BankOutputs {

@@ -13,10 +13,10 @@
 namespace qm::admittance {
 
 struct EndEffectorTarget {
-  Eigen::Vector3d position = Eigen::Vector3d::Zero();                  // world [m]
-  Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();     // w.r.t. world
-  model::Vector6 velocity = model::Vector6::Zero();      // xdot_d [linear; angular], world
-  model::Vector6 acceleration = model::Vector6::Zero();  // xddot_d
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();               // world [m]
+  Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();  // w.r.t. world
+  model::Vector6 velocity = model::Vector6::Zero();                 // xdot_d [linear; angular], world
+  model::Vector6 acceleration = model::Vector6::Zero();             // xddot_d
 };
 
 // Pose error [position; rotation vector] of the end-effector w.r.t. the target, world frame.
@@ -24,8 +24,7 @@ model::Vector6 pose_error(const model::RobotModel& m, const EndEffectorTarget& t
 
 // F_imp, the end-effector impedance wrench [force; torque], world frame. `m` must be updated.
 model::Vector6 impedance_wrench(const model::RobotModel& m, const EndEffectorTarget& target,
-                                const std::array<double, 6>& stiffness,
-                                const std::array<double, 6>& damping);
+                                const std::array<double, 6>& stiffness, const std::array<double, 6>& damping);
 
 // A generalized force in v order (24) -> the admittance coordinates: with v = P [ydot; legs],
 // forces map by P^T: trunk linear as is, trunk angular by E(rpy)^T, arm as is.

@@ -28,10 +28,10 @@ struct State {
 };
 
 struct Inputs {
-  double q = 0, qd = 0;               // measured coordinate and velocity, tick k
-  double tau_d = 0, tau_f = 0;        // commanded and measured/estimated generalized force
-  double lo = 0, hi = 0;              // the set F = [lo, hi]
-  double q0 = 0, dq0 = 0, ddq0 = 0;   // reference trajectory
+  double q = 0, qd = 0;              // measured coordinate and velocity, tick k
+  double tau_d = 0, tau_f = 0;       // commanded and measured/estimated generalized force
+  double lo = 0, hi = 0;             // the set F = [lo, hi]
+  double q0 = 0, dq0 = 0, ddq0 = 0;  // reference trajectory
 };
 
 struct Outputs {

@@ -11,9 +11,9 @@
 
 namespace qm::can {
 
-inline constexpr int kNumLegBuses = 4;          // one per leg, leg order RF, LF, RH, LH
-inline constexpr int kArmBus = 4;               // index of the arm bus
-inline constexpr int kImuBus = 5;               // index of the IMU bus
+inline constexpr int kNumLegBuses = 4;  // one per leg, leg order RF, LF, RH, LH
+inline constexpr int kArmBus = 4;       // index of the arm bus
+inline constexpr int kImuBus = 5;       // index of the IMU bus
 inline constexpr int kNumBuses = 6;
 inline constexpr std::array<const char*, kNumBuses> kBusNames = {"leg_rf", "leg_lf", "leg_rh", "leg_lh", "arm", "imu"};
 
@@ -47,6 +47,8 @@ CanLayout load_can_layout(const Config& c);  // throws ConfigError naming file a
 std::string joint_device_name(const CanLayout& l, int joint);
 std::string ft_device_name(const CanLayout& l);
 std::string imu_device_name(const CanLayout& l);
-inline int leg_bus_of(int joint) { return joint / 3; }
+inline int leg_bus_of(int joint) {
+  return joint / 3;
+}
 
 }  // namespace qm::can

@@ -39,8 +39,7 @@ struct MotorReply {
 enum class MotorSpecial : uint8_t { kNone = 0, kEnterMotorMode = 0xFC, kExitMotorMode = 0xFD, kZero = 0xFE };
 
 // Command frame, id = motor id. Returns the saturated fields in *saturated.
-Frame encode_motor_command(uint32_t motor_id, const MotorCommand& c, const MotorModel& m,
-                           uint8_t* saturated = nullptr);
+Frame encode_motor_command(uint32_t motor_id, const MotorCommand& c, const MotorModel& m, uint8_t* saturated = nullptr);
 // nullopt: not an 8-byte frame, or a special frame.
 std::optional<MotorCommand> decode_motor_command(const Frame& f, const MotorModel& m);
 Frame encode_motor_special(uint32_t motor_id, MotorSpecial s);
@@ -56,14 +55,14 @@ inline constexpr uint32_t kArmTorqueBase = 0x100;    // + node: torque command
 inline constexpr uint32_t kArmFeedbackBase = 0x180;  // + node: position/velocity/torque
 inline constexpr uint32_t kFtForceId = 0x1A1;
 inline constexpr uint32_t kFtTorqueId = 0x1A2;
-inline constexpr uint32_t kStatusBase = 0x700;       // + node: status / heartbeat
+inline constexpr uint32_t kStatusBase = 0x700;  // + node: status / heartbeat
 inline constexpr int kArmNodes = 6;
 inline constexpr int kFtNode = 7;
-inline constexpr double kArmTorqueScale = 0.01;      // N m / LSB
-inline constexpr double kArmPositionScale = 1e-5;    // rad / LSB (int32)
-inline constexpr double kArmVelocityScale = 1e-3;    // rad/s / LSB (int16)
-inline constexpr double kFtForceScale = 0.02;        // N / LSB
-inline constexpr double kFtTorqueScale = 0.001;      // N m / LSB
+inline constexpr double kArmTorqueScale = 0.01;    // N m / LSB
+inline constexpr double kArmPositionScale = 1e-5;  // rad / LSB (int32)
+inline constexpr double kArmVelocityScale = 1e-3;  // rad/s / LSB (int16)
+inline constexpr double kFtForceScale = 0.02;      // N / LSB
+inline constexpr double kFtTorqueScale = 0.001;    // N m / LSB
 
 enum class ArmControl : uint8_t { kEnable = 1, kDisable = 2, kClearFaults = 3 };
 struct ArmControlFrame {
@@ -89,10 +88,10 @@ struct ArmFeedback {
 Frame encode_arm_feedback(const ArmFeedback& fb);
 std::optional<ArmFeedback> decode_arm_feedback(const Frame& f);
 
-struct FtHalf {          // one of the two F/T frames
+struct FtHalf {  // one of the two F/T frames
   double xyz[3] = {0, 0, 0};
-  uint8_t counter = 0;   // sample counter, the same in the force and torque frame of a sample
-  uint8_t status = 0;    // kFtSaturated...
+  uint8_t counter = 0;  // sample counter, the same in the force and torque frame of a sample
+  uint8_t status = 0;   // kFtSaturated...
 };
 enum : uint8_t { kFtSaturated = 1 };
 Frame encode_ft_force(const FtHalf& h);
@@ -101,8 +100,12 @@ std::optional<FtHalf> decode_ft(const Frame& f);  // either frame (by id)
 
 enum class NodeState : uint8_t { kBoot = 0, kDisabled = 1, kOperational = 2, kFault = 3 };
 enum : uint8_t {
-  kFaultOvercurrent = 1, kFaultOvertemperature = 2, kFaultCommandTimeout = 4,
-  kFaultJointLimit = 8, kFaultSensor = 16, kFaultInternal = 32
+  kFaultOvercurrent = 1,
+  kFaultOvertemperature = 2,
+  kFaultCommandTimeout = 4,
+  kFaultJointLimit = 8,
+  kFaultSensor = 16,
+  kFaultInternal = 32
 };
 struct NodeStatus {
   uint8_t node = 1;

@@ -5,6 +5,8 @@
 namespace qm {
 
 // a mapped to [-pi, pi]: the difference of two angles the short way round.
-inline double wrap_angle(double a) { return std::remainder(a, 2 * M_PI); }
+inline double wrap_angle(double a) {
+  return std::remainder(a, 2 * M_PI);
+}
 
 }  // namespace qm

@@ -13,14 +13,13 @@ inline constexpr int kNumFeet = 4;
 inline constexpr int kFirstArmJoint = kNumLegJoints;
 
 inline constexpr std::array<std::string_view, kNumJoints> kJointNames = {
-    "RF_HAA", "RF_HFE", "RF_KFE", "LF_HAA", "LF_HFE", "LF_KFE",
-    "RH_HAA", "RH_HFE", "RH_KFE", "LH_HAA", "LH_HFE", "LH_KFE",
-    "j2n6s300_joint_1", "j2n6s300_joint_2", "j2n6s300_joint_3",
+    "RF_HAA",           "RF_HFE",           "RF_KFE",           "LF_HAA",           "LF_HFE",
+    "LF_KFE",           "RH_HAA",           "RH_HFE",           "RH_KFE",           "LH_HAA",
+    "LH_HFE",           "LH_KFE",           "j2n6s300_joint_1", "j2n6s300_joint_2", "j2n6s300_joint_3",
     "j2n6s300_joint_4", "j2n6s300_joint_5", "j2n6s300_joint_6"};
 
 // Foot order of every 4-array: RF, LF, RH, LH (the leg order above).
 inline constexpr std::array<std::string_view, kNumFeet> kFootNames = {"RF", "LF", "RH", "LH"};
-inline constexpr std::array<std::string_view, kNumFeet> kFootBodies = {"RF_FOOT", "LF_FOOT",
-                                                                       "RH_FOOT", "LH_FOOT"};
+inline constexpr std::array<std::string_view, kNumFeet> kFootBodies = {"RF_FOOT", "LF_FOOT", "RH_FOOT", "LH_FOOT"};
 
 }  // namespace qm

@@ -69,8 +69,7 @@ std::string lcm_url_with_receive_buffer(const std::string& url, int bytes);
 // The body of every main after parsing: installs the stop signals, applies --rt-priority (a
 // warning when not permitted), opens LCM, calls `body` with the context, and turns any
 // exception into "<process>: <what>" on stderr and exit code 2.
-int run_node_main(const std::string& process, const StandardFlags& flags,
-                  const std::function<int(NodeContext&)>& body);
+int run_node_main(const std::string& process, const StandardFlags& flags, const std::function<int(NodeContext&)>& body);
 
 // Handles LCM until the stop flag is set, publishing heartbeats (for nodes driven by messages).
 void spin(const NodeContext& ctx, HeartbeatPublisher& heartbeat, int poll_ms = 20);

@@ -15,7 +15,8 @@ namespace qm::testing {
 
 class MemqBus {
  public:
-  explicit MemqBus(std::string name = "test") : lcm_("memq://"), ctx_{lcm_, monotonic_clock(), stop_, std::move(name)} {}
+  explicit MemqBus(std::string name = "test")
+      : lcm_("memq://"), ctx_{lcm_, monotonic_clock(), stop_, std::move(name)} {}
 
   lcm::LCM& lcm() { return lcm_; }
   NodeContext& context() { return ctx_; }

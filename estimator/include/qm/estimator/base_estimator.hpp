@@ -51,10 +51,10 @@ struct EstimatorConfig {
   double initial_kinematic_velocity_time = 1.0;
   double initial_kinematic_velocity_stddev = 0.02;
   // IMU sample validation.
-  double imu_max_acceleration = 100.0;         // [m/s^2] norm of the specific force
-  double imu_max_angular_velocity = 30.0;      // [rad/s]
+  double imu_max_acceleration = 100.0;     // [m/s^2] norm of the specific force
+  double imu_max_angular_velocity = 30.0;  // [rad/s]
   double imu_quaternion_norm_tolerance = 0.01;
-  double imu_max_orientation_jump = 0.1;       // [rad] between consecutive samples
+  double imu_max_orientation_jump = 0.1;  // [rad] between consecutive samples
   int imu_max_consecutive_rejections = 200;
   // Foot-force contact fallback, world z component of F_i [N]; hysteresis on > off.
   double contact_force_on = 30.0;
@@ -79,9 +79,9 @@ enum class Gait : int8_t { kUnknown = -1, kStand = 0, kTrot = 1 };
 
 struct GaitCommand {
   Gait gait = Gait::kUnknown;
-  int64_t utime = 0;         // robot time the command refers to [us]
-  double period = 0.5;       // full cycle [s]
-  double phase_offset = 0;   // phase at utime, [0, 1)
+  int64_t utime = 0;        // robot time the command refers to [us]
+  double period = 0.5;      // full cycle [s]
+  double phase_offset = 0;  // phase at utime, [0, 1)
 };
 
 // Trot: phase in [0, 0.5) -> RF and LH in stance, [0.5, 1) -> LF and RH. (Assumption of this
@@ -98,13 +98,13 @@ struct EstimatorInput {
 struct Estimate {
   bool valid = false;  // false until the first step with usable IMU and joint data
   int64_t utime = 0;
-  Eigen::Vector3d position = Eigen::Vector3d::Zero();           // world
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();               // world
   Eigen::Quaterniond orientation = Eigen::Quaterniond::Identity();  // trunk w.r.t. world
-  Eigen::Vector3d linear_velocity = Eigen::Vector3d::Zero();    // world
-  Eigen::Vector3d angular_velocity = Eigen::Vector3d::Zero();   // trunk frame
-  std::array<Eigen::Vector3d, kNumFeet> foot_position{};        // world
+  Eigen::Vector3d linear_velocity = Eigen::Vector3d::Zero();        // world
+  Eigen::Vector3d angular_velocity = Eigen::Vector3d::Zero();       // trunk frame
+  std::array<Eigen::Vector3d, kNumFeet> foot_position{};            // world
   std::array<bool, kNumFeet> contact{};
-  std::array<Eigen::Vector3d, kNumFeet> foot_force{};           // fallback estimate, world [N]
+  std::array<Eigen::Vector3d, kNumFeet> foot_force{};  // fallback estimate, world [N]
   Eigen::Vector3d position_stddev = Eigen::Vector3d::Zero();
   Eigen::Vector3d velocity_stddev = Eigen::Vector3d::Zero();
 };

@@ -32,13 +32,13 @@ using StateMatrix = Eigen::Matrix<double, kStateDim, kStateDim>;
 
 // config/estimator.toml [process] and [measurement] (no table of its own: fields table_key).
 struct FilterNoise {
-  double process_accel_noise_density = 0.5;             // [m/s^2/sqrt(Hz)]
-  double process_stance_foot_noise_density = 0.002;     // [m/sqrt(s)]
-  double process_swing_foot_noise_density = 1.0;        // [m/sqrt(s)]
+  double process_accel_noise_density = 0.5;              // [m/s^2/sqrt(Hz)]
+  double process_stance_foot_noise_density = 0.002;      // [m/sqrt(s)]
+  double process_swing_foot_noise_density = 1.0;         // [m/sqrt(s)]
   double measurement_kinematic_position_stddev = 0.003;  // [m] per axis, relative foot position
   double measurement_kinematic_velocity_stddev = 0.03;   // [m/s] per axis, trunk velocity from a foot; <= 0 disables
-  double measurement_foot_height_stddev = 0.005;    // [m]; <= 0 disables the flat-ground measurement
-  double measurement_foot_height = 0.0265;          // [m] height of a stance foot centre (ground + radius)
+  double measurement_foot_height_stddev = 0.005;         // [m]; <= 0 disables the flat-ground measurement
+  double measurement_foot_height = 0.0265;               // [m] height of a stance foot centre (ground + radius)
 };
 
 class LegKinematicsKF {
@@ -46,9 +46,8 @@ class LegKinematicsKF {
   explicit LegKinematicsKF(const FilterNoise& noise = {}) : noise_(noise) { reset(); }
 
   // State and covariance set from scratch: feet s_i = p + r_i[i], velocity v.
-  void initialize(const Eigen::Vector3d& p, const std::array<Eigen::Vector3d, 4>& r,
-                  double position_stddev, double velocity_stddev, double foot_stddev,
-                  const Eigen::Vector3d& v = Eigen::Vector3d::Zero());
+  void initialize(const Eigen::Vector3d& p, const std::array<Eigen::Vector3d, 4>& r, double position_stddev,
+                  double velocity_stddev, double foot_stddev, const Eigen::Vector3d& v = Eigen::Vector3d::Zero());
   void reset();
 
   // Advances by dt [s] with the world acceleration a (gravity included).

@@ -24,9 +24,9 @@ namespace qm::hal {
 struct CanBackendConfig {
   can::CanLayout layout;
   double control_period = 0.001;
-  bool lockstep = true;            // wait for every reply and a fresh sensor sample each tick
-  JointArray default_damping{};    // damping mode / safe state gains
-  JointArray effort_limits{};      // [N m], the HAL's clamp (as the sim backend's)
+  bool lockstep = true;          // wait for every reply and a fresh sensor sample each tick
+  JointArray default_damping{};  // damping mode / safe state gains
+  JointArray effort_limits{};    // [N m], the HAL's clamp (as the sim backend's)
 };
 
 // config/hal_can.toml's [can]: the bus layout file and the effort limits, with the loop settings.

@@ -40,7 +40,7 @@ struct JointCommand {
 struct WriteResult {
   uint32_t clamped_mask = 0;  // bit i: joint i's torque hit its effort limit
   bool ok = true;
-  std::string error;          // why not ok: the backend cannot go on (the HAL stops)
+  std::string error;  // why not ok: the backend cannot go on (the HAL stops)
   // Non-empty: the backend latched its safe state (damping on what still answers) because of
   // this fault (a device that stopped answering, a bus down); the HAL keeps running, publishes
   // HAL_DAMPING and names the fault in its heartbeat. A view of the backend's latched text
@@ -61,8 +61,8 @@ class HardwareBackend {
   virtual double control_period() const = 0;  // [s]
   virtual const JointArray& effort_limits() const = 0;
 
-  virtual void activate() = 0;                       // throws on failure, naming the device
-  virtual bool read(RobotSample& out) = 0;           // false: no valid sample (fault)
+  virtual void activate() = 0;              // throws on failure, naming the device
+  virtual bool read(RobotSample& out) = 0;  // false: no valid sample (fault)
   virtual WriteResult write(const JointCommand& command) = 0;
   virtual void deactivate() = 0;
 

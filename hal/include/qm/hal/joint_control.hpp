@@ -13,9 +13,8 @@ struct TorqueResult {
   uint32_t clamped_mask = 0;
 };
 
-TorqueResult compute_joint_torques(const JointCommand& command, const JointArray& q,
-                                   const JointArray& qd, const JointArray& effort_limit,
-                                   const JointArray& default_damping);
+TorqueResult compute_joint_torques(const JointCommand& command, const JointArray& q, const JointArray& qd,
+                                   const JointArray& effort_limit, const JointArray& default_damping);
 
 // A command whose every number is finite.
 bool is_finite(const JointCommand& command);

@@ -73,8 +73,8 @@ struct mjData_;
 
 namespace qm::model {
 
-inline constexpr int kNv = 6 + kNumJoints;   // 24
-inline constexpr int kNq = 7 + kNumJoints;   // 25 (MuJoCo qpos layout)
+inline constexpr int kNv = 6 + kNumJoints;  // 24
+inline constexpr int kNq = 7 + kNumJoints;  // 25 (MuJoCo qpos layout)
 inline constexpr int kNumAdmittance = 12;
 
 using VectorNv = Eigen::Matrix<double, kNv, 1>;
@@ -96,12 +96,12 @@ class ModelError : public std::runtime_error {
 // The robot's configuration and velocity in the stack's conventions (see the header comment):
 // the content of BASE_STATE + ROBOT_STATE.
 struct GeneralizedState {
-  Eigen::Vector3d base_position = Eigen::Vector3d::Zero();            // world [m]
+  Eigen::Vector3d base_position = Eigen::Vector3d::Zero();               // world [m]
   Eigen::Quaterniond base_orientation = Eigen::Quaterniond::Identity();  // trunk w.r.t. world
-  Eigen::Vector3d base_linear_velocity = Eigen::Vector3d::Zero();     // world [m/s]
-  Eigen::Vector3d base_angular_velocity = Eigen::Vector3d::Zero();    // TRUNK frame [rad/s]
-  JointVector q = JointVector::Zero();                                // joint order [rad]
-  JointVector qd = JointVector::Zero();                               // [rad/s]
+  Eigen::Vector3d base_linear_velocity = Eigen::Vector3d::Zero();        // world [m/s]
+  Eigen::Vector3d base_angular_velocity = Eigen::Vector3d::Zero();       // TRUNK frame [rad/s]
+  JointVector q = JointVector::Zero();                                   // joint order [rad]
+  JointVector qd = JointVector::Zero();                                  // [rad/s]
 
   VectorNv velocity() const;  // v in the order of the header comment
 };
@@ -166,8 +166,7 @@ class RobotModel {
   static void to_admittance(const GeneralizedState& s, VectorAdm& y, VectorAdm& ydot);
   // Admittance coordinates and rates -> generalized state. The legs are not admittance
   // coordinates: their q, qd are taken from `legs` (its base and arm fields are ignored).
-  static GeneralizedState from_admittance(const VectorAdm& y, const VectorAdm& ydot,
-                                          const GeneralizedState& legs);
+  static GeneralizedState from_admittance(const VectorAdm& y, const VectorAdm& ydot, const GeneralizedState& legs);
 
   // Generalized state <-> MuJoCo qpos/qvel of THIS model's layout (for tests and tools).
   void to_mujoco(const GeneralizedState& s, double* qpos, double* qvel) const;

@@ -20,17 +20,17 @@ class SimError : public std::runtime_error {
 };
 
 struct SimConfig {
-  std::string scene_path;             // MJCF scene (robots/scene.xml)
-  double physics_timestep = 0.001;    // [s]; at most 1 ms
-  double floor_friction = 1.0;        // sliding friction of the geom named "floor"
-  std::array<double, 3> base_position{0, 0, 0.4};            // start pose, world [m]
+  std::string scene_path;                          // MJCF scene (robots/scene.xml)
+  double physics_timestep = 0.001;                 // [s]; at most 1 ms
+  double floor_friction = 1.0;                     // sliding friction of the geom named "floor"
+  std::array<double, 3> base_position{0, 0, 0.4};  // start pose, world [m]
   std::array<double, 4> base_orientation_wxyz{1, 0, 0, 0};
-  std::array<double, kNumJoints> joint_positions{};          // start pose [rad]
+  std::array<double, kNumJoints> joint_positions{};  // start pose [rad]
 };
 
 // Sensor readings in the stack's joint order (the content of a ROBOT_STATE).
 struct SensorSample {
-  double time = 0;                         // simulated time [s]
+  double time = 0;  // simulated time [s]
   std::array<double, kNumJoints> q{}, qd{}, tau{};
   std::array<double, 4> imu_orientation_wxyz{1, 0, 0, 0};
   std::array<double, 3> imu_angular_velocity{}, imu_linear_acceleration{};
@@ -55,9 +55,9 @@ struct TruthSample {
 struct Disturbance {
   int id = 0;
   std::string body;
-  std::string site;          // "" = the body frame origin
+  std::string site;  // "" = the body frame origin
   std::array<double, 3> force{}, torque{};
-  bool body_frame = false;   // false: world frame; true: the body's (or site's) frame
+  bool body_frame = false;  // false: world frame; true: the body's (or site's) frame
   double start = 0, duration = 0;
 };
 
@@ -111,8 +111,7 @@ class MujocoSim {
   std::array<double, kNumJoints> effort_limit_{};
   std::array<int, kNumFeet> foot_body_{}, foot_site_{};
   int base_body_ = -1, floor_geom_ = -1, ee_site_ = -1;
-  int imu_quat_adr_ = -1, imu_gyro_adr_ = -1, imu_acc_adr_ = -1, ft_force_adr_ = -1,
-      ft_torque_adr_ = -1;
+  int imu_quat_adr_ = -1, imu_gyro_adr_ = -1, imu_acc_adr_ = -1, ft_force_adr_ = -1, ft_torque_adr_ = -1;
   std::vector<ActiveDisturbance> disturbances_;
   std::array<double, 3> applied_force_{}, applied_torque_{};
 };

@@ -13,11 +13,11 @@
 namespace qm::sim {
 
 struct CameraOptions {
-  int width = 640, height = 480;                // image size [px]
-  double distance = 2.2;                        // camera distance [m]
-  double azimuth = 135, elevation = -20;        // [deg]
+  int width = 640, height = 480;                  // image size [px]
+  double distance = 2.2;                          // camera distance [m]
+  double azimuth = 135, elevation = -20;          // [deg]
   std::array<double, 3> lookat{0.15, 0.0, 0.45};  // camera target [m], relative to the trunk when tracking
-  bool track = true;                            // keep the trunk's x, y in view (else a fixed world point)
+  bool track = true;                              // keep the trunk's x, y in view (else a fixed world point)
 };
 
 // What went wrong, with the exit code a tool should give: 2 bad input, 3 no offscreen OpenGL.

@@ -15,16 +15,16 @@
 
 namespace qm::sim {
 
-struct DeviceKill {       // the device goes silent (no frames, no torque) from this simulated time
-  std::string device;     // a joint name (RF_KFE, j2n6s300_joint_3), "ft" or "imu"
-  double at = 0;          // [s]
+struct DeviceKill {    // the device goes silent (no frames, no torque) from this simulated time
+  std::string device;  // a joint name (RF_KFE, j2n6s300_joint_3), "ft" or "imu"
+  double at = 0;       // [s]
 };
 DeviceKill parse_device_kill(const std::string& spec);  // "RF_KFE@1.5"; throws SimError
 
 struct VirtualRobotConfig {
   SimConfig sim;
   can::CanLayout layout;
-  bool lockstep = true;   // step when every motor has its command (else: on a 1 kHz wall clock)
+  bool lockstep = true;  // step when every motor has its command (else: on a 1 kHz wall clock)
   std::vector<Disturbance> disturbances;
   std::vector<DeviceKill> kills;
 };
@@ -55,7 +55,7 @@ class VirtualRobot {
  private:
   struct Motor {
     bool enabled = false, dead = false, commanded = false, timed_out = false;
-    double offset = 0;          // zero position (true joint angle of the motor's 0)
+    double offset = 0;  // zero position (true joint angle of the motor's 0)
     can::MotorCommand cmd;
     bool drive = true;          // arm: drive flag of the last command
     double torque_cmd = 0;      // arm: commanded torque
@@ -87,13 +87,12 @@ class VirtualRobot {
   std::vector<bool> kill_done_;
   std::vector<int> kill_device_;  // joint index, kNumJoints = ft, kNumJoints + 1 = imu
   int64_t steps_ = 0;
-  int64_t cycle_first_ns_ = 0;    // lockstep: when the first command of this cycle came
-  int64_t next_step_ns_ = 0;      // realtime
+  int64_t cycle_first_ns_ = 0;  // lockstep: when the first command of this cycle came
+  int64_t next_step_ns_ = 0;    // realtime
   int64_t last_stream_ns_ = 0;
   uint8_t status_counter_ = 0;
   std::string event_;
-  int64_t c_commands_ = 0, c_replies_ = 0, c_malformed_ = 0, c_timeouts_ = 0, c_send_fail_ = 0,
-          c_partial_cycles_ = 0;
+  int64_t c_commands_ = 0, c_replies_ = 0, c_malformed_ = 0, c_timeouts_ = 0, c_send_fail_ = 0, c_partial_cycles_ = 0;
 };
 
 }  // namespace qm::sim

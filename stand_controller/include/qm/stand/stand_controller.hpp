@@ -12,8 +12,8 @@ namespace qm::stand {
 using JointArray = std::array<double, kNumJoints>;
 
 struct StandConfig {
-  JointArray target{};   // nominal joint positions [rad]
-  JointArray kp{}, kd{};  // [N m/rad], [N m s/rad]
+  JointArray target{};     // nominal joint positions [rad]
+  JointArray kp{}, kd{};   // [N m/rad], [N m s/rad]
   double ramp_time = 1.0;  // [s] from the first measured pose to the target
 };
 
@@ -22,7 +22,7 @@ struct StandConfig {
 StandConfig load_stand_config(const Config& stand, const Config& robot);
 
 struct StandCommand {
-  bool damping = false;   // true: the input was not finite; ask the HAL for damping
+  bool damping = false;  // true: the input was not finite; ask the HAL for damping
   JointArray q_des{}, kp{}, kd{};
 };
 

@@ -45,8 +45,7 @@ Vars default_vars(const std::string& launch_path);
 std::string substitute(const std::string& text, const Vars& vars);
 
 // Parses TOML text; source_name is used in error messages. Throws LaunchError.
-LaunchConfig parse_launch(const std::string& toml_text, const std::string& source_name,
-                          const Vars& vars);
+LaunchConfig parse_launch(const std::string& toml_text, const std::string& source_name, const Vars& vars);
 // Reads and parses a file with default_vars(path). Throws LaunchError.
 LaunchConfig load_launch_file(const std::string& path);
 LaunchConfig load_launch_file(const std::string& path, const Vars& vars);

@@ -53,8 +53,8 @@ struct LoggerStats {
   std::map<std::string, uint64_t, std::less<>> counts;
   uint64_t total = 0;
   int recv_buf_requested = 0;
-  int recv_buf_actual = -1;     // SO_RCVBUF of LCM's receive socket as the kernel reports it; -1 unknown
-  int64_t kernel_drops = -1;    // drops of that socket in /proc/net/udp; -1 unknown
+  int recv_buf_actual = -1;   // SO_RCVBUF of LCM's receive socket as the kernel reports it; -1 unknown
+  int64_t kernel_drops = -1;  // drops of that socket in /proc/net/udp; -1 unknown
   bool write_failed = false;
 };
 
@@ -63,8 +63,7 @@ class LcmLogger {
   using HeartbeatCallback = std::function<void(const qm::heartbeat_t&, int64_t recv_utime)>;
   // url: the LCM URL (recv_buf_size is added if missing). Throws std::runtime_error if LCM or the
   // log file cannot be set up.
-  LcmLogger(const std::string& url, const std::string& log_path, int recv_buf_bytes,
-            HeartbeatCallback on_heartbeat);
+  LcmLogger(const std::string& url, const std::string& log_path, int recv_buf_bytes, HeartbeatCallback on_heartbeat);
   ~LcmLogger();
   // Starts the thread; returns once the subscription is in place.
   void start();

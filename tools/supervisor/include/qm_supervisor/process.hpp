@@ -58,9 +58,9 @@ class LineBuffer {
 };
 
 struct SpawnOptions {
-  std::string name;                 // for messages and output prefixes
-  std::string path;                 // resolved executable
-  std::vector<std::string> args;    // argv[1..]
+  std::string name;                                      // for messages and output prefixes
+  std::string path;                                      // resolved executable
+  std::vector<std::string> args;                         // argv[1..]
   std::vector<std::pair<std::string, std::string>> env;  // set in the child, on top of ours
 };
 

@@ -12,12 +12,12 @@ namespace qm::supervisor {
 constexpr const char* kDefaultLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
 
 struct RunOptions {
-  double duration_s = 0;            // > 0: stop cleanly after this much wall-clock time
-  std::string log_path;             // "" -> logs/<stem>-<YYYYmmdd-HHMMSS>.lcmlog
-  std::string lcm_url;              // "" -> launch file's, else $LCM_DEFAULT_URL, else kDefaultLcmUrl
-  int heartbeat_timeout_ms = 0;     // > 0 overrides the launch file
-  bool quiet = false;               // no child stdout, no progress lines (stderr, failures, summary stay)
-  int recv_buf_bytes = 8 << 20;     // requested kernel receive buffer of the logger
+  double duration_s = 0;         // > 0: stop cleanly after this much wall-clock time
+  std::string log_path;          // "" -> logs/<stem>-<YYYYmmdd-HHMMSS>.lcmlog
+  std::string lcm_url;           // "" -> launch file's, else $LCM_DEFAULT_URL, else kDefaultLcmUrl
+  int heartbeat_timeout_ms = 0;  // > 0 overrides the launch file
+  bool quiet = false;            // no child stdout, no progress lines (stderr, failures, summary stay)
+  int recv_buf_bytes = 8 << 20;  // requested kernel receive buffer of the logger
   StopTimeouts stop;
   std::vector<std::string> exec_search_dirs;  // before $PATH; "" entries ignored
 };

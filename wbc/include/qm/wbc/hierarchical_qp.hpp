@@ -27,9 +27,9 @@ namespace qm::wbc {
 
 struct Task {
   std::string name;
-  Eigen::MatrixXd A;   // m_eq x n (may have 0 rows)
+  Eigen::MatrixXd A;  // m_eq x n (may have 0 rows)
   Eigen::VectorXd b;
-  Eigen::MatrixXd C;   // m_in x n (may have 0 rows)
+  Eigen::MatrixXd C;  // m_in x n (may have 0 rows)
   Eigen::VectorXd d;
   double weight = 1.0;  // scales this task's equality rows within its level (sqrt(weight) on A, b)
 };
@@ -39,25 +39,25 @@ struct Level {
 };
 
 struct LevelReport {
-  int status = 0;               // qpOASES returnValue (0: SUCCESSFUL_RETURN); -1: closed form (no
-                                // inequality active, so the least-squares step is the optimum)
-  int working_set_changes = 0;  // qpOASES nWSR spent
-  double equality_residual = 0;   // |A_p x - b_p| at the final solution (weighted rows)
-  double inequality_violation = 0;  // max(0, max(C_p x - d_p)) at the final solution
-  int active_inequalities = 0;  // rows of C_p with C x - d within 1e-7 of 0 or above
-  int null_space_dim = 0;       // dimension of z at this level
+  int status = 0;                      // qpOASES returnValue (0: SUCCESSFUL_RETURN); -1: closed form (no
+                                       // inequality active, so the least-squares step is the optimum)
+  int working_set_changes = 0;         // qpOASES nWSR spent
+  double equality_residual = 0;        // |A_p x - b_p| at the final solution (weighted rows)
+  double inequality_violation = 0;     // max(0, max(C_p x - d_p)) at the final solution
+  int active_inequalities = 0;         // rows of C_p with C x - d within 1e-7 of 0 or above
+  int null_space_dim = 0;              // dimension of z at this level
   bool used_reliable_options = false;  // the fast cold start failed and was redone
-  bool new_problem = false;  // a qpOASES problem was made (sizes changed, or back from the reliable
-                             // options): its constructor allocates, unlike every other tick
-  int hot_starts = 0;   // qpOASES hotstart calls that succeeded at this level, this tick
-  int cold_starts = 0;  // qpOASES init calls (first tick, new sizes, a failed hot start, the hard
-                        // QP found infeasible and redone with slack)
+  bool new_problem = false;            // a qpOASES problem was made (sizes changed, or back from the reliable
+                                       // options): its constructor allocates, unlike every other tick
+  int hot_starts = 0;                  // qpOASES hotstart calls that succeeded at this level, this tick
+  int cold_starts = 0;                 // qpOASES init calls (first tick, new sizes, a failed hot start, the hard
+                                       // QP found infeasible and redone with slack)
 };
 
 struct HqpOptions {
-  double regularization = 1e-8;   // eps on |z|^2 (keeps each QP strictly convex, and qpOASES's factorizations sane)
+  double regularization = 1e-8;  // eps on |z|^2 (keeps each QP strictly convex, and qpOASES's factorizations sane)
   int max_working_set_changes = 500;
-  double rank_tolerance = 1e-9;   // relative, for the null-space bases
+  double rank_tolerance = 1e-9;  // relative, for the null-space bases
   double infinity = 1e20;
   double feasibility_margin = 1e-8;  // relative slack added to higher inequalities for lower levels
 };
@@ -92,8 +92,7 @@ class HierarchicalQp {
   void shrink_null_space(const LevelData& level, Progress& p);
   void report_residuals(const std::vector<Level>& levels, const Eigen::VectorXd& x);
   // The QP of a level whose least-squares step violates an inequality.
-  bool solve_level_qp(std::size_t k, bool with_slack, LevelData& level, const Eigen::VectorXd& x,
-                      LevelReport& rep);
+  bool solve_level_qp(std::size_t k, bool with_slack, LevelData& level, const Eigen::VectorXd& x, LevelReport& rep);
   QpArrays qp_arrays(int nv, int nc);
   void fill_objective(const LevelData& level, int m_w, QpArrays& qp);
   void fill_constraints(const LevelData& level, const Eigen::VectorXd& x, bool with_slack, QpArrays& qp);

@@ -59,7 +59,7 @@ class WbcNode {
   void publish_debug(const qm::robot_state_t& s, const WbcOutput& out);
   void publish_command(const qm::robot_state_t& s, const WbcOutput& out);
   void on_failure(const qm::robot_state_t& s);
-  void fill_damping();          // MODE_DAMPING with the fallback gains
+  void fill_damping();            // MODE_DAMPING with the fallback gains
   void fill_last_with_damping();  // the last valid torques, with the fallback damping
 
   const NodeContext& ctx_;

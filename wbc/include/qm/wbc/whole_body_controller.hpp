@@ -40,15 +40,17 @@ const char* mode_name(Mode m);
 
 // config/wbc.toml (its own table: [wbc]; config.hpp, naming rule) and config/admittance.toml.
 struct WbcConfig {
-  Mode mode = Mode::kOurs;                           // wbc.mode: "ours" | "ci"
-  double mu = 0.1;                                   // wbc.mu (required): friction coefficient the controller assumes
-  std::array<double, kNumJoints> torque_limit{};     // legs from the robot, arm: limits.arm_torque_limit [N m]
-  std::array<admittance::Gains, admittance::kNumCoordinates> tracking;  // admittance.toml [gains.*]: Ms, Ks, Ds used here
+  Mode mode = Mode::kOurs;                        // wbc.mode: "ours" | "ci"
+  double mu = 0.1;                                // wbc.mu (required): friction coefficient the controller assumes
+  std::array<double, kNumJoints> torque_limit{};  // legs from the robot, arm: limits.arm_torque_limit [N m]
+  std::array<admittance::Gains, admittance::kNumCoordinates>
+      tracking;                                                      // admittance.toml [gains.*]: Ms, Ks, Ds used here
   std::array<double, 6> impedance_stiffness{}, impedance_damping{};  // admittance.toml: cI's impedance command
-  double swing_kp = 350, swing_kd = 37;              // swing.kp [1/s^2], swing.kd [1/s] (eq. 16)
-  double regularization_weight = 1e-6;               // wbc.regularization_weight: level 4
-  int failure_max_in_a_row = 5;                      // QP failures in a row, then damping
-  std::array<double, kNumJoints> failure_fallback_kd{};  // (required) damping added to the last valid command [N m s/rad]
+  double swing_kp = 350, swing_kd = 37;                              // swing.kp [1/s^2], swing.kd [1/s] (eq. 16)
+  double regularization_weight = 1e-6;                               // wbc.regularization_weight: level 4
+  int failure_max_in_a_row = 5;                                      // QP failures in a row, then damping
+  std::array<double, kNumJoints>
+      failure_fallback_kd{};  // (required) damping added to the last valid command [N m s/rad]
 };
 
 // From config/wbc.toml (mode, mu, limits, swing gains, failure policy) and
@@ -63,7 +65,7 @@ struct WbcInputs {
   // ours: the PROXY outputs
   admittance::Vector12 p{}, u{}, u_dot{}, tau{};
   // cI: references
-  admittance::Vector12 q0{};                  // trunk reference (first 6 used)
+  admittance::Vector12 q0{};  // trunk reference (first 6 used)
   admittance::EndEffectorTarget ee_target;
   // swing feet: desired position, velocity, acceleration (world) for feet not in stance
   std::array<Eigen::Vector3d, kNumFeet> swing_position = zeros(), swing_velocity = zeros(),
@@ -76,11 +78,11 @@ struct WbcInputs {
 
 struct WbcOutput {
   bool ok = false;
-  std::array<double, kNumJoints> tau{};     // joint torques (eq. 17)
+  std::array<double, kNumJoints> tau{};  // joint torques (eq. 17)
   model::VectorNv vdot = model::VectorNv::Zero();
   std::array<Eigen::Vector3d, kNumFeet> foot_force = WbcInputs::zeros();  // world [N], zero for swing feet
-  model::Vector6 stance_wrench = model::Vector6::Zero();  // J_st,b^T F_st
-  admittance::Vector12 tau_d{};             // cI: the impedance command used (ours: unused)
+  model::Vector6 stance_wrench = model::Vector6::Zero();                  // J_st,b^T F_st
+  admittance::Vector12 tau_d{};  // cI: the impedance command used (ours: unused)
   double solve_time_us = 0;
 };
 
@@ -106,8 +108,7 @@ class WholeBodyController {
   void fill_force_tracking(const model::RobotModel& m, const WbcInputs& in, const Contacts& c,
                            std::vector<Level>& levels, WbcOutput& out);
   void fill_regularization(std::vector<Level>& levels);
-  static void read_solution(const model::RobotModel& m, const Contacts& c, const Eigen::VectorXd& xi,
-                            WbcOutput& out);
+  static void read_solution(const model::RobotModel& m, const Contacts& c, const Eigen::VectorXd& xi, WbcOutput& out);
 
   WbcConfig config_;
   HierarchicalQp hqp_;
