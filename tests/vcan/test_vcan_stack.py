@@ -142,8 +142,10 @@ def test_stack_over_vcan_in_a_qemu_guest(guest_run, capsys):
     seqs = {}
     for f in frames:
         d = candecode.decode(f, layout)
-        if d.kind in ("motor_cmd", "motor_special"):
+        if d.kind == "motor_cmd":
             seqs.setdefault((f.iface, f.can_id), []).append("C")
+        elif d.kind == "motor_special":  # bring-up: enter motor mode (resent until answered), zero
+            seqs.setdefault((f.iface, f.can_id), []).append("S")
         elif d.kind == "motor_reply":
             seqs.setdefault((f.iface, f.data[0]), []).append("R")
         elif d.kind == "arm_torque":
@@ -153,8 +155,19 @@ def test_stack_over_vcan_in_a_qemu_guest(guest_run, capsys):
     assert len(seqs) == 18, sorted(seqs)
     commands = 0
     for dev, s in seqs.items():
+        answered_in_bringup = 0
+        if dev[0] != "arm":
+            # Bring-up resends 'enter motor mode' every 200 ms until the motor answers (it may come up
+            # after the first frame), so a motor that started late answers several specials at once.
+            # The lockstep rule below holds from the first torque command on.
+            first = s.index("C") if "C" in s else len(s)
+            # After it, a special ('exit motor mode' at shutdown) is one exchange like a command.
+            bringup, s = s[:first], ["C" if x == "S" else x for x in s[first:]]
+            assert bringup[:1] == ["S"] and "R" in bringup and set(bringup) <= {"S", "R"}, (
+                "%s: bring-up %s is not specials answered before the first command" % (dev, "".join(bringup)))
+            answered_in_bringup = bringup.count("R")
         if dev == KILLED:
-            n_answered = 0
+            n_answered = answered_in_bringup  # as before: the bring-up exchanges count too
             i = 0
             while i + 1 < len(s) and s[i] == "C" and s[i + 1] == "R":
                 n_answered += 1
