@@ -5,6 +5,7 @@
 
 #include "qm/common/angles.hpp"
 #include "qm/common/channels.hpp"
+#include "qm/common/operator_targets.hpp"
 #include "qm/common/robot_config.hpp"
 
 namespace qm::admittance {
@@ -56,18 +57,15 @@ void AdmittanceNode::on_base(const lcm::ReceiveBuffer*, const std::string&, cons
 }
 
 void AdmittanceNode::on_operator(const lcm::ReceiveBuffer*, const std::string&, const qm::operator_command_t* m) {
-  EndEffectorTarget t;
-  t.position = Eigen::Vector3d(m->ee_target_position[0], m->ee_target_position[1], m->ee_target_position[2]);
-  t.orientation = Eigen::Quaterniond(m->ee_target_orientation_wxyz[0], m->ee_target_orientation_wxyz[1],
-                                     m->ee_target_orientation_wxyz[2], m->ee_target_orientation_wxyz[3]);
-  bool finite = t.position.allFinite() && t.orientation.coeffs().allFinite() && t.orientation.norm() > 0.5;
-  for (int i = 0; i < 3; ++i)
-    finite = finite && std::isfinite(m->base_target_position[i]) && std::isfinite(m->base_target_rpy[i]);
-  if (!finite) {
+  if (!operator_targets_valid(*m)) {
     heartbeat_.increment_counter(c_bad_operator_);
     std::fprintf(stderr, "qm_admittance: ignored an OPERATOR_CMD with non-finite or invalid targets\n");
     return;
   }
+  EndEffectorTarget t;
+  t.position = Eigen::Vector3d(m->ee_target_position[0], m->ee_target_position[1], m->ee_target_position[2]);
+  t.orientation = Eigen::Quaterniond(m->ee_target_orientation_wxyz[0], m->ee_target_orientation_wxyz[1],
+                                     m->ee_target_orientation_wxyz[2], m->ee_target_orientation_wxyz[3]);
   t.orientation.normalize();
   bool changed = !t.position.isApprox(target_.position, 1e-12) ||
                  !t.orientation.coeffs().isApprox(target_.orientation.coeffs(), 1e-12);

@@ -1,10 +1,10 @@
 #include "qm/common/node.hpp"
 
 #include <cstdio>
-#include <cstdlib>
 #include <exception>
 
 #include "qm/common/clock.hpp"
+#include "qm/common/lcm_url.hpp"
 
 namespace qm {
 
@@ -35,16 +35,6 @@ CLI::Option* add_config_option(CLI::App& app, const std::string& flag, std::vect
       ->allow_extra_args(false);
 }
 
-std::string lcm_url_with_receive_buffer(const std::string& url, int bytes) {
-  std::string u = url;
-  if (u.empty()) {
-    const char* env = std::getenv("LCM_DEFAULT_URL");
-    u = env && *env ? env : "udpm://239.255.76.67:7667?ttl=0";
-  }
-  if (bytes <= 0 || u.rfind("udpm://", 0) != 0 || u.find("recv_buf_size=") != std::string::npos) return u;
-  return u + (u.find('?') == std::string::npos ? "?" : "&") + "recv_buf_size=" + std::to_string(bytes);
-}
-
 int run_node_main(const std::string& process, const StandardFlags& flags,
                   const std::function<int(NodeContext&)>& body) {
   install_stop_signals();
@@ -54,8 +44,9 @@ int run_node_main(const std::string& process, const StandardFlags& flags,
       std::fprintf(stderr, "%s: warning: staying at normal priority: %s\n", process.c_str(), why.c_str());
   }
   try {
-    auto lcm =
-        open_lcm(flags.receive_buffer_bytes > 0 ? lcm_url_with_receive_buffer("", flags.receive_buffer_bytes) : "");
+    auto lcm = open_lcm(flags.receive_buffer_bytes > 0
+                            ? with_receive_buffer(lcm_url_from_environment(), flags.receive_buffer_bytes)
+                            : "");
     NodeContext ctx{*lcm, monotonic_clock(), process_stop_flag(), flags.name};
     return body(ctx);
   } catch (const std::exception& e) {

@@ -21,10 +21,10 @@ HalConfig load_hal_loop_config(const Config& c) {
   if (!(h.control_period > 0 && h.control_period <= 0.01)) c.fail("hal.control_period", "must be in (0, 0.01] s");
   h.lockstep_timeout_ms = int(c.get_int("lockstep.timeout_ms", h.lockstep_timeout_ms));
   if (h.lockstep_timeout_ms <= 0) c.fail("lockstep.timeout_ms", "must be positive");
-  h.startup_timeout_s = c.get_double("lockstep.startup_timeout_s", h.startup_timeout_s);
-  if (!(h.startup_timeout_s > 0)) c.fail("lockstep.startup_timeout_s", "must be positive");
-  h.watchdog_ms = int(c.get_int("watchdog.stale_ms", h.watchdog_ms));
-  if (h.watchdog_ms <= 0) c.fail("watchdog.stale_ms", "must be positive");
+  h.lockstep_startup_timeout_s = c.get_double("lockstep.startup_timeout_s", h.lockstep_startup_timeout_s);
+  if (!(h.lockstep_startup_timeout_s > 0)) c.fail("lockstep.startup_timeout_s", "must be positive");
+  h.watchdog_stale_ms = int(c.get_int("watchdog.stale_ms", h.watchdog_stale_ms));
+  if (h.watchdog_stale_ms <= 0) c.fail("watchdog.stale_ms", "must be positive");
 
   auto kd = c.get_doubles("damping.kd", kNumJoints);
   for (int i = 0; i < kNumJoints; ++i) {

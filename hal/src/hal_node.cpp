@@ -95,7 +95,7 @@ HalNode::HalNode(const HalConfig& config, std::unique_ptr<HardwareBackend> backe
       stats_path_(limits.stats_path),
       backend_(std::move(backend)),
       heartbeat_(ctx.lcm, ctx.name),
-      arbiter_(std::max<int64_t>(1, std::llround(config.watchdog_ms * 1e-3 / config.control_period))),
+      arbiter_(std::max<int64_t>(1, std::llround(config.watchdog_stale_ms * 1e-3 / config.control_period))),
       duration_ticks_(limits.duration_s > 0 ? std::llround(limits.duration_s / config.control_period) : -1),
       latency_run_(1 << 17) {
   c_clamped_ = heartbeat_.add_counter("clamped_ticks");
@@ -143,8 +143,9 @@ bool HalNode::tick() {
   const CommandArbiter::Selection sel = arbiter_.select(seq_);
   if (sel.tripped_now) {
     heartbeat_.increment_counter(c_watchdog_);
-    report("watchdog: no fresh JOINT_CMD for " + std::to_string(config_.watchdog_ms) + " ms, damping until restart",
-           qm::heartbeat_t::STATE_DEGRADED);
+    report(
+        "watchdog: no fresh JOINT_CMD for " + std::to_string(config_.watchdog_stale_ms) + " ms, damping until restart",
+        qm::heartbeat_t::STATE_DEGRADED);
   }
   hal_state_ = sel.state;
   const WriteResult w = backend_->write(*sel.command);
@@ -210,13 +211,14 @@ void HalNode::publish_state(int64_t seq) {
 // The controller may subscribe after our first state went out: repeat state 0 until it answers.
 bool HalNode::wait_for_first_command() {
   heartbeat_.set_state(qm::heartbeat_t::STATE_STARTING, "waiting for the first JOINT_CMD");
-  const int64_t give_up = ctx_.clock.now_ns() + std::llround(config_.startup_timeout_s * 1e9);
+  const int64_t give_up = ctx_.clock.now_ns() + std::llround(config_.lockstep_startup_timeout_s * 1e9);
   int64_t next_repeat = ctx_.clock.now_ns() + 20000000;
   while (!arbiter_.answered(0)) {
     if (ctx_.stop_requested()) return false;
     if (ctx_.clock.now_ns() > give_up) {
-      report("no JOINT_CMD answered ROBOT_STATE seq 0 within " + std::to_string(config_.startup_timeout_s) + " s",
-             qm::heartbeat_t::STATE_FAULT);
+      report(
+          "no JOINT_CMD answered ROBOT_STATE seq 0 within " + std::to_string(config_.lockstep_startup_timeout_s) + " s",
+          qm::heartbeat_t::STATE_FAULT);
       return false;
     }
     handle_lcm_for(ctx_.lcm, 5);

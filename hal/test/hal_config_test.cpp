@@ -42,7 +42,7 @@ std::string refusal(const std::string& name, const std::string& from, const std:
 TEST(HalConfig, ShippedFilesLoad) {
   sim::SimHalConfig h = sim::load_sim_hal_config(Config::load(kSource + "/config/hal_sim.toml"));
   EXPECT_EQ(h.loop.mode, LoopMode::kLockstep);
-  EXPECT_EQ(h.loop.watchdog_ms, 20);
+  EXPECT_EQ(h.loop.watchdog_stale_ms, 20);
   EXPECT_EQ(h.backend.default_damping, h.loop.damping_kd);
   Config can = Config::load(kSource + "/config/hal_can.toml");
   CanBackendConfig b = load_can_backend_config(can, load_hal_loop_config(can));
@@ -88,7 +88,7 @@ TEST(HalConfig, AnOverlayOverridesKeysAndItsPathsAreRelativeToIt) {
   const std::string overlay = dir + "qm_hal_overlay.toml";
   std::ofstream(overlay) << "[watchdog]\nstale_ms = 50\n[sim]\nscene = \"my_scene.xml\"\n";
   sim::SimHalConfig h = sim::load_sim_hal_config(Config::load_layers({kSource + "/config/hal_sim.toml", overlay}));
-  EXPECT_EQ(h.loop.watchdog_ms, 50);
+  EXPECT_EQ(h.loop.watchdog_stale_ms, 50);
   EXPECT_EQ(h.backend.sim.scene_path, dir + "my_scene.xml");
   EXPECT_DOUBLE_EQ(h.loop.control_period, 0.001);  // from the base
   EXPECT_EQ(h.backend.sim.joint_positions,
@@ -117,8 +117,8 @@ TEST(HalConfig, AbsentOptionalKeysTakeTheStructsDefaults) {
   EXPECT_EQ(h.mode, d.mode);
   EXPECT_EQ(h.control_period, d.control_period);
   EXPECT_EQ(h.lockstep_timeout_ms, d.lockstep_timeout_ms);
-  EXPECT_EQ(h.startup_timeout_s, d.startup_timeout_s);
-  EXPECT_EQ(h.watchdog_ms, d.watchdog_ms);
+  EXPECT_EQ(h.lockstep_startup_timeout_s, d.lockstep_startup_timeout_s);
+  EXPECT_EQ(h.watchdog_stale_ms, d.watchdog_stale_ms);
 }
 
 }  // namespace

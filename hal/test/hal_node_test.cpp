@@ -56,8 +56,8 @@ HalConfig test_config(LoopMode mode) {
   c.mode = mode;
   c.control_period = 0.001;
   c.lockstep_timeout_ms = 100;
-  c.startup_timeout_s = 0.2;
-  c.watchdog_ms = 20;
+  c.lockstep_startup_timeout_s = 0.2;
+  c.watchdog_stale_ms = 20;
   return c;
 }
 

@@ -68,10 +68,4 @@ SimHalConfig load_sim_hal_config(const Config& c) {
   return h;
 }
 
-void set_start_pose(SimConfig& s, const NominalPose& pose) {
-  s.base_position = pose.base_position;
-  s.base_orientation_wxyz = pose.base_orientation_wxyz;
-  s.joint_positions = pose.joint_positions;
-}
-
 }  // namespace qm::sim

@@ -18,9 +18,7 @@ VirtualRobotConfig load_virtual_robot_config(const Config& c) {
   vc.sim.floor_friction = c.get_double("sim.floor_friction", vc.sim.floor_friction);
   NominalPose pose =
       load_nominal_pose(Config::load(resolve_path(c.get_string("sim.robot_config"), c.origin_of("sim.robot_config"))));
-  vc.sim.base_position = pose.base_position;
-  vc.sim.base_orientation_wxyz = pose.base_orientation_wxyz;
-  vc.sim.joint_positions = pose.joint_positions;
+  set_start_pose(vc.sim, pose);
   c.reject_unknown_keys();
   return vc;
 }

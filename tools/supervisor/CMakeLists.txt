@@ -6,7 +6,7 @@ add_library(qm_supervisor_lib STATIC
   src/log_writer.cpp
   src/supervisor.cpp)
 target_include_directories(qm_supervisor_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(qm_supervisor_lib PUBLIC qm_lcmtypes PkgConfig::LCM tomlplusplus::tomlplusplus Threads::Threads)
+target_link_libraries(qm_supervisor_lib PUBLIC qm_common qm_lcmtypes PkgConfig::LCM tomlplusplus::tomlplusplus Threads::Threads)
 # Defaults for ${QM_SOURCE_DIR} / ${QM_BUILD_DIR} in launch files; env vars of the same name override.
 target_compile_definitions(qm_supervisor_lib PRIVATE
   QM_DEFAULT_SOURCE_DIR="${QM_SOURCE_DIR}"

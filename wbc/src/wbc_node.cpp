@@ -8,6 +8,7 @@
 
 #include "qm/common/channels.hpp"
 #include "qm/common/clock.hpp"
+#include "qm/common/operator_targets.hpp"
 #include "qm/common/robot_config.hpp"
 #include "qm/wbc/message_inputs.hpp"
 
@@ -86,14 +87,7 @@ void WbcNode::on_proxy(const lcm::ReceiveBuffer*, const std::string&, const qm::
 }
 
 void WbcNode::on_operator(const lcm::ReceiveBuffer*, const std::string&, const qm::operator_command_t* m) {
-  bool finite = true;
-  for (double x : m->ee_target_position) finite = finite && std::isfinite(x);
-  for (double x : m->ee_target_orientation_wxyz) finite = finite && std::isfinite(x);
-  for (int i = 0; i < 3; ++i)
-    finite = finite && std::isfinite(m->base_target_position[i]) && std::isfinite(m->base_target_rpy[i]);
-  double qn = 0;
-  for (double x : m->ee_target_orientation_wxyz) qn += x * x;
-  if (!finite || !(qn > 0.25)) {  // the same test as qm_admittance: both modes refuse the same commands
+  if (!operator_targets_valid(*m)) {
     heartbeat_.increment_counter(c_bad_operator_);
     std::fprintf(stderr, "qm_wbc: ignored an OPERATOR_CMD with non-finite or invalid targets\n");
     return;

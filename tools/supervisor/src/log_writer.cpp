@@ -18,12 +18,6 @@
 
 namespace qm::supervisor {
 
-std::string with_recv_buf_size(const std::string& url, int bytes) {
-  if (url.rfind("udpm://", 0) != 0 || bytes <= 0) return url;
-  if (url.find("recv_buf_size=") != std::string::npos) return url;
-  return url + (url.find('?') == std::string::npos ? "?" : "&") + "recv_buf_size=" + std::to_string(bytes);
-}
-
 int udpm_port(const std::string& url) {
   if (url.rfind("udpm://", 0) != 0) return -1;
   std::string net = url.substr(7, url.find('?') == std::string::npos ? std::string::npos : url.find('?') - 7);
@@ -100,7 +94,7 @@ int64_t udp_socket_drops(unsigned long inode) {
 
 LcmLogger::LcmLogger(const std::string& url, const std::string& log_path, int recv_buf_bytes,
                      HeartbeatCallback on_heartbeat)
-    : url_(with_recv_buf_size(url, recv_buf_bytes)),
+    : url_(with_receive_buffer(url, recv_buf_bytes)),
       port_(udpm_port(url)),
       writer_(log_path),
       on_heartbeat_(std::move(on_heartbeat)),

@@ -262,10 +262,7 @@ bool Supervision::find_executables() {
 void Supervision::choose_lcm_url() {
   url_ = opts_.lcm_url;
   if (url_.empty() && cfg_.lcm_url) url_ = *cfg_.lcm_url;
-  if (url_.empty()) {
-    const char* env = std::getenv("LCM_DEFAULT_URL");
-    url_ = env && *env ? env : kDefaultLcmUrl;
-  }
+  if (url_.empty()) url_ = lcm_url_from_environment();
 }
 
 bool Supervision::choose_log_path() {

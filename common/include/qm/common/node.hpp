@@ -62,10 +62,6 @@ void add_standard_flags(CLI::App& app, StandardFlags& flags);
 CLI::Option* add_config_option(CLI::App& app, const std::string& flag, std::vector<std::string>& paths,
                                const std::string& what);
 
-// `url` (or LCM_DEFAULT_URL, or LCM's default) with recv_buf_size=<bytes> added, where it is a
-// udpm URL that does not set one already. bytes <= 0: unchanged.
-std::string lcm_url_with_receive_buffer(const std::string& url, int bytes);
-
 // The body of every main after parsing: installs the stop signals, applies --rt-priority (a
 // warning when not permitted), opens LCM, calls `body` with the context, and turns any
 // exception into "<process>: <what>" on stderr and exit code 2.

@@ -12,14 +12,14 @@ enum class LoopMode { kLockstep, kRealtime };
 
 // The defaults of the optional keys are the member initializers (config.hpp). [hal] is this
 // struct's own table; the other tables' keys carry their table's name (lockstep.timeout_ms ->
-// lockstep_timeout_ms), except two fields kept under their old names because the node code uses them.
+// lockstep_timeout_ms, watchdog.stale_ms -> watchdog_stale_ms).
 struct HalConfig {
   LoopMode mode = LoopMode::kLockstep;  // hal.mode: "lockstep" | "realtime"
   double control_period = 0.001;        // hal.control_period [s], in (0, 0.01]
   int lockstep_timeout_ms = 100;        // lockstep.timeout_ms: wait for the answering command before counting a timeout
-  double startup_timeout_s = 30;        // lockstep.startup_timeout_s [s]: wait for the controller's first command
-  int watchdog_ms = 20;                 // watchdog.stale_ms: command older than this -> damping (latched)
-  JointArray damping_kd{};              // damping.kd (required) [N m s/rad]: damping mode and safe state
+  double lockstep_startup_timeout_s = 30;  // lockstep.startup_timeout_s [s]: wait for the controller's first command
+  int watchdog_stale_ms = 20;              // watchdog.stale_ms: command older than this -> damping (latched)
+  JointArray damping_kd{};                 // damping.kd (required) [N m s/rad]: damping mode and safe state
 };
 
 LoopMode parse_loop_mode(const std::string& text);  // throws ConfigError

@@ -11,6 +11,7 @@
 #include <mujoco/mujoco.h>
 
 #include "qm/common/joint_order.hpp"
+#include "qm/common/robot_config.hpp"
 
 namespace qm::sim {
 
@@ -27,6 +28,13 @@ struct SimConfig {
   std::array<double, 4> base_orientation_wxyz{1, 0, 0, 0};
   std::array<double, kNumJoints> joint_positions{};  // start pose [rad]
 };
+
+// The start pose of `sim`: config/robot.toml's nominal pose.
+inline void set_start_pose(SimConfig& sim, const NominalPose& pose) {
+  sim.base_position = pose.base_position;
+  sim.base_orientation_wxyz = pose.base_orientation_wxyz;
+  sim.joint_positions = pose.joint_positions;
+}
 
 // Sensor readings in the stack's joint order (the content of a ROBOT_STATE).
 struct SensorSample {

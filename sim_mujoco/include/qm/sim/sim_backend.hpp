@@ -45,8 +45,6 @@ struct SimHalConfig {
   SimBackendConfig backend;
 };
 SimHalConfig load_sim_hal_config(const Config& config);
-// The robot's start pose (config/robot.toml's nominal pose).
-void set_start_pose(SimConfig& sim, const NominalPose& pose);
 
 class SimBackend final : public HardwareBackend, public SimulationAccess {
  public:

@@ -3,6 +3,7 @@
 // stdio buffer, counting messages per channel, and handing HEARTBEAT messages to a callback.
 #pragma once
 
+#include "qm/common/lcm_url.hpp"
 #include <atomic>
 #include <cstdint>
 #include <functional>
@@ -21,8 +22,6 @@ typedef struct _lcm_eventlog_t lcm_eventlog_t;
 
 namespace qm::supervisor {
 
-// Appends recv_buf_size=<bytes> to a udpm:// URL that does not set it; other URLs unchanged.
-std::string with_recv_buf_size(const std::string& url, int bytes);
 // "udpm://239.255.76.67:7700?ttl=0" -> 7700; the LCM default 7667 if none; -1 if not udpm.
 int udpm_port(const std::string& url);
 

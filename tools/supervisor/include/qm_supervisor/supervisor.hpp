@@ -2,14 +2,13 @@
 // stops everything cleanly, prints a summary. See config/launch/README.md.
 #pragma once
 
+#include "qm/common/lcm_url.hpp"
 #include <string>
 
 #include "qm_supervisor/launch.hpp"
 #include "qm_supervisor/process.hpp"
 
 namespace qm::supervisor {
-
-constexpr const char* kDefaultLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
 
 struct RunOptions {
   double duration_s = 0;         // > 0: stop cleanly after this much wall-clock time
