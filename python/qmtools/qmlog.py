@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""qm log: inspect LCM logs (`./qm log summary <file>`, `./qm log dump <file> ...`).
+"""qm log: inspect LCM logs (`./qm log summary <file>`, `./qm log dump <file> ...`,
+`./qm log plot <file> CHANNEL.field[i] ... --out x.png`: qmtools.logplot).
 
 Invoked as: python -m qmtools.qmlog --build-dir <build> <subcommand> ...
 The messages are decoded with the generated qm.* Python types from <build>/python.
@@ -134,6 +135,11 @@ def main(argv=None):
     d.add_argument("--fields", metavar="a,b", help="only these fields (default: all)")
     d.add_argument("--max-items", type=int, default=8, metavar="N", help="array elements shown (default 8)")
     d.set_defaults(func=cmd_dump)
+    from qmtools import logplot
+    pl = sub.add_parser("plot", help="time series of message fields to a PNG or a window",
+                        description=logplot.__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    logplot.add_arguments(pl)
+    pl.set_defaults(func=logplot.run)
     args = p.parse_args(argv)
     if not args.command:
         p.print_help()
