@@ -57,3 +57,5 @@ foreach(dir robots robot_model estimator admittance wbc can sim_mujoco hal stand
     add_subdirectory(${dir})
   endif()
 endforeach()
+# qm_redrive (`qm redrive`): a node re-driven by a recorded run's inputs.
+add_subdirectory(tools/redrive)
