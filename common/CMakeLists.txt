@@ -8,7 +8,7 @@ target_link_libraries(qm_common PUBLIC tomlplusplus::tomlplusplus)
 add_library(qm_allocation_counter STATIC src/allocation_counter.cpp)
 target_include_directories(qm_allocation_counter PUBLIC include)
 
-add_library(qm_process src/process.cpp src/node.cpp)
+add_library(qm_process src/process.cpp src/node.cpp src/loop_trace.cpp)
 target_link_libraries(qm_process PUBLIC qm_common qm_lcmtypes CLI11::CLI11)
 
 qm_add_gtest(common_test SOURCES test/config_test.cpp test/window_stats_test.cpp test/lcm_url_test.cpp LIBS qm_common)

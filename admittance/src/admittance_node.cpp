@@ -5,6 +5,7 @@
 
 #include "qm/common/angles.hpp"
 #include "qm/common/channels.hpp"
+#include "qm/common/loop_trace.hpp"
 #include "qm/common/operator_targets.hpp"
 #include "qm/common/robot_config.hpp"
 
@@ -38,8 +39,16 @@ AdmittanceNode::AdmittanceNode(const AdmittanceNodeOptions& options, const NodeC
 }
 
 int AdmittanceNode::run() {
-  heartbeat_.set_state(qm::heartbeat_t::STATE_RUNNING, "ok");
+  start();
   spin(ctx_, heartbeat_);
+  return finish();
+}
+
+void AdmittanceNode::start() {
+  heartbeat_.set_state(qm::heartbeat_t::STATE_RUNNING, "ok");
+}
+
+int AdmittanceNode::finish() {
   heartbeat_.set_state(qm::heartbeat_t::STATE_STOPPING, "stopping");
   std::fprintf(stderr, "qm_admittance: %lld ticks, %lld held, %lld saturated\n", (long long)heartbeat_.ticks(),
                (long long)heartbeat_.counter(c_held_), (long long)heartbeat_.counter(c_saturated_));
@@ -113,6 +122,7 @@ void AdmittanceNode::update_arm_reference() {
 void AdmittanceNode::try_step(int64_t seq) {
   if (!joiner_.has<kState>(seq) || !joiner_.has<kBase>(seq)) return;
   joiner_.mark_joined(seq);
+  trace::record(trace::Event::kAdmittanceIn, seq);
   const qm::robot_state_t& state = joiner_.get<kState>(seq);
   BankInputs in = make_inputs(state, joiner_.get<kBase>(seq));
   for (int i = 0; i < 6; ++i) {
@@ -235,6 +245,7 @@ void AdmittanceNode::publish(const qm::robot_state_t& state, const BankInputs& i
   } else {
     last_valid_ = in;
   }
+  trace::record(trace::Event::kAdmittanceOut, msg_.seq);
   ctx_.lcm.publish(channel::kProxy, &msg_);
 }
 

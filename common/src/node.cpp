@@ -5,6 +5,7 @@
 
 #include "qm/common/clock.hpp"
 #include "qm/common/lcm_url.hpp"
+#include "qm/common/loop_trace.hpp"
 
 namespace qm {
 
@@ -26,6 +27,9 @@ void add_standard_flags(CLI::App& app, StandardFlags& flags) {
   app.add_option("--rt-priority", flags.rt_priority,
                  "run at SCHED_FIFO priority 1..99 with locked memory (0: normal scheduling)")
       ->check(CLI::Range(0, 99));
+  app.add_option("--cpu", flags.cpus, "pin the process to these CPUs (repeat or list; default: not pinned)")
+      ->delimiter(',')
+      ->check(CLI::NonNegativeNumber);
 }
 
 CLI::Option* add_config_option(CLI::App& app, const std::string& flag, std::vector<std::string>& paths,
@@ -38,10 +42,16 @@ CLI::Option* add_config_option(CLI::App& app, const std::string& flag, std::vect
 int run_node_main(const std::string& process, const StandardFlags& flags,
                   const std::function<int(NodeContext&)>& body) {
   install_stop_signals();
+  trace::enable_from_environment(flags.name);
   if (flags.rt_priority > 0) {
     const std::string why = set_realtime_priority(flags.rt_priority);
     if (!why.empty())
       std::fprintf(stderr, "%s: warning: staying at normal priority: %s\n", process.c_str(), why.c_str());
+  }
+  if (!flags.cpus.empty()) {
+    // Before LCM starts its receive thread, which inherits the mask.
+    const std::string why = set_cpu_affinity(flags.cpus);
+    if (!why.empty()) std::fprintf(stderr, "%s: warning: not pinned: %s\n", process.c_str(), why.c_str());
   }
   try {
     auto lcm = open_lcm(flags.receive_buffer_bytes > 0

@@ -51,6 +51,20 @@ std::string set_realtime_priority(int priority) {
   return "";
 }
 
+std::string set_cpu_affinity(const std::vector<int>& cpus) {
+  if (cpus.empty()) return "";
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  const long online = sysconf(_SC_NPROCESSORS_ONLN);
+  for (int c : cpus) {
+    if (c < 0 || c >= online)
+      return "CPU " + std::to_string(c) + " does not exist (" + std::to_string(online) + " online)";
+    CPU_SET(c, &set);
+  }
+  if (sched_setaffinity(0, sizeof set, &set) != 0) return std::string("sched_setaffinity: ") + std::strerror(errno);
+  return "";
+}
+
 std::unique_ptr<lcm::LCM> open_lcm(const std::string& url) {
   auto lcm = std::make_unique<lcm::LCM>(url);
   if (!lcm->good()) {

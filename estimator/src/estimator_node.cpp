@@ -4,6 +4,7 @@
 #include <cstdio>
 
 #include "qm/common/channels.hpp"
+#include "qm/common/loop_trace.hpp"
 
 namespace qm::estimator {
 
@@ -26,13 +27,21 @@ EstimatorNode::EstimatorNode(const EstimatorNodeOptions& options, const NodeCont
 }
 
 int EstimatorNode::run() {
+  start();
+  spin(ctx_, heartbeat_);
+  return finish();
+}
+
+void EstimatorNode::start() {
   if (est_) {
     heartbeat_.set_state(qm::heartbeat_t::STATE_RUNNING, "ok");
   } else {
     heartbeat_.set_state(qm::heartbeat_t::STATE_DEGRADED,
                          "--truth: forwarding SIM_TRUTH as BASE_STATE (SOURCE_TRUTH), debugging only");
   }
-  spin(ctx_, heartbeat_);
+}
+
+int EstimatorNode::finish() {
   heartbeat_.set_state(qm::heartbeat_t::STATE_STOPPING, "stopping");
   std::fprintf(stderr, "qm_estimator: answered %lld states, missed %lld, rejected %lld IMU samples\n",
                (long long)heartbeat_.ticks(), (long long)heartbeat_.counter(c_missed_),
@@ -64,6 +73,7 @@ void EstimatorNode::on_state(const lcm::ReceiveBuffer*, const std::string&, cons
   }
   last_seq_ = s->seq;
   const int64_t t_in = ctx_.clock.now_ns();
+  trace::record(trace::Event::kEstimatorIn, s->seq);
   in_.utime = s->utime;
   for (int i = 0; i < kNumJoints; ++i) {
     in_.q[i] = s->q[i];
@@ -120,6 +130,7 @@ void EstimatorNode::publish_estimate(const qm::robot_state_t& s) {
     for (int i = 0; i < 3; ++i) out_.foot_position[f][i] = e.foot_position[f][i];
     out_.contact[f] = e.contact[f] ? 1 : 0;
   }
+  trace::record(trace::Event::kEstimatorOut, out_.seq);
   ctx_.lcm.publish(channel::kBaseState, &out_);
 }
 
@@ -127,6 +138,7 @@ void EstimatorNode::on_truth(const lcm::ReceiveBuffer*, const std::string&, cons
   if (t->seq <= last_seq_) return;
   last_seq_ = t->seq;
   const int64_t t_in = ctx_.clock.now_ns();
+  trace::record(trace::Event::kEstimatorIn, t->seq);
   out_.seq = t->seq;
   out_.utime = t->utime;
   out_.source = qm::base_state_t::SOURCE_TRUTH;
@@ -142,6 +154,7 @@ void EstimatorNode::on_truth(const lcm::ReceiveBuffer*, const std::string&, cons
     for (int i = 0; i < 3; ++i) out_.foot_position[f][i] = t->foot_position[f][i];
     out_.contact[f] = t->foot_contact[f];
   }
+  trace::record(trace::Event::kEstimatorOut, out_.seq);
   ctx_.lcm.publish(channel::kBaseState, &out_);
   finish_tick(t_in, false);
 }

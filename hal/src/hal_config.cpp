@@ -19,6 +19,8 @@ HalConfig load_hal_loop_config(const Config& c) {
   }
   h.control_period = c.get_double("hal.control_period", h.control_period);
   if (!(h.control_period > 0 && h.control_period <= 0.01)) c.fail("hal.control_period", "must be in (0, 0.01] s");
+  h.command_delay_ticks = int(c.get_int("hal.command_delay_ticks", h.command_delay_ticks));
+  if (h.command_delay_ticks < 0 || h.command_delay_ticks > 1) c.fail("hal.command_delay_ticks", "must be 0 or 1");
   h.lockstep_timeout_ms = int(c.get_int("lockstep.timeout_ms", h.lockstep_timeout_ms));
   if (h.lockstep_timeout_ms <= 0) c.fail("lockstep.timeout_ms", "must be positive");
   h.lockstep_startup_timeout_s = c.get_double("lockstep.startup_timeout_s", h.lockstep_startup_timeout_s);

@@ -16,6 +16,9 @@ int main(int argc, char** argv) {
   qm::add_config_option(app, "--robot", o.robot_paths,
                         "sim: start pose (config/robot.toml) instead of sim.robot_config's");
   app.add_option("--mode", o.mode, "loop mode, overrides the config")->check(CLI::IsMember({"lockstep", "realtime"}));
+  app.add_option("--command-delay-ticks", o.command_delay_ticks,
+                 "0: apply the answer to state k within tick k; 1: from tick k+1 (overrides hal.command_delay_ticks)")
+      ->check(CLI::Range(0, 1));
   app.add_option("--duration", limits.duration_s, "stop after this much robot time [s] (0: run until stopped)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--friction", o.friction, "sim: floor sliding friction, overrides the config")

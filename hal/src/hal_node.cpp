@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "qm/common/channels.hpp"
+#include "qm/common/loop_trace.hpp"
 #include "qm/common/robot_config.hpp"
 #include "qm/hal/can_backend.hpp"
 #include "qm/sim/sim_backend.hpp"
@@ -61,6 +62,7 @@ HalRun make_can_backend(const HalNodeOptions& o, const Config& cfg) {
   HalRun r;
   r.config = load_hal_loop_config(cfg);
   if (!o.mode.empty()) r.config.mode = parse_loop_mode(o.mode);
+  if (o.command_delay_ticks >= 0) r.config.command_delay_ticks = o.command_delay_ticks;
   r.backend = std::make_unique<CanBackend>(load_can_backend_config(cfg, r.config));
   return r;
 }
@@ -68,6 +70,7 @@ HalRun make_can_backend(const HalNodeOptions& o, const Config& cfg) {
 HalRun make_sim_backend(const HalNodeOptions& o, const Config& cfg) {
   sim::SimHalConfig c = sim::load_sim_hal_config(cfg);
   if (!o.mode.empty()) c.loop.mode = parse_loop_mode(o.mode);
+  if (o.command_delay_ticks >= 0) c.loop.command_delay_ticks = o.command_delay_ticks;
   sim::SimConfig& s = c.backend.sim;
   if (o.friction > 0) s.floor_friction = o.friction;
   if (!o.scene.empty()) s.scene_path = o.scene;
@@ -98,6 +101,7 @@ HalNode::HalNode(const HalConfig& config, std::unique_ptr<HardwareBackend> backe
       arbiter_(std::max<int64_t>(1, std::llround(config.watchdog_stale_ms * 1e-3 / config.control_period))),
       duration_ticks_(limits.duration_s > 0 ? std::llround(limits.duration_s / config.control_period) : -1),
       latency_run_(1 << 17) {
+  c_missed_ = heartbeat_.add_counter("missed_ticks");
   c_clamped_ = heartbeat_.add_counter("clamped_ticks");
   c_rejected_ = heartbeat_.add_counter("rejected_commands");
   c_watchdog_ = heartbeat_.add_counter("watchdog_trips");
@@ -127,6 +131,7 @@ int HalNode::run() {
     }
     if (ctx_.stop_requested()) break;
     const int64_t work_start = ctx_.clock.now_ns();
+    trace::record(trace::Event::kHalTickStart, applied_seq());
     if (!tick()) return stop(4);
     const int64_t work_end = ctx_.clock.now_ns();
     heartbeat_.record_loop_time_us((work_end - work_start) * 1e-3);
@@ -139,16 +144,23 @@ int HalNode::run() {
   return stop(0);
 }
 
+bool HalNode::answered_for_tick() const {
+  return arbiter_.have_command() && arbiter_.last_seq() >= applied_seq();
+}
+
 bool HalNode::tick() {
-  const CommandArbiter::Selection sel = arbiter_.select(seq_);
+  // A tick without the answer it should apply holds the last command (the watchdog bounds how long).
+  if (seq_ > 0 && !answered_for_tick()) heartbeat_.increment_counter(c_missed_);
+  const CommandArbiter::Selection sel = arbiter_.select(applied_seq());
   if (sel.tripped_now) {
     heartbeat_.increment_counter(c_watchdog_);
-    report(
-        "watchdog: no fresh JOINT_CMD for " + std::to_string(config_.watchdog_stale_ms) + " ms, damping until restart",
-        qm::heartbeat_t::STATE_DEGRADED);
+    report("watchdog: no fresh JOINT_CMD for " + std::to_string(config_.watchdog_stale_ms) + " ms (last answered seq " +
+               std::to_string(arbiter_.last_seq()) + ", now " + std::to_string(seq_) + "), damping until restart",
+           qm::heartbeat_t::STATE_DEGRADED);
   }
   hal_state_ = sel.state;
   const WriteResult w = backend_->write(*sel.command);
+  trace::record(trace::Event::kHalPhysicsDone, applied_seq());
   if (!w.ok) {
     report("backend write failed: " + w.error, qm::heartbeat_t::STATE_FAULT);
     return false;
@@ -199,7 +211,8 @@ void HalNode::publish_state(int64_t seq) {
     return;
   }
   to_message(sample, seq, clamped_, hal_state_, state_msg_);
-  state_published_ns_ = ctx_.clock.now_ns();
+  state_published_ns_[std::size_t(seq) % state_published_ns_.size()] = ctx_.clock.now_ns();
+  trace::record(trace::Event::kHalStatePublished, seq);
   ctx_.lcm.publish(channel::kRobotState, &state_msg_);
   if (sim::SimulationAccess* s = backend_->simulation()) {
     s->read_truth(truth_);
@@ -233,7 +246,7 @@ bool HalNode::wait_for_first_command() {
 
 void HalNode::wait_lockstep() {
   const int64_t give_up = ctx_.clock.now_ns() + int64_t(config_.lockstep_timeout_ms) * 1000000;
-  while (!arbiter_.answered(seq_) && !ctx_.stop_requested()) {
+  while (!answered_for_tick() && !ctx_.stop_requested()) {
     const int64_t left_ms = (give_up - ctx_.clock.now_ns()) / 1000000;
     if (left_ms < 0) {
       heartbeat_.add_timeout();
@@ -246,7 +259,7 @@ void HalNode::wait_lockstep() {
 
 void HalNode::wait_realtime(int64_t deadline) {
   while (!ctx_.stop_requested() && ctx_.clock.now_ns() < deadline) {
-    if (arbiter_.answered(seq_)) {
+    if (answered_for_tick()) {
       ctx_.clock.sleep_until_ns(deadline);  // answered: nothing else to wait for this tick
       break;
     }
@@ -260,8 +273,11 @@ void HalNode::wait_realtime(int64_t deadline) {
 void HalNode::on_command(const lcm::ReceiveBuffer*, const std::string&, const qm::joint_command_t* m) {
   const CommandArbiter::Offer o = arbiter_.offer(m->seq, from_message(*m), seq_);
   if (o == CommandArbiter::Offer::kAccepted) {
-    if (m->seq == seq_) {
-      const double lat_us = (ctx_.clock.now_ns() - state_published_ns_) * 1e-3;
+    // In time: before the tick that applies it (the declared delay after its state).
+    if (m->seq + config_.command_delay_ticks >= seq_) {
+      trace::record(trace::Event::kHalCommandIn, m->seq);
+      const double lat_us =
+          (ctx_.clock.now_ns() - state_published_ns_[std::size_t(m->seq) % state_published_ns_.size()]) * 1e-3;
       heartbeat_.record_latency_us(lat_us);
       latency_run_.add(lat_us);
     }
@@ -296,13 +312,15 @@ int HalNode::stop(int code) {
   update_backend_counters();
   heartbeat_.publish_now();
   const Percentiles lat = latency_run_.summarize();
-  std::fprintf(stderr,
-               "qm_hal: %lld ticks, %lld lockstep timeouts, %lld overruns, %lld clamped ticks, "
-               "%lld rejected commands, watchdog %s; state-to-command latency [us] "
-               "p50 %.1f p99 %.1f max %.1f (n=%zu)\n",
-               (long long)heartbeat_.ticks(), (long long)heartbeat_.timeouts(), (long long)heartbeat_.overruns(),
-               (long long)heartbeat_.counter(c_clamped_), (long long)heartbeat_.counter(c_rejected_),
-               arbiter_.watchdog_tripped() ? "TRIPPED" : "ok", lat.p50, lat.p99, lat.max, lat.count);
+  std::fprintf(
+      stderr,
+      "qm_hal: %lld ticks (command delay %d), %lld missed, %lld lockstep timeouts, %lld overruns, %lld clamped ticks, "
+      "%lld rejected commands, watchdog %s; state-to-command latency [us] "
+      "p50 %.1f p99 %.1f max %.1f (n=%zu)\n",
+      (long long)heartbeat_.ticks(), config_.command_delay_ticks, (long long)heartbeat_.counter(c_missed_),
+      (long long)heartbeat_.timeouts(), (long long)heartbeat_.overruns(), (long long)heartbeat_.counter(c_clamped_),
+      (long long)heartbeat_.counter(c_rejected_), arbiter_.watchdog_tripped() ? "TRIPPED" : "ok", lat.p50, lat.p99,
+      lat.max, lat.count);
   if (!stats_path_.empty()) write_stats(lat);
   return code;
 }
@@ -316,11 +334,13 @@ void HalNode::write_stats(const Percentiles& lat) {
     return;
   }
   std::fprintf(f,
-               "{\"mode\": \"%s\", \"ticks\": %lld, \"timeouts\": %lld, \"overruns\": %lld, "
+               "{\"mode\": \"%s\", \"command_delay_ticks\": %d, \"ticks\": %lld, \"missed_ticks\": %lld, "
+               "\"timeouts\": %lld, \"overruns\": %lld, "
                "\"clamped_ticks\": %lld, \"rejected_commands\": %lld, \"watchdog_tripped\": %s, "
                "\"wall_time_s\": %.6f, \"latency_us\": {\"p50\": %.3f, \"p99\": %.3f, "
                "\"max\": %.3f, \"count\": %zu}%s%s}\n",
-               config_.mode == LoopMode::kLockstep ? "lockstep" : "realtime", (long long)heartbeat_.ticks(),
+               config_.mode == LoopMode::kLockstep ? "lockstep" : "realtime", config_.command_delay_ticks,
+               (long long)heartbeat_.ticks(), (long long)heartbeat_.counter(c_missed_),
                (long long)heartbeat_.timeouts(), (long long)heartbeat_.overruns(),
                (long long)heartbeat_.counter(c_clamped_), (long long)heartbeat_.counter(c_rejected_),
                arbiter_.watchdog_tripped() ? "true" : "false", (ctx_.clock.now_ns() - loop_start_ns_) * 1e-9, lat.p50,

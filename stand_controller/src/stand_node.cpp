@@ -3,6 +3,7 @@
 #include <cstdio>
 
 #include "qm/common/channels.hpp"
+#include "qm/common/loop_trace.hpp"
 
 namespace qm::stand {
 
@@ -29,6 +30,7 @@ void StandNode::on_state(const lcm::ReceiveBuffer*, const std::string&, const qm
   if (s->seq <= last_seq_) return;
   last_seq_ = s->seq;
   const int64_t t_in = ctx_.clock.now_ns();
+  trace::record(trace::Event::kStandIn, s->seq);
   JointArray q, qd;
   for (int i = 0; i < kNumJoints; ++i) {
     q[i] = s->q[i];
@@ -49,6 +51,7 @@ void StandNode::on_state(const lcm::ReceiveBuffer*, const std::string&, const qm
     cmd_.kp[i] = c.damping ? 0 : c.kp[i];
     cmd_.kd[i] = c.damping ? 0 : c.kd[i];
   }
+  trace::record(trace::Event::kStandOut, cmd_.seq);
   ctx_.lcm.publish(channel::kJointCommand, &cmd_);
   heartbeat_.add_tick();
   heartbeat_.record_loop_time_us((ctx_.clock.now_ns() - t_in) * 1e-3);

@@ -8,6 +8,7 @@
 
 #include "qm/common/channels.hpp"
 #include "qm/common/clock.hpp"
+#include "qm/common/loop_trace.hpp"
 #include "qm/common/operator_targets.hpp"
 #include "qm/common/robot_config.hpp"
 #include "qm/wbc/message_inputs.hpp"
@@ -66,8 +67,16 @@ WbcNode::WbcNode(const WbcNodeOptions& options, const NodeContext& ctx)
 }
 
 int WbcNode::run() {
-  heartbeat_.set_state(qm::heartbeat_t::STATE_RUNNING, running_status(config_.mode));
+  start();
   spin(ctx_, heartbeat_);
+  return finish();
+}
+
+void WbcNode::start() {
+  heartbeat_.set_state(qm::heartbeat_t::STATE_RUNNING, running_status(config_.mode));
+}
+
+int WbcNode::finish() {
   heartbeat_.set_state(qm::heartbeat_t::STATE_STOPPING, "stopping");
   const Percentiles t = solve_times_.summarize();
   std::fprintf(stderr, "qm_wbc: mode %s, %lld ticks, %lld QP failures; solve time [us] p50 %.1f p99 %.1f max %.1f\n",
@@ -110,6 +119,7 @@ void WbcNode::try_step(int64_t seq) {
   if (config_.mode == Mode::kOurs && !joiner_.has<kProxy>(seq)) return;
   joiner_.mark_joined(seq);
   const int64_t t_in = ctx_.clock.now_ns();
+  trace::record(trace::Event::kWbcIn, seq);
   const qm::robot_state_t& s = joiner_.get<kState>(seq);
   const WbcOutput out = solve(s, joiner_.get<kBase>(seq), joiner_.get<kProxy>(seq));
   solve_times_.add(out.solve_time_us);
@@ -204,6 +214,7 @@ void WbcNode::publish_command(const qm::robot_state_t& s, const WbcOutput& out) 
   } else {
     on_failure(s);
   }
+  trace::record(trace::Event::kWbcOut, cmd_.seq);
   ctx_.lcm.publish(channel::kJointCommand, &cmd_);
 }
 

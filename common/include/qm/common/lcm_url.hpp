@@ -14,6 +14,14 @@ inline std::string lcm_url_from_environment() {
   return env && *env ? env : kDefaultLcmUrl;
 }
 
+// $QM_TELEMETRY_URL: where a process sends what only logs and tools read (SIM_TRUTH, HEARTBEAT,
+// and a composed controller's inner messages), so that the 1 kHz processes on the control bus do
+// not wake for it (docs/performance.md). "": unset, everything stays on the control bus.
+inline std::string telemetry_url_from_environment() {
+  const char* env = std::getenv("QM_TELEMETRY_URL");
+  return env && *env ? env : "";
+}
+
 // `url` with recv_buf_size=<bytes> added, where it is a udpm URL that does not set one already
 // (a socket receive buffer that holds a burst while the process is descheduled). bytes <= 0: unchanged.
 inline std::string with_receive_buffer(const std::string& url, int bytes) {

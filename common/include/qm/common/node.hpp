@@ -3,7 +3,7 @@
 //   - NodeContext: the LCM handle, the clock and the stop flag a node is given (a process passes
 //     the real LCM URL, the monotonic clock and the signal-driven flag; a test passes memq://,
 //     the same clock and a flag of its own);
-//   - StandardFlags: --name, --rt-priority and the LCM receive buffer, parsed the same way everywhere;
+//   - StandardFlags: --name, --rt-priority, --cpu and the LCM receive buffer, parsed the same way everywhere;
 //   - run_node_main: signals, priority, LCM, and "<process>: <error>" with exit code 2;
 //   - spin: the event loop of a node that only reacts to messages;
 //   - SeqJoiner: holds messages of several channels until all of one seq are in.
@@ -14,6 +14,7 @@
 #include <memory>
 #include <string>
 #include <tuple>
+#include <utility>
 #include <vector>
 
 #include <CLI/CLI.hpp>
@@ -50,12 +51,16 @@ struct NodeContext {
 std::atomic<bool>& process_stop_flag();
 
 struct StandardFlags {
+  StandardFlags() = default;
+  explicit StandardFlags(std::string default_name) : name(std::move(default_name)) {}
+
   std::string name;              // heartbeat name; each main sets its own default
   int rt_priority = 0;           // SCHED_FIFO priority 1..99, 0: normal scheduling
+  std::vector<int> cpus;         // pin to these CPUs; empty: wherever the kernel schedules
   int receive_buffer_bytes = 0;  // SO_RCVBUF asked of udpm LCM, 0: the system default
 };
 
-// Adds --name and --rt-priority to `app` (with `flags`' current values as defaults).
+// Adds --name, --rt-priority and --cpu to `app` (with `flags`' current values as defaults).
 void add_standard_flags(CLI::App& app, StandardFlags& flags);
 
 // A config option that may be given several times: later files override earlier keys.

@@ -25,6 +25,11 @@ std::atomic<bool>& process_stop_flag();
 // CAP_SYS_NICE); callers warn and go on at normal priority.
 std::string set_realtime_priority(int priority);
 
+// Pins the calling process (and the threads it starts later, e.g. LCM's receive thread) to
+// these CPUs. Returns "" on success, else why not. On a 2-core machine a wake-up across cores
+// costs several times one on the same core (docs/performance.md).
+std::string set_cpu_affinity(const std::vector<int>& cpus);
+
 // Opens LCM on LCM_DEFAULT_URL (or the given URL) and throws with the URL on failure.
 std::unique_ptr<lcm::LCM> open_lcm(const std::string& url = "");
 

@@ -30,9 +30,14 @@ constexpr int kEstimatorReceiveBufferBytes = 2 * 1024 * 1024;
 class EstimatorNode {
  public:
   EstimatorNode(const EstimatorNodeOptions& options, const NodeContext& ctx);
-  int run();  // until ctx.stop; returns the exit code
+  int run();  // start(), handle LCM until ctx.stop, finish(); returns the exit code
+  // For a process that composes nodes on one thread (qm/controller/controller_node.hpp): the
+  // heartbeat state before the first message, and the summary at the end.
+  void start();
+  int finish();
 
   const HeartbeatPublisher& heartbeat() const { return heartbeat_; }
+  HeartbeatPublisher& heartbeat() { return heartbeat_; }
 
  private:
   void on_operator(const lcm::ReceiveBuffer*, const std::string&, const qm::operator_command_t* m);

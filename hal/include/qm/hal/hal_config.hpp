@@ -16,7 +16,12 @@ enum class LoopMode { kLockstep, kRealtime };
 struct HalConfig {
   LoopMode mode = LoopMode::kLockstep;  // hal.mode: "lockstep" | "realtime"
   double control_period = 0.001;        // hal.control_period [s], in (0, 0.01]
-  int lockstep_timeout_ms = 100;        // lockstep.timeout_ms: wait for the answering command before counting a timeout
+  // hal.command_delay_ticks, 0 or 1: the command answering state k is applied from tick k + d.
+  // 0: within the tick (the controller's answer holds up the physics). 1: the physics of tick k
+  // runs with the answer to state k - 1 while the controller computes its answer to state k, on
+  // another core: a declared one-tick delay (docs/performance.md, "The declared delay").
+  int command_delay_ticks = 0;
+  int lockstep_timeout_ms = 100;  // lockstep.timeout_ms: wait for the answering command before counting a timeout
   double lockstep_startup_timeout_s = 30;  // lockstep.startup_timeout_s [s]: wait for the controller's first command
   int watchdog_stale_ms = 20;              // watchdog.stale_ms: command older than this -> damping (latched)
   JointArray damping_kd{};                 // damping.kd (required) [N m s/rad]: damping mode and safe state

@@ -4,6 +4,7 @@
 // Loop modes (docs/architecture.md, "Loop modes"): lockstep waits for the command answering seq
 // k before the physics advances; realtime ticks on absolute monotonic time and applies the
 // latest command. In both, a command older than the watchdog bound latches damping.
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -29,6 +30,7 @@ struct HalNodeOptions {
   std::vector<std::string> config_paths;  // config/hal_sim.toml or hal_can.toml, then overlays
   std::vector<std::string> robot_paths;   // sim: the start pose instead of sim.robot_config's file
   std::string mode;                       // lockstep | realtime | "": the config's
+  int command_delay_ticks = -1;           // 0 | 1, -1: the config's (hal.command_delay_ticks)
   double friction = 0;                    // sim: floor friction instead of the config's (> 0)
   std::string scene;                      // sim: MJCF scene instead of the config's
   std::string disturbances;               // sim: a scenario whose [[disturbance]] tables are applied
@@ -61,7 +63,8 @@ class HalNode {
   bool watchdog_tripped() const { return arbiter_.watchdog_tripped(); }
 
  private:
-  bool tick();  // one control tick after the wait; false: stop with exit code 4
+  bool tick();                     // one control tick after the wait; false: stop with exit code 4
+  bool answered_for_tick() const;  // the command this tick applies is in
   void count_realtime_overrun(int64_t work_end, int64_t period_ns, int64_t& deadline);
   void report(const std::string& what, int8_t state);
   void update_backend_counters();
@@ -85,12 +88,13 @@ class HalNode {
   int64_t seq_ = 0;
   uint32_t clamped_ = 0;
   HalState hal_state_ = HalState::kDamping;
-  int64_t state_published_ns_ = 0;
+  std::array<int64_t, 64> state_published_ns_{};  // by seq % 64: when each recent state went out
   qm::robot_state_t state_msg_{};
   qm::sim_truth_t truth_msg_{};
   sim::TruthSample truth_;
   WindowStats latency_run_;
-  int c_clamped_, c_rejected_, c_watchdog_, c_dist_ok_, c_dist_bad_, c_faults_;
+  int64_t applied_seq() const { return seq_ - config_.command_delay_ticks; }  // whose answer this tick applies
+  int c_missed_, c_clamped_, c_rejected_, c_watchdog_, c_dist_ok_, c_dist_bad_, c_faults_;
   std::vector<int> backend_counters_;
   std::string fault_;
 };

@@ -42,9 +42,14 @@ std::array<double, kNumJoints> actuator_effort_limits(const model::RobotModel& m
 class WbcNode {
  public:
   WbcNode(const WbcNodeOptions& options, const NodeContext& ctx);
-  int run();  // until ctx.stop; returns the exit code
+  int run();  // start(), handle LCM until ctx.stop, finish(); returns the exit code
+  // For a process that composes nodes on one thread (qm/controller/controller_node.hpp): the
+  // heartbeat state before the first message, and the summary at the end.
+  void start();
+  int finish();
 
   const HeartbeatPublisher& heartbeat() const { return heartbeat_; }
+  HeartbeatPublisher& heartbeat() { return heartbeat_; }
 
  private:
   enum Channel { kState, kBase, kProxy };
