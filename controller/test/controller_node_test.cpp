@@ -112,6 +112,18 @@ TEST_F(ControllerNodeTest, ARepeatedStateIsAnsweredOnce) {
   EXPECT_EQ(commands.messages()[1].seq, 1);
 }
 
+TEST_F(ControllerNodeTest, BehindItsScheduleItAnswersTheNewestStateAndCountsTheSkippedOnes) {
+  ControllerNode node(shipped("ours"), control.context(), telemetry.lcm());
+  tick(node, 0);
+  // Three states arrive while the controller is busy (descheduled, a slow solve).
+  for (int64_t seq = 1; seq <= 3; ++seq) control.publish(channel::kRobotState, moving_state(pose, seq));
+  node.handle_pending();
+  control.drain();
+  ASSERT_EQ(commands.size(), 2u);
+  EXPECT_EQ(commands.messages()[1].seq, 3) << "the newest state, not the oldest waiting one";
+  EXPECT_EQ(node.heartbeat().counter("skipped_states"), 2);
+}
+
 TEST_F(ControllerNodeTest, AFailingWbcShowsInTheControllersHeartbeat) {
   ControllerNodeOptions o = shipped("ci");
   o.wbc.inject_from = 2;

@@ -8,22 +8,36 @@ CommandArbiter::Offer CommandArbiter::offer(int64_t seq, const JointCommand& com
   if (seq > current_seq) return Offer::kFromTheFuture;
   if (have_command_ && seq <= last_seq_) return Offer::kDuplicate;
   if (!is_finite(command)) return Offer::kNotFinite;
-  latest_ = command;
+  Slot& slot = recent_[std::size_t(seq % kSlots)];
+  slot.seq = seq;
+  slot.command = command;
   last_seq_ = seq;
   have_command_ = true;
   return Offer::kAccepted;
 }
 
-CommandArbiter::Selection CommandArbiter::select(int64_t current_seq) {
+const JointCommand& CommandArbiter::command_for(int64_t applied_seq) const {
+  const Slot* best = nullptr;    // the newest at or before applied_seq
+  const Slot* oldest = nullptr;  // the first tick of a delayed loop has nothing older
+  for (const Slot& s : recent_) {
+    if (s.seq < 0) continue;
+    if (s.seq <= applied_seq && (!best || s.seq > best->seq)) best = &s;
+    if (!oldest || s.seq < oldest->seq) oldest = &s;
+  }
+  return best ? best->command : oldest->command;
+}
+
+CommandArbiter::Selection CommandArbiter::select(int64_t applied_seq) {
   bool tripped_now = false;
-  if (!tripped_ && have_command_ && current_seq - last_seq_ > watchdog_ticks_) {
+  if (!tripped_ && have_command_ && applied_seq - last_seq_ > watchdog_ticks_) {
     tripped_ = tripped_now = true;
   }
   if (tripped_ || !have_command_) return {&damping_, HalState::kDamping, tripped_now};
-  switch (latest_.mode) {
-    case CommandMode::kTorque: return {&latest_, HalState::kRunning, false};
-    case CommandMode::kDamping: return {&latest_, HalState::kDamping, false};
-    case CommandMode::kOff: return {&latest_, HalState::kOff, false};
+  const JointCommand& c = command_for(applied_seq);
+  switch (c.mode) {
+    case CommandMode::kTorque: return {&c, HalState::kRunning, false};
+    case CommandMode::kDamping: return {&c, HalState::kDamping, false};
+    case CommandMode::kOff: return {&c, HalState::kOff, false};
   }
   return {&damping_, HalState::kDamping, false};
 }

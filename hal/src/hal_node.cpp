@@ -108,6 +108,7 @@ HalNode::HalNode(const HalConfig& config, std::unique_ptr<HardwareBackend> backe
   c_dist_ok_ = heartbeat_.add_counter("disturbances");
   c_dist_bad_ = heartbeat_.add_counter("rejected_disturbances");
   c_faults_ = heartbeat_.add_counter("backend_faults");
+  c_falls_ = heartbeat_.add_counter("falls");
   for (auto& [counter_name, value] : backend_->counters())
     backend_counters_.push_back(heartbeat_.add_counter(counter_name));
   ctx.lcm.subscribe(channel::kJointCommand, &HalNode::on_command, this);
@@ -157,6 +158,13 @@ bool HalNode::tick() {
     report("watchdog: no fresh JOINT_CMD for " + std::to_string(config_.watchdog_stale_ms) + " ms (last answered seq " +
                std::to_string(arbiter_.last_seq()) + ", now " + std::to_string(seq_) + "), damping until restart",
            qm::heartbeat_t::STATE_DEGRADED);
+  }
+  if (sel.state != hal_state_ && !sel.tripped_now && !arbiter_.watchdog_tripped() && fault_.empty() && !fallen_) {
+    // The controller's own choice (a WBC that gave up asks for damping): named, and undone when
+    // it sends torques again.
+    if (sel.state == HalState::kDamping)
+      report("damping: the controller asked for it", qm::heartbeat_t::STATE_DEGRADED);
+    if (sel.state == HalState::kRunning && seq_ > 0) heartbeat_.set_state(qm::heartbeat_t::STATE_RUNNING, "ok");
   }
   hal_state_ = sel.state;
   const WriteResult w = backend_->write(*sel.command);
@@ -218,7 +226,23 @@ void HalNode::publish_state(int64_t seq) {
     s->read_truth(truth_);
     sim::to_message(truth_, seq, truth_msg_);
     ctx_.lcm.publish(channel::kSimTruth, &truth_msg_);
+    check_for_fall(seq);
   }
+}
+
+// Simulated only (the truth is known): a trunk origin below half its height at the start has
+// fallen, whatever the controller believes. Reported once and latched, like damping.
+void HalNode::check_for_fall(int64_t seq) {
+  const double z = truth_.base_position[2];
+  if (seq == 0) start_height_ = z;
+  if (fallen_ || !(start_height_ > 0) || z >= kFallHeightFraction * start_height_) return;
+  fallen_ = true;
+  heartbeat_.increment_counter(c_falls_);
+  char what[160];
+  std::snprintf(what, sizeof what,
+                "fall: the trunk origin is at z = %.3f m, below %.0f %% of its start height %.3f m (seq %lld)", z,
+                100 * kFallHeightFraction, start_height_, (long long)seq);
+  report(what, qm::heartbeat_t::STATE_DEGRADED);
 }
 
 // The controller may subscribe after our first state went out: repeat state 0 until it answers.

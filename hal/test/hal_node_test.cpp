@@ -190,5 +190,59 @@ TEST(HalNode, TheStopFlagEndsTheRun) {
   EXPECT_TRUE(log.deactivated);
 }
 
+TEST(HalNode, WithAOneTickDelayEachTickAppliesTheAnswerToTheStateBefore) {
+  testing::MemqBus bus("hal");
+  ControllerDouble controller(bus.lcm());
+  RecordingBackend::Log log;
+  HalConfig config = test_config(LoopMode::kLockstep);
+  config.command_delay_ticks = 1;
+  HalNode node(config, std::make_unique<RecordingBackend>(log), {0.05, ""}, bus.context());
+  EXPECT_EQ(node.run(), 0);
+  ASSERT_EQ(log.writes.size(), 50u);
+  EXPECT_EQ(log.writes[0].tau_ff[0], 0.0) << "the first tick has only the answer to state 0";
+  for (std::size_t k = 1; k < log.writes.size(); ++k) {
+    EXPECT_EQ(log.writes[k].tau_ff[0], double(k - 1)) << "write " << k << " must apply the answer to state " << k - 1;
+  }
+  EXPECT_EQ(node.heartbeat().counter("missed_ticks"), 0);
+  EXPECT_EQ(node.heartbeat().timeouts(), 0);
+}
+
+TEST(HalNode, ATickWithoutItsAnswerIsCountedAsMissedAndHoldsTheLastCommand) {
+  testing::MemqBus bus("hal");
+  ControllerDouble controller(bus.lcm());
+  controller.answer = [](int64_t seq) { return seq != 10 && seq != 11; };
+  RecordingBackend::Log log;
+  HalConfig config = test_config(LoopMode::kLockstep);
+  config.lockstep_timeout_ms = 2;
+  HalNode node(config, std::make_unique<RecordingBackend>(log), {0.03, ""}, bus.context());
+  EXPECT_EQ(node.run(), 0);
+  EXPECT_EQ(node.heartbeat().counter("missed_ticks"), 2);
+  EXPECT_EQ(node.heartbeat().timeouts(), 2);
+  EXPECT_EQ(log.writes[10].tau_ff[0], 9.0) << "held: the answer to state 9";
+  EXPECT_EQ(log.writes[11].tau_ff[0], 9.0);
+  EXPECT_EQ(log.writes[12].tau_ff[0], 12.0);
+  EXPECT_FALSE(node.watchdog_tripped()) << "2 ticks are well inside the watchdog's bound";
+}
+
+TEST(HalNode, DampingAskedForByTheControllerIsNamedInTheHeartbeat) {
+  testing::MemqBus bus("hal");
+  ControllerDouble controller(bus.lcm());
+  controller.edit = [](qm::joint_command_t& c) {
+    if (c.seq >= 20) c.mode = qm::joint_command_t::MODE_DAMPING;
+  };
+  testing::Recorder<qm::heartbeat_t> heartbeats(bus.lcm(), channel::kHeartbeat);
+  RecordingBackend::Log log;
+  HalNode node(test_config(LoopMode::kLockstep), std::make_unique<RecordingBackend>(log), {0.04, ""}, bus.context());
+  EXPECT_EQ(node.run(), 0);
+  bus.drain();
+  EXPECT_EQ(node.hal_state(), HalState::kDamping);
+  bool named = false;
+  for (const auto& h : heartbeats.messages()) {
+    named = named || (h.state == qm::heartbeat_t::STATE_DEGRADED &&
+                      h.status.find("the controller asked for it") != std::string::npos);
+  }
+  EXPECT_TRUE(named) << "a HAL in damping must say so: the supervisor reports the run as degraded";
+}
+
 }  // namespace
 }  // namespace qm::hal

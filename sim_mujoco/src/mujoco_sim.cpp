@@ -145,6 +145,12 @@ void MujocoSim::step() {
   mj_step2(model_, data_);
 }
 
+int64_t MujocoSim::divergence_resets() const {
+  // MuJoCo counts each reset in the warning of the check that failed (mj_checkPos/Vel/Acc).
+  return int64_t(data_->warning[mjWARN_BADQPOS].number) + data_->warning[mjWARN_BADQVEL].number +
+         data_->warning[mjWARN_BADQACC].number;
+}
+
 void MujocoSim::forward() {
   mj_kinematics(model_, data_);
   mj_comPos(model_, data_);

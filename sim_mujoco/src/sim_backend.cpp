@@ -50,6 +50,13 @@ WriteResult SimBackend::write(const JointCommand& command) {
     sim_.step();
   }
   sim_.forward();
+  if (sim_.divergence_resets() > 0) {
+    // Everything after a reset (the robot back at the model's initial pose, time at 0) would be
+    // a different run: stop, named, rather than go on as if nothing happened.
+    result.ok = false;
+    result.error = "physics diverged: MuJoCo found a non-finite state and reset the simulation at t = " +
+                   std::to_string(sensors_.time) + " s (a disturbance or torque beyond what the model can integrate)";
+  }
   return result;
 }
 

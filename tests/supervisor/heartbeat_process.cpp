@@ -31,7 +31,8 @@ int main(int argc, char** argv) {
                "qm_test_heartbeat_process"};
   std::string name = "hbtest", url, channel = "TRAFFIC", fault_status = "test fault";
   double hb_hz = 20, traffic_hz = 1000;
-  int64_t crash_after = -1, exit_after = -1, silent_after = -1, fault_after = -1, traffic_count = 0;
+  int64_t crash_after = -1, exit_after = -1, silent_after = -1, fault_after = -1, degraded_after = -1,
+          traffic_count = 0;
   int exit_code = 0;
   bool ignore_int = false, ignore_term = false, exit_after_traffic = false;
   app.add_option("--name", name, "process name in the heartbeats");
@@ -42,6 +43,8 @@ int main(int argc, char** argv) {
   app.add_option("--exit-code", exit_code, "code for --exit-after-ms / --exit-after-traffic");
   app.add_option("--stop-heartbeat-after-ms", silent_after, "stop sending heartbeats after N ms (stay alive)");
   app.add_option("--fault-after-ms", fault_after, "send STATE_FAULT heartbeats after N ms");
+  app.add_option("--degraded-after-ms", degraded_after,
+                 "send STATE_DEGRADED heartbeats (with --fault-status) after N ms");
   app.add_option("--fault-status", fault_status, "status text of the FAULT heartbeats");
   app.add_option("--traffic-count", traffic_count, "publish N robot_state_t (seq 0..N-1) on --traffic-channel");
   app.add_option("--traffic-channel", channel, "channel of the traffic");
@@ -103,8 +106,11 @@ int main(int argc, char** argv) {
         hb.process = name;
         hb.pid = getpid();
         bool fault = fault_after >= 0 && ms >= fault_after;
-        hb.state = fault ? qm::heartbeat_t::STATE_FAULT : qm::heartbeat_t::STATE_RUNNING;
-        hb.status = fault ? fault_status : "ok";
+        bool degraded = degraded_after >= 0 && ms >= degraded_after;
+        hb.state = fault      ? qm::heartbeat_t::STATE_FAULT
+                   : degraded ? qm::heartbeat_t::STATE_DEGRADED
+                              : qm::heartbeat_t::STATE_RUNNING;
+        hb.status = fault || degraded ? fault_status : "ok";
         hb.ticks = ticks;
         hb.num_counters = 1;
         hb.counter_name = {"traffic_sent"};

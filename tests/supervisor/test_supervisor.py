@@ -144,6 +144,17 @@ def test_crash_is_named(run_dir, url, runs):
     assert wait_gone(hal)
 
 
+def test_a_run_that_ends_degraded_says_so_with_exit_3(run_dir, url, runs):
+    launch = write_launch(run_dir / "degraded.toml",
+                          [fixture("ctl"), fixture("hal", "--degraded-after-ms", 300, "--fault-status",
+                                                   "watchdog: no fresh JOINT_CMD, damping until restart")], url)
+    r = start(runs, launch, "--log", run_dir / "run.lcmlog", "--duration", 1.5)
+    rc = r.wait()
+    assert rc == 3, r.stderr_text()
+    assert "DEGRADED: process 'hal' ended in a safe or fallback mode: watchdog: no fresh JOINT_CMD" in r.stderr_text()
+    assert "ended DEGRADED" in r.stderr_text(), "the summary names it too"
+
+
 def test_duration_ends_cleanly(run_dir, url, runs):
     log = run_dir / "run.lcmlog"
     launch = write_launch(run_dir / "dur.toml",

@@ -81,7 +81,10 @@ def test_qp_failures_are_never_silent_and_end_in_damping(tmp_path):
     n = wbc["failure"]["max_in_a_row"]
     run = run_stack("sim_wbc_ours_lockstep", tmp_path, port=7857, sim_duration=2,
                     extra_args={"wbc": ["--inject-qp-failures", "1500", "20"]})
-    assert run.returncode == 0, run.stderr[-3000:]
+    # The run ends on schedule, in the damping the WBC asked for: the supervisor says so (exit 3).
+    assert run.returncode == 3, run.stderr[-3000:]
+    assert "DEGRADED: process 'hal' ended in a safe or fallback mode: damping: the controller asked for it" in run.stderr \
+        or "DEGRADED: process 'wbc'" in run.stderr, run.stderr[-3000:]
     assert "QP failed at seq 1500" in run.stderr
     log = Log(run.log_path)
     cmds = {c.seq: c for c in log.channel("JOINT_CMD")}

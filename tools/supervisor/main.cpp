@@ -26,7 +26,8 @@ int main(int argc, char** argv) {
       "their output as '[name] line'; stops everything (SIGINT, then SIGTERM, then SIGKILL)\n"
       "when a process fails (exits, is killed, misses heartbeats, reports FAULT), on Ctrl-C,\n"
       "after --duration, or when an on_exit=\"finish\" process exits 0.\n"
-      "Exit code: 0 clean end, 1 a process failed, 2 bad launch file or arguments.\n"
+      "Exit code: 0 clean end, 1 a process failed, 2 bad launch file or arguments, 3 the run ended\n"
+      "on schedule but a process was still DEGRADED (a HAL in damping, a fall, a WBC that asked for damping).\n"
       "Launch file format: config/launch/README.md",
       "qm_supervisor"};
   std::string launch;

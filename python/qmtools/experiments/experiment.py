@@ -10,6 +10,9 @@
   trunk_force.png            Fig. 6b, c: stance force on the trunk against the friction bound
   render_<mode>_<moment>.png the robot before the push, at peak deviation and after settling
 
+With --realtime, every mode also runs in realtime (<mode>_realtime/), and the table shows its
+metrics beside the lockstep ones with the differences.
+
 Exit code 0 when every run ran to its end (the acceptance is reported, not enforced here; the
 ctest tests/experiments asserts it).
 """
@@ -98,12 +101,15 @@ def gains_used(run_dir):
     import tomllib
     from qmtools.config import files_of, load_layered
     launch = tomllib.loads((Path(run_dir) / "launch.toml").read_text())
-    wbc_args = [p for p in launch["process"] if p["name"] == "wbc"][0]["args"]
+    procs = {p["name"]: p.get("args", []) for p in launch["process"]}
+    # The separate qm_wbc (--config, --admittance) or the composed qm_controller's flags for them.
+    args, flags = (procs["wbc"], ("--config", "--admittance")) if "wbc" in procs else \
+        (procs["controller"], ("--wbc-config", "--admittance-config"))
 
     def load(flag):
-        return load_layered(files_of(wbc_args, flag, SOURCE))
+        return load_layered(files_of(args, flag, SOURCE))
 
-    wbc, adm = load("--config"), load("--admittance")
+    wbc, adm = load(flags[0]), load(flags[1])
     g = {"WBC mu (friction pyramids)": wbc["wbc"]["mu"],
          "WBC arm torque limit [N m]": wbc["limits"]["arm_torque_limit"],
          "WBC swing kp, kd": [wbc["swing"]["kp"], wbc["swing"]["kd"]],
@@ -165,8 +171,37 @@ def override_scenario(scn, duration=None, force=None, floor_friction=None, contr
     return scn
 
 
+def realtime_comparison(metrics, modes):
+    """Each mode's realtime run against its lockstep run: overshoot difference [percentage
+    points], peak deviation ratio, fall, and the loop's missed ticks."""
+    out = {}
+    for mode in modes:
+        lock, rt = metrics.get(mode), metrics.get(mode + " realtime")
+        if not lock or not rt:
+            continue
+        po, pr = lock.get("peak_deviation_m"), rt.get("peak_deviation_m")
+        oo, orr = lock.get("overshoot_pct"), rt.get("overshoot_pct")
+        out[mode] = {"overshoot_difference_pp": (orr - oo) if None not in (oo, orr) else None,
+                     "peak_deviation_ratio": (pr / po) if po and pr is not None else None,
+                     "fell": rt.get("fell"), "missed_ticks": rt["timing"].get("missed_ticks"),
+                     "watchdog_tripped": rt["timing"].get("watchdog_tripped")}
+    return out
+
+
+def comparison_table(comp):
+    out = ["", "Realtime against lockstep (the same scenario; realtime runs with the declared one-tick "
+           "command delay, docs/performance.md):", "",
+           "| mode | overshoot realtime - lockstep | peak deviation realtime / lockstep | fell | missed ticks | watchdog |",
+           "|---|---|---|---|---|---|"]
+    for mode, c in comp.items():
+        out.append("| %s | %s pp | %s | %s | %s | %s |" % (
+            "cI" if mode == "ci" else mode, fmt(c["overshoot_difference_pp"]), fmt(c["peak_deviation_ratio"]),
+            fmt(c["fell"]), fmt(c["missed_ticks"]), "TRIPPED" if c["watchdog_tripped"] else "ok"))
+    return "\n".join(out) + "\n"
+
+
 def run_experiment(name_or_path, out_dir=None, build_dir=None, port=7870, modes=None, render=True, observer=True,
-                   quiet=False, scn_override=None):
+                   quiet=False, scn_override=None, realtime=False):
     build_dir = Path(build_dir or SOURCE / "build")
     runner.setup_paths(build_dir)
     from qmtools.experiments import metrics as metrics_mod
@@ -178,29 +213,46 @@ def run_experiment(name_or_path, out_dir=None, build_dir=None, port=7870, modes=
     out.mkdir(parents=True, exist_ok=True)
     modes = modes or scn["scenario"]["modes"]
     series, metrics, timings = {}, {}, {}
-    for i, mode in enumerate(modes):
+    runs = [(mode, False) for mode in modes] + ([(mode, True) for mode in modes] if realtime else [])
+    for i, (mode, rt) in enumerate(runs):
+        key = mode + " realtime" if rt else mode
         if not quiet:
-            print("[experiment] %s: mode %s, %.1f s simulated, lockstep ..." % (name, mode, scn["scenario"]["duration"]), flush=True)
-        r = runner.run(scn, mode, out / mode, port + i, observer=observer)
+            print("[experiment] %s: mode %s, %.1f s simulated, %s ..." % (
+                name, mode, scn["scenario"]["duration"], "realtime" if rt else "lockstep"), flush=True)
+        r = runner.run(scn, mode, out / key.replace(" ", "_"), port + i, observer=observer, realtime=rt)
         st = r["hal_stats"]
-        timings[mode] = {"wall_s": round(r["wall_s"], 2), "returncode": r["returncode"],
-                         "hal_wall_s": st.get("wall_time_s"), "ticks": st.get("ticks"),
-                         "real_time_factor": (st["ticks"] / st["wall_time_s"] / 1000.0) if st.get("wall_time_s") else None,
-                         "lockstep_timeouts": st.get("timeouts")}
-        if r["returncode"] != 0 and not quiet:
-            print("[experiment] %s: mode %s: the supervisor exited %d:\n%s" % (name, mode, r["returncode"], r["stderr_tail"]), file=sys.stderr)
+        timings[key] = {"wall_s": round(r["wall_s"], 2), "returncode": r["returncode"],
+                        "hal_wall_s": st.get("wall_time_s"), "ticks": st.get("ticks"),
+                        "real_time_factor": (st["ticks"] / st["wall_time_s"] / 1000.0) if st.get("wall_time_s") else None,
+                        "lockstep_timeouts": st.get("timeouts"), "missed_ticks": st.get("missed_ticks"),
+                        "command_delay_ticks": st.get("command_delay_ticks"),
+                        "watchdog_tripped": st.get("watchdog_tripped")}
+        # Exit 3: the run ended on schedule with the robot in a latched safe state or fallen (a
+        # result of the controller under test, reported, not an error of the experiment).
+        degraded = [l for l in r["stderr_tail"].splitlines() if "DEGRADED:" in l]
+        timings[key]["degraded"] = degraded[-1].split("DEGRADED:", 1)[1].strip() if degraded else None
+        if r["returncode"] not in (0, 3) and not quiet:
+            print("[experiment] %s: mode %s: the supervisor exited %d:\n%s" % (name, key, r["returncode"], r["stderr_tail"]), file=sys.stderr)
         S = metrics_mod.load_series(r["log"])
-        series[mode] = S
-        metrics[mode] = metrics_mod.compute(scn, S, mode)
-        metrics[mode]["timing"] = timings[mode]
+        if not rt:
+            series[mode] = S  # the figures show the lockstep runs
+        metrics[key] = metrics_mod.compute(scn, S, mode)
+        metrics[key]["timing"] = timings[key]
     acc = metrics_mod.acceptance(scn, metrics["ours"]) if "ours" in metrics else None
     gains = gains_used(out / modes[0])
     result = {"scenario": name, "settings": scn, "gains": gains, "metrics": metrics,
               "acceptance_ours": {k: {"pass": bool(ok), "value": v, "bound": b} for k, (ok, v, b) in acc.items()} if acc else None}
     (out / "metrics.json").write_text(json.dumps(result, indent=2, default=str) + "\n")
+    comp = realtime_comparison(metrics, modes) if realtime else None
+    if comp is not None:
+        result["realtime_against_lockstep"] = comp
+        (out / "metrics.json").write_text(json.dumps(result, indent=2, default=str) + "\n")
     md = table(name, scn, metrics, acc)
-    md += "\nTimings: " + ", ".join("%s %.1f s wall for %s ticks (real-time factor %s, %s lockstep timeouts)" % (
-        m, t["wall_s"], t["ticks"], fmt(t["real_time_factor"]), t["lockstep_timeouts"]) for m, t in timings.items()) + "\n"
+    if comp:
+        md += comparison_table(comp)
+    md += "\nTimings: " + ", ".join("%s %.1f s wall for %s ticks (real-time factor %s, %s lockstep timeouts, %s missed ticks)" % (
+        m, t["wall_s"], t["ticks"], fmt(t["real_time_factor"]), t["lockstep_timeouts"], fmt(t["missed_ticks"]))
+        for m, t in timings.items()) + "\n"
     md += "\n" + gains_table(gains)
     (out / "table.md").write_text(md)
     if not quiet:
@@ -220,7 +272,7 @@ def run_experiment(name_or_path, out_dir=None, build_dir=None, port=7870, modes=
                 print("[experiment] rendering failed: %s" % e, file=sys.stderr)
     if not quiet:
         print("[experiment] results in %s" % out)
-    ok = all(t["returncode"] == 0 for t in timings.values())
+    ok = all(t["returncode"] in (0, 3) for t in timings.values())
     return result, ok
 
 
@@ -238,6 +290,9 @@ def main(argv=None):
     ap.add_argument("--floor-friction", type=float, help="override the floor's friction in the simulator")
     ap.add_argument("--controller-mu", type=float, help="override the controllers' friction coefficient")
     ap.add_argument("--no-render", action="store_true", help="skip the robot renders")
+    ap.add_argument("--realtime", action="store_true",
+                    help="also run every mode in realtime (1 kHz wall clock, composed controller, one-tick command "
+                         "delay) and report its metrics beside the lockstep ones")
     ap.add_argument("--no-observer", action="store_true",
                     help="mode ci: do not run qm_admittance as an observer (no commanded tau_d in the plots)")
     ap.add_argument("--list", action="store_true", help="list the scenarios")
@@ -271,7 +326,7 @@ def main(argv=None):
     t0 = time.monotonic()
     _, ok = run_experiment(args.scenario, out, args.build_dir, args.port,
                            args.modes.split(",") if args.modes else None, render=not args.no_render,
-                           observer=not args.no_observer, scn_override=override)
+                           observer=not args.no_observer, scn_override=override, realtime=args.realtime)
     print("[experiment] wall time %.1f s" % (time.monotonic() - t0))
     return 0 if ok else 1
 

@@ -1,5 +1,5 @@
 """Runs one scenario (config/scenarios/<name>.toml) for one controller mode under the real
-supervisor, in lockstep, and keeps its LCM log (through qmtools.stack).
+supervisor, in lockstep (or realtime), and keeps its LCM log (through qmtools.stack).
 
 The scenario's settings reach the processes as config overlays, never as edited copies of the
 shipped configs: small TOML files in the run folder that the launch file passes after the shipped
@@ -88,29 +88,60 @@ def overlays(scn, run_dir):
 SHIPPED_ROBOT = "${QM_SOURCE_DIR}/config/robot.toml"
 
 
-def derive_run_launch(scn, mode, run_dir, observer=True):
-    """The shipped sim_wbc_<mode>_lockstep launch with the scenario's settings: the HAL gets
+# In the composed layout (qm_controller, controller/README.md) the three controllers' flags carry
+# their process's name: the overlay of (process, flag) goes to the controller's flag here.
+COMPOSED_FLAGS = {("estimator", "--config"): "--estimator-config",
+                  ("admittance", "--config"): "--admittance-config",
+                  ("wbc", "--admittance"): "--admittance-config",
+                  ("wbc", "--config"): "--wbc-config",
+                  ("admittance", "--robot"): "--robot",
+                  ("wbc", "--robot"): "--robot"}
+LAYOUTS = ("composed", "separate")
+
+
+def composed_overlays(extra):
+    """overlays() keyed for the composed layout: {("controller", flag): [path]}, each path once."""
+    out = {}
+    for (proc, flag), paths in extra.items():
+        key = (proc, flag) if proc == "hal" else ("controller", COMPOSED_FLAGS[(proc, flag)])
+        for path in paths:
+            if path not in out.setdefault(key, []):
+                out[key].append(path)
+    return out
+
+
+def derive_run_launch(scn, mode, run_dir, observer=True, layout="separate", realtime=False):
+    """The shipped launch of the layout and loop (sim_wbc_<mode>_<loop>.toml for "separate",
+    sim_controller_<mode>_<loop>.toml for "composed") with the scenario's settings: the HAL gets
     --duration, --friction, --disturbances and --stats; the controllers get config overlays with
     the scenario's controller_mu, and all of them the arm start pose (see overlays()).
-    observer: in mode ci, also run qm_admittance, whose PROXY the ci WBC ignores, to record the
-    commanded force tau_d of eq. (4) (the same function of the same state the ci WBC uses)."""
+    observer: in mode ci, also run the admittance, whose PROXY the ci WBC ignores, to record the
+    commanded force tau_d of eq. (4) (the same function of the same state the ci WBC uses); the
+    composed controller always runs it."""
     from qmtools.stack import LAUNCH_DIR, write_launch
+    if layout not in LAYOUTS:
+        raise SystemExit("layout must be one of %s, not %r" % (", ".join(LAYOUTS), layout))
     s = scn["scenario"]
     state = s.get("state", "estimator")
     if state not in ("estimator", "truth"):
         raise SystemExit("[scenario] state must be \"estimator\" or \"truth\", not %r" % state)
     # Absolute, because the launch file is read from another directory.
     run_dir = Path(run_dir).resolve()
-    launch = tomllib.loads((LAUNCH_DIR / ("sim_wbc_%s_lockstep.toml" % mode)).read_text())
-    if mode == "ci" and observer:
-        ours = tomllib.loads((LAUNCH_DIR / "sim_wbc_ours_lockstep.toml").read_text())
+    loop = "realtime" if realtime else "lockstep"
+    stem = "sim_wbc" if layout == "separate" else "sim_controller"
+    launch = tomllib.loads((LAUNCH_DIR / ("%s_%s_%s.toml" % (stem, mode, loop))).read_text())
+    if layout == "separate" and mode == "ci" and observer:
+        ours = tomllib.loads((LAUNCH_DIR / ("sim_wbc_ours_%s.toml" % loop)).read_text())
         adm = [p for p in ours["process"] if p["name"] == "admittance"][0]
         idx = [p["name"] for p in launch["process"]].index("wbc")
         launch["process"].insert(idx, adm)
     names = [p["name"] for p in launch["process"]]
-    if state == "truth" and "estimator" not in names:
-        raise SystemExit("state = \"truth\": the launch file has no process named 'estimator' (%s)" % names)
+    estimator = "estimator" if layout == "separate" else "controller"
+    if state == "truth" and estimator not in names:
+        raise SystemExit("state = \"truth\": the launch file has no process named '%s' (%s)" % (estimator, names))
     extra = overlays(scn, run_dir)
+    if layout == "composed":
+        extra = composed_overlays(extra)
     dist = write_disturbances(scn, run_dir / "disturbances.toml")
     for p in launch["process"]:
         args = list(p.get("args", []))
@@ -127,7 +158,7 @@ def derive_run_launch(scn, mode, run_dir, observer=True):
             # Right after the last file given with the flag, so each overlay reads next to its base.
             at = len(args) - args[::-1].index(flag) + 1
             args[at:at] = [x for path in paths for x in (flag, path)]
-        if p["name"] == "estimator" and state == "truth":
+        if p["name"] == estimator and state == "truth":
             args.append("--truth")
         if p["name"] == "hal":
             args += ["--duration", repr(float(s["duration"])), "--friction", repr(float(s["floor_friction"])),
@@ -136,12 +167,14 @@ def derive_run_launch(scn, mode, run_dir, observer=True):
     return write_launch(launch, run_dir / "launch.toml")
 
 
-def run(scn, mode, run_dir, port, observer=True):
-    """Runs one mode; returns a dict with the log path, wall time and the HAL's loop figures."""
+def run(scn, mode, run_dir, port, observer=True, layout="composed", realtime=False):
+    """Runs one mode; returns a dict with the log path, wall time and the HAL's loop figures.
+    layout "composed" (the default: one controller process, the same answers bit for bit as the
+    separate processes, fewer hops per tick) or "separate"; realtime: the realtime launch."""
     from qmtools.stack import Run
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    launch = derive_run_launch(scn, mode, run_dir, observer)
+    launch = derive_run_launch(scn, mode, run_dir, observer, layout, realtime)
     log_path = run_dir / "run.lcmlog"
     if log_path.exists():
         log_path.unlink()

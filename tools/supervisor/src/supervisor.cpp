@@ -112,6 +112,10 @@ struct HeartbeatInfo {
   bool fault = false;
   std::string fault_status;
   uint64_t count = 0;
+  // The last state before the process began to stop: DEGRADED here means it ended in a safe or
+  // fallback mode (a HAL in damping, a WBC that asked for it, a fall), so the run did not succeed.
+  int8_t state_before_stop = qm::heartbeat_t::STATE_STARTING;
+  std::string status_before_stop;
 };
 
 class HeartbeatTable {
@@ -130,6 +134,10 @@ class HeartbeatTable {
     h.last = now;
     h.state = hb.state;
     h.status = hb.status;
+    if (hb.state != qm::heartbeat_t::STATE_STOPPING) {
+      h.state_before_stop = hb.state;
+      h.status_before_stop = hb.status;
+    }
     ++h.count;
     if (hb.state == qm::heartbeat_t::STATE_FAULT && !h.fault) {
       h.fault = true;
@@ -484,6 +492,7 @@ std::string Supervision::summary() const {
       if (c.last_stop_signal()) line += " after " + signal_name(c.last_stop_signal());
       auto hb = heartbeats_.get(p.spec->name);
       if (p.spec->heartbeat) line += ", " + std::to_string(hb.count) + " heartbeats";
+      if (hb.state_before_stop == qm::heartbeat_t::STATE_DEGRADED) line += ", ended DEGRADED: " + hb.status_before_stop;
     }
     sum += line + "\n";
   }
@@ -515,6 +524,14 @@ int Supervision::exit_code() {
   if (failure_) {
     say("FAILED: " + *failure_);
     return kExitFailed;
+  }
+  for (auto& p : procs_) {
+    if (!p.child || !p.spec->heartbeat) continue;
+    const HeartbeatInfo h = heartbeats_.get(p.spec->name);
+    if (h.state_before_stop == qm::heartbeat_t::STATE_DEGRADED) {
+      say("DEGRADED: process '" + p.spec->name + "' ended in a safe or fallback mode: " + h.status_before_stop);
+      return kExitDegraded;
+    }
   }
   return kExitOk;
 }

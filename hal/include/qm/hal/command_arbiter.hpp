@@ -2,6 +2,7 @@
 // Decides, each tick, which command the robot gets: the latest valid answer from the
 // controller, or the safe damping state when commands go stale (the watchdog). Pure logic, no
 // clock: staleness is counted in ticks, so lockstep and realtime behave alike.
+#include <array>
 #include <cstdint>
 
 #include "qm/hal/hardware_interface.hpp"
@@ -32,15 +33,25 @@ class CommandArbiter {
     HalState state;
     bool tripped_now;  // the watchdog tripped on this call
   };
-  // The command to hold after state `current_seq`.
-  Selection select(int64_t current_seq);
+  // The command for the tick that applies the answer to state `applied_seq`: that answer if it
+  // is in, else the newest older one (held). With a command delay, answers to newer states may
+  // be in already; they wait for their own tick, so that a run does not depend on how fast the
+  // controller was (lockstep stays reproducible). Staleness is counted from applied_seq.
+  Selection select(int64_t applied_seq);
 
  private:
+  struct Slot {
+    int64_t seq = -1;
+    JointCommand command;
+  };
+  static constexpr int kSlots = 8;
+  const JointCommand& command_for(int64_t applied_seq) const;
+
   int64_t watchdog_ticks_;
   bool have_command_ = false;
   bool tripped_ = false;
   int64_t last_seq_ = -1;
-  JointCommand latest_;
+  std::array<Slot, kSlots> recent_{};  // the last accepted commands, by seq % kSlots
   JointCommand damping_;
 };
 

@@ -69,6 +69,7 @@ class HalNode {
   void report(const std::string& what, int8_t state);
   void update_backend_counters();
   void publish_state(int64_t seq);
+  void check_for_fall(int64_t seq);
   bool wait_for_first_command();
   void wait_lockstep();
   void wait_realtime(int64_t deadline);
@@ -94,6 +95,10 @@ class HalNode {
   sim::TruthSample truth_;
   WindowStats latency_run_;
   int64_t applied_seq() const { return seq_ - config_.command_delay_ticks; }  // whose answer this tick applies
+  static constexpr double kFallHeightFraction = 0.5;
+  double start_height_ = 0;
+  bool fallen_ = false;
+  int c_falls_;
   int c_missed_, c_clamped_, c_rejected_, c_watchdog_, c_dist_ok_, c_dist_bad_, c_faults_;
   std::vector<int> backend_counters_;
   std::string fault_;

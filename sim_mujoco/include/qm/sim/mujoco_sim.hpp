@@ -95,6 +95,10 @@ class MujocoSim {
   void read_sensors(SensorSample& out) const;
   void read_truth(TruthSample& out) const;
 
+  // How often MuJoCo found a non-finite position, velocity or acceleration and reset the
+  // simulation to the model's initial state (its own safeguard: the run is no longer valid).
+  int64_t divergence_resets() const;
+
   // Adds (or, same id, replaces) a disturbance. Throws SimError for an unknown body or site,
   // or non-finite numbers; the simulation is unchanged then.
   void add_disturbance(const Disturbance& d);

@@ -21,7 +21,9 @@ struct RunOptions {
   std::vector<std::string> exec_search_dirs;  // before $PATH; "" entries ignored
 };
 
-enum ExitCode { kExitOk = 0, kExitFailed = 1, kExitConfig = 2 };
+// kExitDegraded: the run ended on schedule, but a process was still DEGRADED when it began to
+// stop (a latched safe state: the HAL damping, the WBC's damping request, a fall).
+enum ExitCode { kExitOk = 0, kExitFailed = 1, kExitConfig = 2, kExitDegraded = 3 };
 
 // The default log path for a launch file at the current local time.
 std::string default_log_path(const std::string& launch_path);
