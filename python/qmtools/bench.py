@@ -1,16 +1,22 @@
 #!/usr/bin/env python3
-"""Loop benchmarks of the running stack (HAL + stand controller over LCM, under the supervisor):
+"""Loop benchmarks of the running stack (real processes under the supervisor, real LCM), printed
+as one table with the targets of docs/performance.md:
 
-  lockstep  throughput in ticks per second over --lockstep-seconds of simulated time, i.e. the
-            real-time factor of lockstep runs (1000 ticks/s = real time)
-  realtime  over --realtime-seconds: overrun count and the state-to-command latency
-            distribution (median, p99, max) measured by the HAL
-  stack     the full stack (estimator, admittance, WBC mode ours) in realtime mode for
-            --stack-seconds: overruns and state-to-command latency (skip with --stack-seconds 0)
-  wbc       the WBC alone on the states of a recorded lockstep run, both modes (qm_bench_wbc)
+  stand      HAL + stand controller: lockstep real-time factor, realtime overruns and latency
+  lockstep   the full stack (composed controller, mode ours) in lockstep: real-time factor, with
+             the answer applied in its own tick (delay 0: the experiments' setting) and with the
+             one-tick delay (delay 1: physics and controller overlap)
+  realtime   the full stack as deployed (config/launch/sim_controller_ours_realtime.toml: composed
+             controller on CPU 0, HAL on CPU 1, SCHED_FIFO, one-tick delay, telemetry off the
+             control bus) for --stack-seconds, --repeat times: watchdog trips, states answered in
+             time, state->command latency, overruns, trunk height against its start
+  separate   the same with estimator, admittance and WBC as three processes (one run), for comparison
+  breakdown  where a realtime tick's time goes (qmtools.looptrace on a traced run)
+  wbc        the WBC alone on the states of a recorded run, both modes (qm_bench_wbc)
 
-Usage: ./qm bench [--lockstep-seconds 20] [--realtime-seconds 10] [--stack-seconds 60] [--repeat 3] [--json FILE]
-Figures are medians over the repeats; the machine is shared, so read them as such.
+Usage: ./qm bench [--stack-seconds 60] [--repeat 3] [--quick] [--json FILE]
+Figures are medians over the repeats unless the row says otherwise. The machine is what it is:
+rerun ../probes-style floors (docs/performance.md) beside a benchmark when it seems slow.
 """
 
 import argparse
@@ -23,97 +29,165 @@ import tomllib
 from pathlib import Path
 
 from qmtools.paths import SOURCE_DIR as SOURCE
-from qmtools.stack import lcm_url, write_launch
+
+TELEMETRY_URL = "udpm://239.255.76.67:%d?ttl=0"
 
 
-def run(build, launch_name, hal_args, port, tmp):
+def lcm_url(port):
+    return "udpm://239.255.76.67:%d?ttl=0" % port
+
+
+def run(build, launch_name, hal_args, port, tmp, env_extra=None, trace_dir=None, name="bench"):
+    """One supervised run of a shipped launch file with extra HAL arguments; returns the HAL's
+    stats JSON and the log path."""
+    import os
+    from qmtools.stack import write_launch
     launch = tomllib.loads((SOURCE / "config" / "launch" / (launch_name + ".toml")).read_text())
+    stats = Path(tmp) / (name + ".json")
     for p in launch["process"]:
         if p["name"] == "hal":
-            p["args"] = list(p["args"]) + hal_args
-    path = write_launch(launch, Path(tmp) / (launch_name + ".toml"))
-    cmd = [str(Path(build) / "bin" / "qm_supervisor"), str(path), "--quiet",
-           "--log", str(Path(tmp) / "bench.lcmlog"),
-           "--lcm-url", lcm_url(port)]
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
-    if r.returncode != 0:
-        sys.exit("benchmark run failed (%d):\n%s" % (r.returncode, r.stderr[-3000:]))
+            p["args"] = list(p["args"]) + hal_args + ["--stats", str(stats)]
+    path = write_launch(launch, Path(tmp) / (name + ".toml"))
+    log = Path(tmp) / (name + ".lcmlog")
+    cmd = [str(Path(build) / "bin" / "qm_supervisor"), str(path), "--quiet", "--log", str(log), "--lcm-url", lcm_url(port)]
+    env = dict(os.environ)
+    env.pop("QM_TRACE_DIR", None)
+    env.update(env_extra or {})
+    if trace_dir:
+        env["QM_TRACE_DIR"] = str(trace_dir)
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=1800, env=env)
+    if r.returncode not in (0, 3):
+        sys.exit("benchmark run %s failed (%d):\n%s" % (launch_name, r.returncode, r.stderr[-3000:]))
+    return json.loads(stats.read_text()), log, r.returncode
 
 
-def main():
+def trunk_height_deviation(log, skip_s=1.0):
+    """Largest |z - z_start| of the trunk origin (SIM_TRUTH) after skip_s, and the start height."""
+    from qmtools.lcmlog import Decoder, LogReader
+    dec = Decoder()
+    z0, worst = None, 0.0
+    for ev in LogReader(str(log)):
+        if ev.channel != "SIM_TRUTH":
+            continue
+        m = dec.decode(ev.data)
+        z = m.base_position[2]
+        if z0 is None:
+            z0 = z
+        if m.utime >= skip_s * 1e6:
+            worst = max(worst, abs(z - z0))
+    return worst, z0
+
+
+def realtime_figures(stats):
+    ticks = stats["ticks"]
+    return {"ticks": ticks, "missed_ticks": stats.get("missed_ticks"),
+            "answered_in_time_pct": 100.0 * (ticks - stats.get("missed_ticks", 0)) / ticks if ticks else float("nan"),
+            "overruns": stats["overruns"], "overrun_pct": 100.0 * stats["overruns"] / ticks if ticks else float("nan"),
+            "latency_p50_us": stats["latency_us"]["p50"], "latency_p99_us": stats["latency_us"]["p99"],
+            "latency_max_us": stats["latency_us"]["max"], "watchdog_tripped": stats["watchdog_tripped"]}
+
+
+def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--build-dir", default=str(SOURCE / "build"))
-    ap.add_argument("--lockstep-seconds", type=float, default=20.0)
-    ap.add_argument("--realtime-seconds", type=float, default=10.0)
-    ap.add_argument("--stack-seconds", type=float, default=60.0)
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--stack-seconds", type=float, default=60.0, help="realtime full-stack run length [s]")
+    ap.add_argument("--repeat", type=int, default=3, help="realtime full-stack runs (medians)")
+    ap.add_argument("--quick", action="store_true", help="10 s realtime runs, 1 repeat, no separate-process run")
     ap.add_argument("--json", help="also write the figures here")
-    args = ap.parse_args()
-
-    lock, rt = [], []
-    with tempfile.TemporaryDirectory() as tmp:
-        for i in range(args.repeat):
-            stats = Path(tmp) / "lock.json"
-            run(args.build_dir, "sim_stand_lockstep",
-                ["--duration", str(args.lockstep_seconds), "--stats", str(stats)], 7901, tmp)
-            lock.append(json.loads(stats.read_text()))
-            stats = Path(tmp) / "rt.json"
-            run(args.build_dir, "sim_stand_realtime",
-                ["--duration", str(args.realtime_seconds), "--stats", str(stats)], 7902, tmp)
-            rt.append(json.loads(stats.read_text()))
-
-        stack = None
-        wbc_lines = []
-        if args.stack_seconds > 0:
-            stats = Path(tmp) / "stack.json"
-            run(args.build_dir, "sim_wbc_ours_realtime",
-                ["--duration", str(args.stack_seconds), "--stats", str(stats)], 7903, tmp)
-            stack = json.loads(stats.read_text())
-            # The WBC alone, both modes, on the states of a recorded lockstep run.
-            run(args.build_dir, "sim_wbc_ours_lockstep", ["--duration", "10"], 7904, tmp)
-            r = subprocess.run([str(Path(args.build_dir) / "bin" / "qm_bench_wbc"), "--log", str(Path(tmp) / "bench.lcmlog"),
-                                "--config", str(SOURCE / "config" / "wbc.toml"),
-                                "--admittance", str(SOURCE / "config" / "admittance.toml"),
-                                "--model", str(SOURCE / "robots" / "scene.xml")], capture_output=True, text=True, timeout=600)
-            if r.returncode != 0:
-                sys.exit("qm_bench_wbc failed:\n" + r.stderr)
-            wbc_lines = r.stdout.strip().splitlines()
-
-    rates = [s["ticks"] / s["wall_time_s"] for s in lock]
+    args = ap.parse_args(argv)
+    if args.quick:
+        args.stack_seconds, args.repeat = 10.0, 1
+    from qmtools.paths import use_build_dir
+    use_build_dir(args.build_dir)
+    from qmtools import looptrace
     med = statistics.median
-    out = {
-        "lockstep": {"sim_seconds": args.lockstep_seconds, "repeats": args.repeat,
-                     "ticks_per_s_median": med(rates), "ticks_per_s_min": min(rates),
-                     "ticks_per_s_max": max(rates), "real_time_factor_median": med(rates) / 1000.0,
-                     "timeouts": [s["timeouts"] for s in lock]},
-        "realtime": {"seconds": args.realtime_seconds, "repeats": args.repeat,
-                     "overruns": [s["overruns"] for s in rt],
-                     "latency_us_p50_median": med(s["latency_us"]["p50"] for s in rt),
-                     "latency_us_p99_median": med(s["latency_us"]["p99"] for s in rt),
-                     "latency_us_max_max": max(s["latency_us"]["max"] for s in rt),
-                     "watchdog_tripped": [s["watchdog_tripped"] for s in rt]},
-    }
-    L, R = out["lockstep"], out["realtime"]
-    print("HAL (sim) + stand controller over LCM, %d repeats" % args.repeat)
-    print("  lockstep, %.0f s simulated: %.0f ticks/s median (min %.0f, max %.0f) -> real-time factor %.2f; timeouts %s"
-          % (args.lockstep_seconds, L["ticks_per_s_median"], L["ticks_per_s_min"], L["ticks_per_s_max"],
-             L["real_time_factor_median"], L["timeouts"]))
-    print("  realtime, %.0f s at 1 kHz: overruns %s; state-to-command latency p50 %.1f us, p99 %.1f us (medians), max %.1f us"
-          % (args.realtime_seconds, R["overruns"], R["latency_us_p50_median"], R["latency_us_p99_median"],
-             R["latency_us_max_max"]))
-    if stack:
-        out["stack"] = {"seconds": args.stack_seconds, "overruns": stack["overruns"], "ticks": stack["ticks"],
-                        "latency_us": stack["latency_us"], "watchdog_tripped": stack["watchdog_tripped"]}
-        print("full stack (estimator, admittance, WBC ours), realtime %.0f s: %d ticks, overruns %d; "
-              "state-to-command latency p50 %.1f us, p99 %.1f us, max %.1f us; watchdog %s"
-              % (args.stack_seconds, stack["ticks"], stack["overruns"], stack["latency_us"]["p50"],
-                 stack["latency_us"]["p99"], stack["latency_us"]["max"],
-                 "TRIPPED" if stack["watchdog_tripped"] else "ok"))
-        out["wbc"] = wbc_lines
-        for line in wbc_lines:
-            print("  " + line)
+    out = {}
+    rows = []  # (what, figure, target)
+
+    def say(msg):
+        print("[bench] " + msg, file=sys.stderr, flush=True)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        # The stand loop.
+        say("stand loop, lockstep 20 s and realtime 10 s ...")
+        lock, _, _ = run(args.build_dir, "sim_stand_lockstep", ["--duration", "20"], 7901, tmp, name="stand_lock")
+        rt, _, _ = run(args.build_dir, "sim_stand_realtime", ["--duration", "10"], 7902, tmp, name="stand_rt")
+        out["stand"] = {"lockstep_rtf": lock["ticks"] / lock["wall_time_s"] / 1000.0, "realtime": realtime_figures(rt)}
+        rows.append(("stand loop: lockstep real-time factor", "%.2f" % out["stand"]["lockstep_rtf"], ""))
+        rows.append(("stand loop: realtime overruns / latency p99", "%d / %.0f us" % (
+            rt["overruns"], rt["latency_us"]["p99"]), ""))
+
+        # The full stack in lockstep.
+        for delay in (0, 1):
+            say("full stack lockstep 10 s, command delay %d ..." % delay)
+            s, _, _ = run(args.build_dir, "sim_controller_ours_lockstep",
+                          ["--duration", "10", "--command-delay-ticks", str(delay)], 7903, tmp, name="lock%d" % delay)
+            out["lockstep_rtf_delay%d" % delay] = s["ticks"] / s["wall_time_s"] / 1000.0
+            rows.append(("full stack lockstep real-time factor, delay %d" % delay,
+                         "%.2f" % out["lockstep_rtf_delay%d" % delay], ">= 3" if delay == 0 else ""))
+
+        # The full stack in realtime, as deployed.
+        reps = []
+        trace_dir = Path(tmp) / "trace"
+        trace_dir.mkdir()
+        env = {"QM_TELEMETRY_URL": TELEMETRY_URL % 7906}
+        for i in range(args.repeat):
+            say("full stack realtime %.0f s, run %d of %d ..." % (args.stack_seconds, i + 1, args.repeat))
+            s, log, rc = run(args.build_dir, "sim_controller_ours_realtime", ["--duration", str(args.stack_seconds)],
+                             7905, tmp, env_extra=env, trace_dir=trace_dir if i == 0 else None, name="rt%d" % i)
+            f = realtime_figures(s)
+            f["trunk_height_deviation_m"], f["trunk_start_height_m"] = trunk_height_deviation(log)
+            f["supervisor_exit"] = rc
+            reps.append(f)
+            log.unlink()
+        out["realtime"] = reps
+        key = lambda k: med(r[k] for r in reps)
+        rows += [
+            ("realtime %.0f s x%d: watchdog trips (runs tripped)" % (args.stack_seconds, args.repeat),
+             "%d of %d" % (sum(1 for r in reps if r["watchdog_tripped"]), len(reps)), "0"),
+            ("realtime: states answered within the declared delay", "%.3f %%" % key("answered_in_time_pct"), ">= 99.9 %"),
+            ("realtime: state->command latency p50", "%.0f us" % key("latency_p50_us"), ""),
+            ("realtime: state->command latency p99", "%.0f us" % key("latency_p99_us"), "< 1000 us"),
+            ("realtime: state->command latency max (worst run)", "%.0f us" % max(r["latency_max_us"] for r in reps), ""),
+            ("realtime: overruns", "%.3f %%" % key("overrun_pct"), "< 0.1 %"),
+            ("realtime: trunk height, max |z - z_start| after 1 s (worst run)",
+             "%.1f mm" % (1e3 * max(r["trunk_height_deviation_m"] for r in reps)), "< 10 mm"),
+        ]
+        out["breakdown"] = looptrace.summarize(looptrace.read_traces(trace_dir))
+
+        if not args.quick:
+            say("separate processes realtime 20 s ...")
+            s, log, _ = run(args.build_dir, "sim_wbc_ours_realtime", ["--duration", "20"], 7907, tmp, name="sep")
+            f = realtime_figures(s)
+            out["separate_realtime"] = f
+            rows.append(("separate processes, realtime 20 s: answered in time / latency p99 / watchdog",
+                         "%.2f %% / %.0f us / %s" % (f["answered_in_time_pct"], f["latency_p99_us"],
+                                                     "TRIPPED" if f["watchdog_tripped"] else "ok"), ""))
+            log.unlink()
+
+        # The WBC alone, on the states of a lockstep run.
+        say("the WBC alone on a recorded run ...")
+        _, log, _ = run(args.build_dir, "sim_controller_ours_lockstep", ["--duration", "10"], 7908, tmp, name="wbclog")
+        r = subprocess.run([str(Path(args.build_dir) / "bin" / "qm_bench_wbc"), "--log", str(log),
+                            "--config", str(SOURCE / "config" / "wbc.toml"),
+                            "--admittance", str(SOURCE / "config" / "admittance.toml"),
+                            "--model", str(SOURCE / "robots" / "scene.xml")], capture_output=True, text=True, timeout=600)
+        if r.returncode != 0:
+            sys.exit("qm_bench_wbc failed:\n" + r.stderr)
+        out["wbc"] = r.stdout.strip().splitlines()
+
+    w = max(len(r[0]) for r in rows)
+    print("%-*s  %-26s %s" % (w, "figure", "measured", "target"))
+    for what, fig, target in rows:
+        print("%-*s  %-26s %s" % (w, what, fig, target))
+    print()
+    print("where a realtime tick's time goes (first realtime run, after its first second):")
+    looptrace.print_table(out["breakdown"])
+    print()
+    for line in out["wbc"]:
+        print(line)
     if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=2) + "\n")
+        Path(args.json).write_text(json.dumps(out, indent=2, default=str) + "\n")
 
 
 if __name__ == "__main__":

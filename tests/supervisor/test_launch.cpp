@@ -8,6 +8,7 @@
 #include <string>
 
 #include "qm_supervisor/launch.hpp"
+#include "qm_supervisor/supervisor.hpp"
 
 using namespace qm::supervisor;
 
@@ -46,6 +47,7 @@ description = "sim HAL + PD stand controller, lockstep"
 lcm_url = "udpm://239.255.76.67:7667?ttl=0"
 heartbeat_timeout_ms = 500
 startup_timeout_ms = 3000
+telemetry_bus = true
 
 [[process]]
 name = "hal"
@@ -66,6 +68,7 @@ heartbeat = false
   EXPECT_EQ(*c.lcm_url, "udpm://239.255.76.67:7667?ttl=0");
   EXPECT_EQ(c.heartbeat_timeout_ms, 500);
   EXPECT_EQ(c.startup_timeout_ms, 3000);
+  EXPECT_TRUE(c.telemetry_bus);
   ASSERT_EQ(c.processes.size(), 2u);
   const ProcessSpec& hal = c.processes[0];
   EXPECT_EQ(hal.name, "hal");
@@ -86,10 +89,17 @@ TEST(LaunchParse, Defaults) {
   EXPECT_FALSE(c.lcm_url.has_value());
   EXPECT_EQ(c.heartbeat_timeout_ms, 1000);
   EXPECT_EQ(c.startup_timeout_ms, 10000);
+  EXPECT_FALSE(c.telemetry_bus);
   ASSERT_EQ(c.processes.size(), 1u);
   EXPECT_TRUE(c.processes[0].args.empty());
   EXPECT_TRUE(c.processes[0].heartbeat);
   EXPECT_EQ(c.processes[0].on_exit, OnExit::Fail);
+}
+
+TEST(TelemetryUrl, SameGroupPortPlus1000OptionsKept) {
+  EXPECT_EQ(telemetry_url_for("udpm://239.255.76.67:7667?ttl=0"), "udpm://239.255.76.67:8667?ttl=0");
+  EXPECT_EQ(telemetry_url_for("udpm://239.255.76.67:7911"), "udpm://239.255.76.67:8911");
+  EXPECT_EQ(telemetry_url_for("memq://"), "") << "no second bus where the first is not udpm";
 }
 
 TEST(LaunchParse, UnknownKeysAreNamed) {

@@ -32,7 +32,7 @@ int main(int argc, char** argv) {
       "qm_supervisor"};
   std::string launch;
   double duration = 0;
-  std::string log_path, lcm_url;
+  std::string log_path, lcm_url, telemetry_url;
   int hb_timeout = 0;
   bool quiet = false;
   app.add_option("launch", launch, "launch file (TOML)")->required();
@@ -41,6 +41,9 @@ int main(int argc, char** argv) {
   app.add_option("--log", log_path, "LCM log file (default: logs/<launch-stem>-<YYYYmmdd-HHMMSS>.lcmlog)");
   app.add_option("--lcm-url", lcm_url,
                  "LCM URL for the logger and the children (LCM_DEFAULT_URL); overrides [run] lcm_url");
+  app.add_option("--telemetry-url", telemetry_url,
+                 "second LCM URL for telemetry (QM_TELEMETRY_URL of the children; logged too); overrides "
+                 "[run] telemetry_bus's port + 1000");
   app.add_option("--heartbeat-timeout-ms", hb_timeout, "override [run] heartbeat_timeout_ms")
       ->check(CLI::PositiveNumber);
   app.add_flag("-q,--quiet", quiet, "do not forward the processes' stdout nor print progress lines");
@@ -63,6 +66,7 @@ int main(int argc, char** argv) {
   opts.duration_s = duration;
   opts.log_path = log_path;
   opts.lcm_url = lcm_url;
+  opts.telemetry_url = telemetry_url;
   opts.heartbeat_timeout_ms = hb_timeout;
   opts.quiet = quiet;
   opts.exec_search_dirs = {vars["QM_BUILD_DIR"] + "/bin", self_dir()};

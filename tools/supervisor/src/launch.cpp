@@ -138,7 +138,9 @@ LaunchConfig parse_launch(const std::string& toml_text, const std::string& sourc
   if (const toml::node* run = root.get("run")) {
     if (!run->is_table()) c.fail("top level", "'run' must be a table ([run])" + where(*run));
     const toml::table& t = *run->as_table();
-    c.only_keys(t, "[run]", {"description", "lcm_url", "heartbeat_timeout_ms", "startup_timeout_ms", "ordered_start"});
+    c.only_keys(
+        t, "[run]",
+        {"description", "lcm_url", "telemetry_bus", "heartbeat_timeout_ms", "startup_timeout_ms", "ordered_start"});
     if (auto s = c.opt_string(t, "description", "[run]")) cfg.description = *s;
     if (auto s = c.opt_string(t, "lcm_url", "[run]")) {
       if (s->empty()) c.fail("[run]", "key 'lcm_url' must not be empty");
@@ -147,6 +149,7 @@ LaunchConfig parse_launch(const std::string& toml_text, const std::string& sourc
     if (auto v = c.opt_positive_int(t, "heartbeat_timeout_ms", "[run]")) cfg.heartbeat_timeout_ms = *v;
     if (auto v = c.opt_positive_int(t, "startup_timeout_ms", "[run]")) cfg.startup_timeout_ms = *v;
     if (auto b = c.opt_bool(t, "ordered_start", "[run]")) cfg.ordered_start = *b;
+    if (auto b = c.opt_bool(t, "telemetry_bus", "[run]")) cfg.telemetry_bus = *b;
   }
 
   const toml::node* procs = root.get("process");

@@ -169,6 +169,18 @@ struct Proc {
 
 }  // namespace
 
+std::string telemetry_url_for(const std::string& control_url) {
+  const int port = udpm_port(control_url);
+  if (port <= 0) return "";
+  const std::size_t host = std::string("udpm://").size();
+  const std::size_t query = control_url.find('?');
+  std::string address = control_url.substr(host, query == std::string::npos ? std::string::npos : query - host);
+  const std::size_t colon = address.rfind(':');
+  if (colon != std::string::npos) address = address.substr(0, colon);
+  return "udpm://" + address + ":" + std::to_string(port + kTelemetryPortOffset) +
+         (query == std::string::npos ? "" : control_url.substr(query));
+}
+
 std::string default_log_path(const std::string& launch_path) {
   std::string stem = launch_path;
   auto slash = stem.find_last_of('/');
@@ -222,6 +234,7 @@ class Supervision {
   Clock::time_point t_start_, t_end_;
   std::optional<std::string> failure_;    // set: the run failed, with this reason
   std::optional<std::string> clean_end_;  // set: the run ends cleanly, with this reason
+  std::string telemetry_url_;             // "": no telemetry bus
   std::vector<std::pair<std::string, std::string>> env_;
   std::size_t next_to_start_ = 0;
   std::vector<pollfd> fds_;
@@ -266,11 +279,14 @@ bool Supervision::find_executables() {
   return true;
 }
 
-// The command line's, else the launch file's, else $LCM_DEFAULT_URL, else the default.
+// The command line's, else the launch file's, else $LCM_DEFAULT_URL, else the default; the
+// telemetry bus: the command line's, else derived when the launch file asks for one.
 void Supervision::choose_lcm_url() {
   url_ = opts_.lcm_url;
   if (url_.empty() && cfg_.lcm_url) url_ = *cfg_.lcm_url;
   if (url_.empty()) url_ = lcm_url_from_environment();
+  telemetry_url_ = opts_.telemetry_url;
+  if (telemetry_url_.empty() && cfg_.telemetry_bus) telemetry_url_ = telemetry_url_for(url_);
 }
 
 bool Supervision::choose_log_path() {
@@ -302,7 +318,8 @@ bool Supervision::start_logger() {
   t_start_ = Clock::now();
   if (!opts_.quiet) {
     say("launch " + cfg_.path + (cfg_.description.empty() ? "" : " (" + cfg_.description + ")"));
-    say("lcm url " + url_ + ", logging to " + log_path_);
+    say("lcm url " + url_ + (telemetry_url_.empty() ? "" : ", telemetry " + telemetry_url_) + ", logging to " +
+        log_path_);
   }
   return true;
 }
@@ -368,7 +385,9 @@ int Supervision::pump(int max_ms) {
 
 // 3. Watch until a process fails or finishes, a signal arrives or the duration is over.
 void Supervision::watch() {
-  env_ = {{"LCM_DEFAULT_URL", url_}};
+  // QM_TELEMETRY_URL is always set, empty for none, so that the supervisor's own environment
+  // does not leak a second bus into a run that has none.
+  env_ = {{"LCM_DEFAULT_URL", url_}, {"QM_TELEMETRY_URL", telemetry_url_}};
   for (auto& p : procs_) {
     const std::string name = p.spec->name;
     forwarders_[name] = [this, name](bool is_err, const std::string& line) {

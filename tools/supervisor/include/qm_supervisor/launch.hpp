@@ -23,6 +23,9 @@ struct LaunchConfig {
   std::string path;  // the file it came from (for messages)
   std::string description;
   std::optional<std::string> lcm_url;
+  // A second bus for what only logs and tools read (QM_TELEMETRY_URL of the children, logged
+  // too): the control URL with its port + kTelemetryPortOffset.
+  bool telemetry_bus = false;
   int heartbeat_timeout_ms = 1000;
   int startup_timeout_ms = 10000;
   bool ordered_start = false;  // start each process after the previous one's first heartbeat
