@@ -36,7 +36,8 @@ void EstimatorNode::start() {
   if (est_) {
     heartbeat_.set_state(qm::heartbeat_t::STATE_RUNNING, "ok");
   } else {
-    heartbeat_.set_state(qm::heartbeat_t::STATE_DEGRADED,
+    // Running as asked (the launch chose truth), not a fallback: a run on truth can succeed.
+    heartbeat_.set_state(qm::heartbeat_t::STATE_RUNNING,
                          "--truth: forwarding SIM_TRUTH as BASE_STATE (SOURCE_TRUTH), debugging only");
   }
 }

@@ -89,6 +89,7 @@ MujocoSim::~MujocoSim() {
 }
 
 void MujocoSim::reset() {
+  forward_is_current_ = false;
   mj_resetData(model_, data_);
   for (int i = 0; i < 3; ++i) data_->qpos[i] = config_.base_position[i];
   double n = 0;
@@ -140,9 +141,18 @@ void MujocoSim::apply_disturbances() {
 
 void MujocoSim::step() {
   // Split step so that the wrench's point of application comes from this step's kinematics.
-  mj_step1(model_, data_);
+  if (forward_is_current_) {
+    // forward() computed the position and velocity stages of this very state (mj_step1's
+    // work, which does not read the torques): only its checks are left. The physics step costs
+    // less; the results are the same bit for bit.
+    mj_checkPos(model_, data_);
+    mj_checkVel(model_, data_);
+  } else {
+    mj_step1(model_, data_);
+  }
   apply_disturbances();
   mj_step2(model_, data_);
+  forward_is_current_ = false;
 }
 
 int64_t MujocoSim::divergence_resets() const {
@@ -156,6 +166,7 @@ void MujocoSim::forward() {
   mj_comPos(model_, data_);
   apply_disturbances();
   mj_forward(model_, data_);
+  forward_is_current_ = true;
 }
 
 void MujocoSim::read_sensors(SensorSample& out) const {

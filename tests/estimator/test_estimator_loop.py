@@ -147,8 +147,10 @@ def test_truth_mode_forwards_sim_truth_marked_as_truth(tmp_path):
         assert list(e.linear_velocity) == list(t.base_linear_velocity)
         assert list(e.angular_velocity) == list(t.base_angular_velocity)
     hbs = log.heartbeats("estimator")
-    assert hbs and all(h.state in (h.STATE_DEGRADED, h.STATE_STOPPING) for h in hbs)
-    assert any(h.state == h.STATE_DEGRADED and "truth" in h.status.lower() for h in hbs)
+    # Truth mode is what the launch asked for, so it is RUNNING (a run on it can succeed), and
+    # the status says it is the simulator's state.
+    assert hbs and all(h.state in (h.STATE_RUNNING, h.STATE_STOPPING) for h in hbs)
+    assert any(h.state == h.STATE_RUNNING and "truth" in h.status.lower() for h in hbs)
 
 
 def test_bad_config_is_refused_at_start_naming_the_value(tmp_path):

@@ -110,7 +110,9 @@ def test_stale_commands_put_the_hal_in_damping(tmp_path):
     assert "watchdog" in hal.status
     run.proc.send_signal(signal.SIGINT)
     run.wait()
-    assert run.returncode == 0, run.stderr[-3000:]
+    # Ctrl-C ends the run cleanly, but with the HAL in its latched damping: exit 3, named.
+    assert run.returncode == 3, run.stderr[-3000:]
+    assert "DEGRADED: process 'hal' ended in a safe or fallback mode: watchdog" in run.stderr, run.stderr[-3000:]
     log = Log(run.log_path)
     assert not log.reader.truncated, "Ctrl-C left a truncated log: %s" % log.reader.warning
     states = log.channel("ROBOT_STATE")

@@ -105,7 +105,11 @@ class MujocoSim {
   std::size_t num_disturbances() const { return disturbances_.size(); }
 
   const mjModel* model() const { return model_; }
-  mjData* data() { return data_; }
+  // Writable access: whoever changes the state here must call forward() before step().
+  mjData* data() {
+    forward_is_current_ = false;
+    return data_;
+  }
   const mjData* data() const { return data_; }
 
  private:
@@ -126,6 +130,7 @@ class MujocoSim {
   int imu_quat_adr_ = -1, imu_gyro_adr_ = -1, imu_acc_adr_ = -1, ft_force_adr_ = -1, ft_torque_adr_ = -1;
   std::vector<ActiveDisturbance> disturbances_;
   std::array<double, 3> applied_force_{}, applied_torque_{};
+  bool forward_is_current_ = false;  // forward() ran on the state step() would start from
 };
 
 }  // namespace qm::sim
