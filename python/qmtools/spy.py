@@ -417,6 +417,10 @@ class LiveBus:
 
     def __init__(self, url, monitor):
         import lcm
+        # A socket buffer that holds a burst while spy is descheduled (the kernel caps it at
+        # net.core.rmem_max), as the stack's processes ask for (lcm_url.hpp with_receive_buffer).
+        if url.startswith("udpm://") and "recv_buf_size=" not in url:
+            url += ("&" if "?" in url else "?") + "recv_buf_size=4194304"
         try:
             self.lc = lcm.LCM(url)
         except Exception as e:  # noqa: BLE001 - the binding raises RuntimeError on a bad URL
@@ -429,6 +433,9 @@ class LiveBus:
             on(channel, data, clock() // 1000)
 
         self.sub = self.lc.subscribe(".*", handler)
+        # LCM's default queue of 30 messages per subscription drops whatever arrives while the
+        # handler is 30 behind (a few ms at 6 kHz): room for seconds of traffic instead.
+        self.sub.set_queue_capacity(100000)
         self.fd = self.lc.fileno()
 
     def pump(self, timeout, extra_fds=()):
@@ -679,6 +686,7 @@ def _run(args):
         return 0
     wall0, cpu0 = time.monotonic(), time.process_time()
     if bus is not None:
+        print("qm spy: listening on %s for %g s" % (source, args.duration), file=sys.stderr, flush=True)
         bus.pump(args.duration)
     wall, cpu = time.monotonic() - wall0, time.process_time() - cpu0
     now = now_us_live() if bus is not None else (monitor.last_t or 0)
