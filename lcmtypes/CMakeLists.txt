@@ -24,3 +24,6 @@ add_library(qm_lcmtypes INTERFACE)
 add_dependencies(qm_lcmtypes qm_lcmtypes_gen)
 target_include_directories(qm_lcmtypes INTERFACE ${cpp_dir})
 target_link_libraries(qm_lcmtypes INTERFACE PkgConfig::LCM)
+
+# The jar of the types for the stock Java tools (lcm-spy): java/.
+add_subdirectory(java)
