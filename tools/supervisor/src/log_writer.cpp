@@ -11,6 +11,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <sstream>
@@ -31,12 +32,64 @@ int udpm_port(const std::string& url) {
 }
 
 // ---------------------------------------------------------------------------------------------
-LogWriter::LogWriter(const std::string& path, size_t buffer_bytes) : path_(path) {
-  log_ = lcm_eventlog_create(path.c_str(), "w");
-  if (!log_) throw std::runtime_error("cannot create log file '" + path + "': " + std::strerror(errno));
+namespace {
+double positive_env(const char* name) {
+  const char* v = std::getenv(name);
+  if (!v || !*v) return 0;
+  char* end = nullptr;
+  const double x = std::strtod(v, &end);
+  if (end == v || *end != '\0' || !(x > 0) || x > 1e12)
+    throw std::invalid_argument(std::string("$") + name + " = '" + v + "': expected a positive number");
+  return x;
+}
+}  // namespace
+
+LogSplit log_split_from_environment() {
+  LogSplit s;
+  s.max_bytes = static_cast<uint64_t>(positive_env("QM_LOG_SPLIT_MB") * 1024.0 * 1024.0);
+  s.max_us = static_cast<int64_t>(positive_env("QM_LOG_SPLIT_S") * 1e6);
+  return s;
+}
+
+std::string log_part_path(const std::string& path, int index) {
+  char num[16];
+  std::snprintf(num, sizeof num, ".%04d", index);
+  const std::string ext = ".lcmlog";
+  if (path.size() > ext.size() && path.compare(path.size() - ext.size(), ext.size(), ext) == 0)
+    return path.substr(0, path.size() - ext.size()) + num + ext;
+  return path + num;
+}
+
+LogWriter::LogWriter(const std::string& path, size_t buffer_bytes, LogSplit split) : path_(path), split_(split) {
   buffer_.resize(buffer_bytes);
+  if (split_.enabled()) {
+    next_part();
+  } else {
+    open_file(path);
+  }
+}
+
+void LogWriter::open_file(const std::string& file) {
+  log_ = lcm_eventlog_create(file.c_str(), "w");
+  if (!log_) throw std::runtime_error("cannot create log file '" + file + "': " + std::strerror(errno));
   // Before any I/O on the stream: a large fully-buffered stdio buffer.
   setvbuf(log_->f, buffer_.data(), _IOFBF, buffer_.size());
+  file_bytes_ = 0;
+  file_empty_ = true;
+}
+
+void LogWriter::close_file() {
+  if (!log_) return;
+  flush();
+  if (ferror(log_->f)) write_failed_ = true;
+  lcm_eventlog_destroy(log_);  // fclose
+  log_ = nullptr;
+}
+
+void LogWriter::next_part() {
+  close_file();
+  parts_.push_back(log_part_path(path_, static_cast<int>(parts_.size()) + 1));
+  open_file(parts_.back());
 }
 
 LogWriter::~LogWriter() {
@@ -45,10 +98,28 @@ LogWriter::~LogWriter() {
 
 void LogWriter::write(const char* channel, const void* data, uint32_t size, int64_t timestamp_us) {
   if (!log_) return;
+  const size_t channel_len = std::strlen(channel);
+  // The event header: sync word, event number, timestamp, channel and data lengths.
+  const uint64_t event_bytes = 4 + 8 + 8 + 4 + 4 + channel_len + size;
+  if (split_.enabled() && !file_empty_ &&
+      ((split_.max_bytes > 0 && file_bytes_ + event_bytes > split_.max_bytes) ||
+       (split_.max_us > 0 && timestamp_us - file_first_us_ >= split_.max_us))) {
+    try {
+      next_part();
+    } catch (const std::runtime_error&) {
+      write_failed_ = true;
+      return;
+    }
+  }
+  if (file_empty_) {
+    file_first_us_ = timestamp_us;
+    file_empty_ = false;
+  }
+  file_bytes_ += event_bytes;
   lcm_eventlog_event_t ev;
   ev.eventnum = 0;  // assigned by lcm_eventlog_write_event
   ev.timestamp = timestamp_us;
-  ev.channellen = static_cast<int32_t>(std::strlen(channel));
+  ev.channellen = static_cast<int32_t>(channel_len);
   ev.datalen = static_cast<int32_t>(size);
   ev.channel = const_cast<char*>(channel);
   ev.data = const_cast<void*>(data);
@@ -67,10 +138,10 @@ void LogWriter::flush() {
 
 void LogWriter::close() {
   if (!log_) return;
-  flush();
-  if (ferror(log_->f)) write_failed_ = true;
-  lcm_eventlog_destroy(log_);  // fclose
-  log_ = nullptr;
+  close_file();
+  if (parts_.size() > 0)
+    std::fprintf(stderr, "qm run: log split into %zu files: %s ... %s\n", parts_.size(), parts_.front().c_str(),
+                 parts_.back().c_str());
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -25,11 +25,30 @@ namespace qm::supervisor {
 // "udpm://239.255.76.67:7700?ttl=0" -> 7700; the LCM default 7667 if none; -1 if not udpm.
 int udpm_port(const std::string& url);
 
+// Splitting a long run's log into parts: a new file once the current one holds max_bytes, or once
+// its events span max_us of receive time (0: no limit). A split log is the files
+// <stem>.0001.lcmlog, <stem>.0002.lcmlog, ... of the path <stem>.lcmlog, each a complete LCM log
+// on its own (events are never cut), event numbers restarting at 0 in each.
+struct LogSplit {
+  uint64_t max_bytes = 0;
+  int64_t max_us = 0;
+  bool enabled() const { return max_bytes > 0 || max_us > 0; }
+};
+
+// From $QM_LOG_SPLIT_MB (MiB) and $QM_LOG_SPLIT_S (seconds); unset or empty: no limit. Throws
+// std::invalid_argument naming the variable if one is not a positive number.
+LogSplit log_split_from_environment();
+
+// The path of part `index` (1-based) of a split log: run.lcmlog -> run.0001.lcmlog.
+std::string log_part_path(const std::string& path, int index);
+
 // Writes events to an LCM event log file with a large buffer; counts per channel.
 class LogWriter {
  public:
-  // Throws std::runtime_error if the file cannot be created.
-  explicit LogWriter(const std::string& path, size_t buffer_bytes = 4 << 20);
+  // Throws std::runtime_error if the file cannot be created. With a split, the parts of `path`
+  // are written instead (log_part_path) and the path itself is not created.
+  explicit LogWriter(const std::string& path, size_t buffer_bytes = 4 << 20,
+                     LogSplit split = log_split_from_environment());
   ~LogWriter();
   void write(const char* channel, const void* data, uint32_t size, int64_t timestamp_us);
   void flush();
@@ -38,9 +57,19 @@ class LogWriter {
   const std::map<std::string, uint64_t, std::less<>>& counts() const { return counts_; }
   const std::string& path() const { return path_; }
   bool write_failed() const { return write_failed_; }
+  const std::vector<std::string>& parts() const { return parts_; }  // the files written when split
 
  private:
+  void open_file(const std::string& file);
+  void close_file();
+  void next_part();
+
   std::string path_;
+  LogSplit split_;
+  std::vector<std::string> parts_;
+  uint64_t file_bytes_ = 0;
+  int64_t file_first_us_ = 0;
+  bool file_empty_ = true;
   lcm_eventlog_t* log_ = nullptr;
   std::vector<char> buffer_;
   std::map<std::string, uint64_t, std::less<>> counts_;
