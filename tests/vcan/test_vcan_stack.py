@@ -91,7 +91,9 @@ def test_stack_over_vcan_in_a_qemu_guest(guest_run, capsys):
     diag = "\n".join("--- %s\n%s" % (k, out[k].decode(errors="replace")[-3000:])
                      for k in ("script.log", "supervisor.err") if k in out)
     assert out.get("script.rc", b"").strip() == b"0", "guest script failed:\n" + diag + guest_run["console"][-2000:]
-    assert out.get("supervisor.rc", b"").strip() == b"0", "the supervised run failed:\n" + diag
+    # The killed motor latches the HAL's damping: the run ends on schedule, degraded (exit 3), named.
+    assert out.get("supervisor.rc", b"").strip() == b"3", "the supervised run failed:\n" + diag
+    assert b"DEGRADED: process 'hal' ended in a safe or fallback mode" in out.get("supervisor.err", b""), diag
 
     log_path = guest_run["work"] / "run.lcmlog"
     log_path.write_bytes(out["run.lcmlog"])
