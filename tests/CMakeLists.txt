@@ -4,6 +4,7 @@ foreach(dir supervisor integration estimator admittance wbc vcan experiments)
     add_subdirectory(${dir})
   endif()
 endforeach()
+add_subdirectory(tools)
 
 # The C++ follows .clang-format; checked where clang-format is installed (./qm setup installs it).
 if(QM_CLANG_FORMAT)
