@@ -20,3 +20,7 @@ qm_add_gtest(hal_test SOURCES test/joint_control_test.cpp test/command_arbiter_t
 qm_add_gtest(hal_config_test SOURCES test/hal_config_test.cpp LIBS qm_hal_can qm_sim_backend)
 qm_add_gtest(hal_node_test SOURCES test/hal_node_test.cpp LIBS qm_hal_node qm_node_testing)
 qm_add_gtest(can_backend_test SOURCES test/can_backend_test.cpp LIBS qm_hal_can qm_sim_backend qm_virtual_robot_lib)
+
+# The machine's floor for a 1 kHz loop (./qm bench prints it with the loop's figures).
+add_executable(qm_bench_tick bench/bench_tick.cpp)
+target_link_libraries(qm_bench_tick PRIVATE qm_process CLI11::CLI11)

@@ -13,6 +13,8 @@ as one table with the targets of docs/performance.md:
   separate   the same with estimator, admittance and WBC as three processes (one run), for comparison
   breakdown  where a realtime tick's time goes (qmtools.looptrace on a traced run)
   wbc        the WBC alone on the states of a recorded run, both modes (qm_bench_wbc)
+  floor      before and after the runs: how late a 1 kHz SCHED_FIFO sleep wakes on this machine
+             now (qm_bench_tick); a loop cannot be more punctual than its machine
 
 Usage: ./qm bench [--stack-seconds 60] [--repeat 3] [--quick] [--json FILE]
 Figures are medians over the repeats unless the row says otherwise. The machine is what it is:
@@ -107,7 +109,20 @@ def main(argv=None):
     def say(msg):
         print("[bench] " + msg, file=sys.stderr, flush=True)
 
+    def floor(label):
+        """The machine's floor now: lateness of a 1 kHz SCHED_FIFO sleep on the HAL's CPU."""
+        r = subprocess.run([str(Path(args.build_dir) / "bin" / "qm_bench_tick"), "--ticks", "5000", "--cpu", "1"],
+                           capture_output=True, text=True, timeout=60)
+        if r.returncode != 0:
+            sys.exit("qm_bench_tick failed:\n" + r.stderr)
+        f = json.loads(r.stdout)
+        out["floor_" + label] = f
+        rows.append(("machine floor (%s): 1 kHz sleep lateness p50 / p99, ticks > 1 ms late" % label,
+                     "%.0f / %.0f us, %.2f %%" % (f["late_us"]["p50"], f["late_us"]["p99"], 100.0 * f["over_1ms"] / f["ticks"]),
+                     "quiet: ~80 / ~120 us, 0.1 %"))
+
     with tempfile.TemporaryDirectory() as tmp:
+        floor("before")
         # The stand loop.
         say("stand loop, lockstep 20 s and realtime 10 s ...")
         lock, _, _ = run(args.build_dir, "sim_stand_lockstep", ["--duration", "20"], 7901, tmp, name="stand_lock")
@@ -165,6 +180,7 @@ def main(argv=None):
                                                      "TRIPPED" if f["watchdog_tripped"] else "ok"), ""))
             log.unlink()
 
+        floor("after")
         # The WBC alone, on the states of a lockstep run.
         say("the WBC alone on a recorded run ...")
         _, log, _ = run(args.build_dir, "sim_controller_ours_lockstep", ["--duration", "10"], 7908, tmp, name="wbclog")

@@ -5,6 +5,7 @@
 #include <lcm/eventlog.h>
 #include <lcm/lcm.h>
 #include <netinet/in.h>
+#include <poll.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -188,7 +189,39 @@ LcmLogger::LcmLogger(const std::string& url, const std::string& log_path, int re
 
 LcmLogger::~LcmLogger() {
   stop();
+  for (lcm_t* l : more_buses_) lcm_destroy(l);
   if (lcm_) lcm_destroy(lcm_);
+}
+
+void LcmLogger::add_bus(const std::string& url) {
+  lcm_t* l = lcm_create(url.c_str());
+  if (!l) throw std::runtime_error("cannot create an LCM instance for '" + url + "'");
+  lcm_subscription_t* sub = lcm_subscribe(
+      l, ".*", [](const lcm_recv_buf_t* rbuf, const char* channel, void* user) { on_message(rbuf, channel, user); },
+      this);
+  if (!sub) {
+    lcm_destroy(l);
+    throw std::runtime_error("cannot subscribe to all LCM channels on '" + url + "'");
+  }
+  lcm_subscription_set_queue_capacity(sub, 0);
+  more_buses_.push_back(l);
+}
+
+// Waits up to timeout_ms for any bus, then handles one message on each bus that has one.
+int LcmLogger::handle_ready(int timeout_ms) {
+  if (more_buses_.empty()) return lcm_handle_timeout(lcm_, timeout_ms);
+  std::vector<pollfd> fds;
+  fds.push_back({lcm_get_fileno(lcm_), POLLIN, 0});
+  for (lcm_t* l : more_buses_) fds.push_back({lcm_get_fileno(l), POLLIN, 0});
+  const int r = ::poll(fds.data(), nfds_t(fds.size()), timeout_ms);
+  if (r <= 0) return r;
+  int handled = 0;
+  for (std::size_t i = 0; i < fds.size(); ++i) {
+    if (!(fds[i].revents & POLLIN)) continue;
+    if (lcm_handle(i == 0 ? lcm_ : more_buses_[i - 1]) != 0) return -1;
+    ++handled;
+  }
+  return handled;
 }
 
 // Finds LCM's UDP receive socket (bound to the multicast port) among our fds to report the
@@ -238,7 +271,7 @@ void LcmLogger::run() {
   using clock = std::chrono::steady_clock;
   auto last_flush = clock::now();
   while (!stop_.load(std::memory_order_acquire)) {
-    if (lcm_handle_timeout(lcm_, 50) < 0) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    if (handle_ready(50) < 0) std::this_thread::sleep_for(std::chrono::milliseconds(10));
     auto now = clock::now();
     // Keep the file close to live (others may read it during the run) without a write per message.
     if (now - last_flush > std::chrono::milliseconds(250)) {
@@ -248,7 +281,7 @@ void LcmLogger::run() {
   }
   // Drain: everything that already reached us, until the network is quiet (bounded).
   auto deadline = clock::now() + std::chrono::seconds(2);
-  while (clock::now() < deadline && lcm_handle_timeout(lcm_, quiet_ms_) > 0) {
+  while (clock::now() < deadline && handle_ready(quiet_ms_) > 0) {
   }
 }
 

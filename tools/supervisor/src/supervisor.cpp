@@ -310,6 +310,7 @@ bool Supervision::start_logger() {
   try {
     logger_ = std::make_unique<LcmLogger>(url_, log_path_, opts_.recv_buf_bytes,
                                           [this](const qm::heartbeat_t& hb, int64_t) { heartbeats_.update(hb); });
+    if (!telemetry_url_.empty()) logger_->add_bus(with_receive_buffer(telemetry_url_, opts_.recv_buf_bytes));
   } catch (const std::exception& e) {
     say(std::string("error: ") + e.what());
     return false;

@@ -93,6 +93,9 @@ class LcmLogger {
   // log file cannot be set up.
   LcmLogger(const std::string& url, const std::string& log_path, int recv_buf_bytes, HeartbeatCallback on_heartbeat);
   ~LcmLogger();
+  // Also logs every channel of a second bus (the telemetry bus, docs/performance.md) into the
+  // same log, on the same thread. Call before start(); throws like the constructor.
+  void add_bus(const std::string& url);
   // Starts the thread; returns once the subscription is in place.
   void start();
   // Handles what is already received (until the network is quiet for quiet_ms, bounded), stops
@@ -104,6 +107,7 @@ class LcmLogger {
  private:
   static void on_message(const void* rbuf, const char* channel, void* self);
   void run();
+  int handle_ready(int timeout_ms);  // messages handled on any bus, -1 on an error
   void probe_socket();
 
   std::string url_;
@@ -111,6 +115,7 @@ class LcmLogger {
   LogWriter writer_;
   HeartbeatCallback on_heartbeat_;
   lcm_t* lcm_ = nullptr;
+  std::vector<lcm_t*> more_buses_;
   std::thread thread_;
   std::atomic<bool> stop_{false};
   int quiet_ms_ = 50;
