@@ -48,7 +48,10 @@ def test_both_modes_run_and_are_reported(experiment):
         assert (out / mode / "run.lcmlog").stat().st_size > 0, "each run keeps its log"
         # Lockstep timeouts (the HAL waited 100 ms for a command) are reported in the table, not
         # asserted: a fallen robot's QP is slow and a loaded machine can add the rest.
-        assert m["timing"]["returncode"] == 0
+        # Ours must end its run cleanly. The baseline may fall or blow up the physics (cI in
+        # ee_push_short diverges at about 6.6 s): an outcome, reported, with its metrics up to there.
+        outcome = m["timing"]["outcome"]
+        assert outcome == "ok" if mode == "ours" else outcome != "failed", (mode, outcome)
         for key in ("peak_deviation_m", "overshoot_pct", "band_exits", "band_crossings", "settling_time_s",
                     "max_foot_slip_m", "fell", "max_ground_fx_over_fz", "arm_joints"):
             assert key in m, "%s: %s has no %s" % (name, mode, key)

@@ -171,6 +171,23 @@ def override_scenario(scn, duration=None, force=None, floor_friction=None, contr
     return scn
 
 
+def run_outcome(returncode, stderr):
+    """How a run ended, as a result of the controller under test (never an error of the
+    experiment): "ok"; "degraded: <why>" (exit 3: on schedule, but in a latched safe state or
+    fallen); "diverged: <why>" (the physics blew up and the HAL stopped: the log up to there is
+    the result). "failed" for anything else: then the experiment itself failed."""
+    if returncode == 0:
+        return "ok"
+    lines = stderr.splitlines()
+    if returncode == 3:
+        why = [l.split("DEGRADED:", 1)[1].strip() for l in lines if "DEGRADED:" in l]
+        return "degraded: " + (why[-1] if why else "?")
+    diverged = [l for l in lines if "physics diverged" in l]
+    if diverged:
+        return "diverged: " + diverged[-1].split("physics diverged:", 1)[1].strip()
+    return "failed"
+
+
 def realtime_comparison(metrics, modes):
     """Each mode's realtime run against its lockstep run: overshoot difference [percentage
     points], peak deviation ratio, fall, and the loop's missed ticks."""
@@ -227,11 +244,8 @@ def run_experiment(name_or_path, out_dir=None, build_dir=None, port=7870, modes=
                         "lockstep_timeouts": st.get("timeouts"), "missed_ticks": st.get("missed_ticks"),
                         "command_delay_ticks": st.get("command_delay_ticks"),
                         "watchdog_tripped": st.get("watchdog_tripped")}
-        # Exit 3: the run ended on schedule with the robot in a latched safe state or fallen (a
-        # result of the controller under test, reported, not an error of the experiment).
-        degraded = [l for l in r["stderr_tail"].splitlines() if "DEGRADED:" in l]
-        timings[key]["degraded"] = degraded[-1].split("DEGRADED:", 1)[1].strip() if degraded else None
-        if r["returncode"] not in (0, 3) and not quiet:
+        timings[key]["outcome"] = run_outcome(r["returncode"], r["stderr_tail"])
+        if timings[key]["outcome"] == "failed" and not quiet:
             print("[experiment] %s: mode %s: the supervisor exited %d:\n%s" % (name, key, r["returncode"], r["stderr_tail"]), file=sys.stderr)
         S = metrics_mod.load_series(r["log"])
         if not rt:
@@ -250,6 +264,7 @@ def run_experiment(name_or_path, out_dir=None, build_dir=None, port=7870, modes=
     md = table(name, scn, metrics, acc)
     if comp:
         md += comparison_table(comp)
+    md += "\nHow each run ended: " + "; ".join("%s %s" % (m, t["outcome"]) for m, t in timings.items()) + "\n"
     md += "\nTimings: " + ", ".join("%s %.1f s wall for %s ticks (real-time factor %s, %s lockstep timeouts, %s missed ticks)" % (
         m, t["wall_s"], t["ticks"], fmt(t["real_time_factor"]), t["lockstep_timeouts"], fmt(t["missed_ticks"]))
         for m, t in timings.items()) + "\n"
@@ -272,7 +287,7 @@ def run_experiment(name_or_path, out_dir=None, build_dir=None, port=7870, modes=
                 print("[experiment] rendering failed: %s" % e, file=sys.stderr)
     if not quiet:
         print("[experiment] results in %s" % out)
-    ok = all(t["returncode"] in (0, 3) for t in timings.values())
+    ok = all(t["outcome"] != "failed" for t in timings.values())
     return result, ok
 
 
