@@ -37,12 +37,12 @@ ControllerNode::ControllerNode(const ControllerNodeOptions& options, const NodeC
   ctx.lcm.subscribe(channel::kRobotState, &ControllerNode::on_inbound, this);
   ctx.lcm.subscribe(channel::kOperatorCommand, &ControllerNode::on_inbound, this);
   if (options.estimator.truth) ctx.lcm.subscribe(channel::kSimTruth, &ControllerNode::on_inbound, this);
-  inside_.subscribe(channel::kJointCommand, &ControllerNode::on_command, this);
+  inside_.subscribe(channel::kJointCommand, &ControllerNode::on_outbound, this);
   for (const char* c : {channel::kBaseState, channel::kProxy, channel::kWbcDebug}) {
     inside_.subscribe(c, &ControllerNode::on_telemetry, this);
   }
   // Heartbeats go where the supervisor listens, with the controller's own (10 Hz each: cheap).
-  inside_.subscribe(channel::kHeartbeat, &ControllerNode::on_command, this);
+  inside_.subscribe(channel::kHeartbeat, &ControllerNode::on_outbound, this);
   inside_.subscribe(channel::kHeartbeat, &ControllerNode::on_node_heartbeat, this);
   estimator_ = std::make_unique<estimator::EstimatorNode>(options.estimator, estimator_ctx_);
   admittance_ = std::make_unique<admittance::AdmittanceNode>(options.admittance, admittance_ctx_);
@@ -128,7 +128,7 @@ void ControllerNode::on_inbound(const lcm::ReceiveBuffer* rb, const std::string&
   }
 }
 
-void ControllerNode::on_command(const lcm::ReceiveBuffer* rb, const std::string& channel) {
+void ControllerNode::on_outbound(const lcm::ReceiveBuffer* rb, const std::string& channel) {
   ctx_.lcm.publish(channel, rb->data, rb->data_size);
   if (channel != channel::kJointCommand) return;  // a node's heartbeat
   heartbeat_.increment_counter(c_forwarded_commands_);

@@ -63,7 +63,7 @@ class ControllerNode {
   void on_inbound(const lcm::ReceiveBuffer* rb, const std::string& channel);
   void hold(Held& h, const lcm::ReceiveBuffer* rb, const std::string& channel);
   void forward_inbound();
-  void on_command(const lcm::ReceiveBuffer* rb, const std::string& channel);  // JOINT_CMD, HEARTBEAT
+  void on_outbound(const lcm::ReceiveBuffer* rb, const std::string& channel);  // JOINT_CMD, HEARTBEAT
   void on_telemetry(const lcm::ReceiveBuffer* rb, const std::string& channel);
   void on_node_heartbeat(const lcm::ReceiveBuffer*, const std::string&, const qm::heartbeat_t* m);
   void drain_inside();
