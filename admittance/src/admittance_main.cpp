@@ -8,9 +8,7 @@ int main(int argc, char** argv) {
   qm::admittance::AdmittanceNodeOptions o;
   qm::StandardFlags flags{"admittance"};
   qm::add_standard_flags(app, flags);
-  qm::add_config_option(app, "--config", o.config_paths, "admittance settings (config/admittance.toml)")->required();
-  qm::add_config_option(app, "--robot", o.robot_paths, "nominal pose (config/robot.toml)")->required();
-  app.add_option("--model", o.model_path, "MJCF of the robot model (robots/scene.xml)")->required();
+  qm::admittance::add_node_options(app, o);
   CLI11_PARSE(app, argc, argv);
   return qm::run_node_main("qm_admittance", flags, [&](qm::NodeContext& ctx) {
     qm::admittance::AdmittanceNode node(o, ctx);

@@ -14,6 +14,12 @@ namespace qm::admittance {
 using model::GeneralizedState;
 using model::RobotModel;
 
+void add_node_options(CLI::App& app, AdmittanceNodeOptions& o) {
+  add_config_option(app, "--config", o.config_paths, "admittance settings (config/admittance.toml)")->required();
+  add_config_option(app, "--robot", o.robot_paths, "nominal pose (config/robot.toml)")->required();
+  app.add_option("--model", o.model_path, "MJCF of the robot model (robots/scene.xml)")->required();
+}
+
 AdmittanceNode::AdmittanceNode(const AdmittanceNodeOptions& options, const NodeContext& ctx)
     : ctx_(ctx),
       config_(load_admittance_config(Config::load_layers(options.config_paths))),

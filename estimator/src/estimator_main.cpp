@@ -9,8 +9,7 @@ int main(int argc, char** argv) {
   qm::StandardFlags flags{"estimator"};
   flags.receive_buffer_bytes = qm::estimator::kEstimatorReceiveBufferBytes;
   qm::add_standard_flags(app, flags);
-  qm::add_config_option(app, "--config", o.config_paths, "filter configuration (config/estimator.toml)")->required();
-  app.add_flag("--truth", o.truth, "forward SIM_TRUTH as BASE_STATE with source = SOURCE_TRUTH (debugging)");
+  qm::estimator::add_node_options(app, o);
   CLI11_PARSE(app, argc, argv);
   return qm::run_node_main("qm_estimator", flags, [&](qm::NodeContext& ctx) {
     qm::estimator::EstimatorNode node(o, ctx);

@@ -8,6 +8,11 @@
 
 namespace qm::estimator {
 
+void add_node_options(CLI::App& app, EstimatorNodeOptions& o) {
+  add_config_option(app, "--config", o.config_paths, "filter configuration (config/estimator.toml)")->required();
+  app.add_flag("--truth", o.truth, "forward SIM_TRUTH as BASE_STATE with source = SOURCE_TRUTH (debugging)");
+}
+
 EstimatorNode::EstimatorNode(const EstimatorNodeOptions& options, const NodeContext& ctx)
     : ctx_(ctx), heartbeat_(ctx.lcm, ctx.name) {
   // The configuration is checked in both modes, so that a bad file never waits for a switch.

@@ -32,18 +32,11 @@ from pathlib import Path
 
 from qmtools.paths import SOURCE_DIR as SOURCE
 
-TELEMETRY_URL = "udpm://239.255.76.67:%d?ttl=0"
-
-
-def lcm_url(port):
-    return "udpm://239.255.76.67:%d?ttl=0" % port
-
-
-def run(build, launch_name, hal_args, port, tmp, env_extra=None, trace_dir=None, name="bench"):
+def run(build, launch_name, hal_args, port, tmp, trace_dir=None, name="bench"):
     """One supervised run of a shipped launch file with extra HAL arguments; returns the HAL's
     stats JSON and the log path."""
     import os
-    from qmtools.stack import write_launch
+    from qmtools.stack import lcm_url, write_launch
     launch = tomllib.loads((SOURCE / "config" / "launch" / (launch_name + ".toml")).read_text())
     stats = Path(tmp) / (name + ".json")
     for p in launch["process"]:
@@ -54,7 +47,6 @@ def run(build, launch_name, hal_args, port, tmp, env_extra=None, trace_dir=None,
     cmd = [str(Path(build) / "bin" / "qm_supervisor"), str(path), "--quiet", "--log", str(log), "--lcm-url", lcm_url(port)]
     env = dict(os.environ)
     env.pop("QM_TRACE_DIR", None)
-    env.update(env_extra or {})
     if trace_dir:
         env["QM_TRACE_DIR"] = str(trace_dir)
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=1800, env=env)
@@ -145,11 +137,10 @@ def main(argv=None):
         reps = []
         trace_dir = Path(tmp) / "trace"
         trace_dir.mkdir()
-        env = {"QM_TELEMETRY_URL": TELEMETRY_URL % 7906}
         for i in range(args.repeat):
             say("full stack realtime %.0f s, run %d of %d ..." % (args.stack_seconds, i + 1, args.repeat))
             s, log, rc = run(args.build_dir, "sim_controller_ours_realtime", ["--duration", str(args.stack_seconds)],
-                             7905, tmp, env_extra=env, trace_dir=trace_dir if i == 0 else None, name="rt%d" % i)
+                             7905, tmp, trace_dir=trace_dir if i == 0 else None, name="rt%d" % i)
             f = realtime_figures(s)
             f["trunk_height_deviation_m"], f["trunk_start_height_m"] = trunk_height_deviation(log)
             f["supervisor_exit"] = rc

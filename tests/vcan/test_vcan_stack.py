@@ -41,6 +41,13 @@ def guest_run(tmp_path_factory):
              "hal": ["--duration", str(SIM_SECONDS), "--stats", "/out/hal_stats.json"]}
     for p in launch["process"]:
         p["args"] = p["args"] + extra.get(p["name"], [])
+    # The guest runs under software emulation on a shared host, which stalls for tens of ms at
+    # times (one 100 ms lockstep timeout in 2026-12-16's suite): the HAL waits up to 2 s for the
+    # stand controller there, so that a timeout means a lost answer, not a slow machine.
+    (work / "hal_guest.toml").write_text("[lockstep]\ntimeout_ms = 2000\n")
+    for p in launch["process"]:
+        if p["name"] == "hal":
+            p["args"] = p["args"] + ["--config", "/qm/hal_guest.toml"]
     write_launch(launch, work / "launch.toml")
     bins = [BUILD_DIR / "bin" / b for b in ("qm_supervisor", "qm_virtual_robot", "qm_hal", "qm_stand")]
     for b in bins:
@@ -74,7 +81,7 @@ ls -la /out
         work, script,
         binaries=[candump, cansend],
         trees=[(SOURCE_DIR / "config", "/qm/src/config"), (SOURCE_DIR / "robots", "/qm/src/robots")],
-        files=[(work / "launch.toml", "/qm/launch.toml")],
+        files=[(work / "launch.toml", "/qm/launch.toml"), (work / "hal_guest.toml", "/qm/hal_guest.toml")],
         extra_binaries=ramfs_bins, timeout=900)
     return {"console": console, "out": out, "wall": wall, "work": work}
 
@@ -126,11 +133,7 @@ def test_stack_over_vcan_in_a_qemu_guest(guest_run, capsys):
     assert named, "no HAL heartbeat names the dead motor: %s" % sorted({h.status for h in hal_hb})
     last = hal_hb[-1]
     assert counter(last, "dead_devices") == 1
-    # Lockstep timeouts (the HAL waited lockstep.timeout_ms = 100 ms for the stand controller) are
-    # reported, not asserted: the guest runs under software emulation on a shared host, whose
-    # stalls are not the code's (one in 2026-12-16's suite, none in the run before). The lockstep
-    # protocol itself is asserted frame by frame below: every command got its reply, in order.
-    print("HAL lockstep timeouts in the guest: %d" % last.timeouts)
+    assert last.timeouts == 0, "lockstep timeouts: %d" % last.timeouts
 
     # --- candump: every frame decodes, every command got its reply ------------------------------
     layout = candecode.Layout(SOURCE_DIR / "config" / "can_vcan.toml")

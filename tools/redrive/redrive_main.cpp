@@ -125,35 +125,24 @@ int main(int argc, char** argv) {
   wbc_flags.name = "wbc";
   CLI::App* w = app.add_subcommand("wbc", "qm_wbc's node; its flags as qm_wbc's");
   qm::add_standard_flags(*w, wbc_flags);
-  qm::add_config_option(*w, "--config", wbc.config_paths, "controller settings (config/wbc.toml)")->required();
-  qm::add_config_option(*w, "--admittance", wbc.admittance_paths, "config/admittance.toml")->required();
-  qm::add_config_option(*w, "--robot", wbc.robot_paths, "config/robot.toml")->required();
-  w->add_option("--model", wbc.model_path, "robots/scene.xml")->required();
-  w->add_option("--mode", wbc.mode, "ours | ci")->check(CLI::IsMember({"ours", "ci"}));
   std::vector<int64_t> inject;
-  w->add_option("--inject-qp-failures", inject, "as qm_wbc's")->expected(2)->type_name("SEQ COUNT");
+  qm::wbc::add_node_options(*w, wbc, inject);
 
   qm::admittance::AdmittanceNodeOptions adm;
   qm::StandardFlags adm_flags;
   adm_flags.name = "admittance";
   CLI::App* a = app.add_subcommand("admittance", "qm_admittance's node; its flags as qm_admittance's");
   qm::add_standard_flags(*a, adm_flags);
-  qm::add_config_option(*a, "--config", adm.config_paths, "config/admittance.toml")->required();
-  qm::add_config_option(*a, "--robot", adm.robot_paths, "config/robot.toml")->required();
-  a->add_option("--model", adm.model_path, "robots/scene.xml")->required();
+  qm::admittance::add_node_options(*a, adm);
 
   qm::estimator::EstimatorNodeOptions est;
   qm::StandardFlags est_flags;
   est_flags.name = "estimator";
   CLI::App* e = app.add_subcommand("estimator", "qm_estimator's node; its flags as qm_estimator's");
   qm::add_standard_flags(*e, est_flags);
-  qm::add_config_option(*e, "--config", est.config_paths, "config/estimator.toml")->required();
-  e->add_flag("--truth", est.truth, "as qm_estimator's");
+  qm::estimator::add_node_options(*e, est);
   CLI11_PARSE(app, argc, argv);
-  if (inject.size() == 2 && inject[0] >= 0) {
-    wbc.inject_from = inject[0];
-    wbc.inject_count = inject[1];
-  }
+  qm::wbc::apply_fault_injection(inject, wbc);
 
   using namespace qm::channel;
   Process p;

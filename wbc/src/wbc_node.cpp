@@ -17,6 +17,26 @@ namespace qm::wbc {
 
 using model::GeneralizedState;
 
+void add_node_options(CLI::App& app, WbcNodeOptions& o, std::vector<int64_t>& inject) {
+  add_config_option(app, "--config", o.config_paths, "controller settings (config/wbc.toml)")->required();
+  add_config_option(app, "--admittance", o.admittance_paths, "tracking gains and impedance (config/admittance.toml)")
+      ->required();
+  add_config_option(app, "--robot", o.robot_paths, "nominal pose (config/robot.toml)")->required();
+  app.add_option("--model", o.model_path, "MJCF of the robot model (robots/scene.xml)")->required();
+  app.add_option("--mode", o.mode, "ours | ci, overrides the config")->check(CLI::IsMember({"ours", "ci"}));
+  app.add_option("--inject-qp-failures", inject,
+                 "fault injection for tests: treat the solutions of COUNT ticks from SEQ as failed")
+      ->expected(2)
+      ->type_name("SEQ COUNT");
+}
+
+void apply_fault_injection(const std::vector<int64_t>& inject, WbcNodeOptions& o) {
+  if (inject.size() == 2 && inject[0] >= 0) {
+    o.inject_from = inject[0];
+    o.inject_count = inject[1];
+  }
+}
+
 std::array<double, kNumJoints> actuator_effort_limits(const model::RobotModel& model) {
   const mjModel* mj = model.mujoco_model();
   std::array<double, kNumJoints> effort{};

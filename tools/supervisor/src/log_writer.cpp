@@ -171,19 +171,7 @@ LcmLogger::LcmLogger(const std::string& url, const std::string& log_path, int re
       writer_(log_path),
       on_heartbeat_(std::move(on_heartbeat)),
       recv_buf_requested_(url_ == url ? 0 : recv_buf_bytes) {
-  lcm_ = lcm_create(url_.c_str());
-  if (!lcm_) throw std::runtime_error("cannot create an LCM instance for '" + url_ + "'");
-  lcm_subscription_t* sub = lcm_subscribe(
-      lcm_, ".*", [](const lcm_recv_buf_t* rbuf, const char* channel, void* user) { on_message(rbuf, channel, user); },
-      this);
-  if (!sub) {
-    lcm_destroy(lcm_);
-    lcm_ = nullptr;
-    throw std::runtime_error("cannot subscribe to all LCM channels on '" + url_ + "'");
-  }
-  // No per-subscription queue limit: the default (30) silently drops messages whenever the
-  // logger thread falls behind a burst. Writes are buffered, so the queue stays short anyway.
-  lcm_subscription_set_queue_capacity(sub, 0);
+  lcm_ = open_all_channels(url_);
   probe_socket();
 }
 
@@ -193,7 +181,8 @@ LcmLogger::~LcmLogger() {
   if (lcm_) lcm_destroy(lcm_);
 }
 
-void LcmLogger::add_bus(const std::string& url) {
+// An LCM instance on `url` subscribed to every channel, handing each message to on_message.
+lcm_t* LcmLogger::open_all_channels(const std::string& url) {
   lcm_t* l = lcm_create(url.c_str());
   if (!l) throw std::runtime_error("cannot create an LCM instance for '" + url + "'");
   lcm_subscription_t* sub = lcm_subscribe(
@@ -203,8 +192,14 @@ void LcmLogger::add_bus(const std::string& url) {
     lcm_destroy(l);
     throw std::runtime_error("cannot subscribe to all LCM channels on '" + url + "'");
   }
+  // No per-subscription queue limit: the default (30) silently drops messages whenever the
+  // logger thread falls behind a burst. Writes are buffered, so the queue stays short anyway.
   lcm_subscription_set_queue_capacity(sub, 0);
-  more_buses_.push_back(l);
+  return l;
+}
+
+void LcmLogger::add_bus(const std::string& url) {
+  more_buses_.push_back(open_all_channels(url));
 }
 
 // Waits up to timeout_ms for any bus, then handles one message on each bus that has one.

@@ -33,6 +33,9 @@ struct AdmittanceNodeOptions {
   std::string model_path;                 // robots/scene.xml
 };
 
+// qm_admittance's options (--config, --robot, --model), for every program that runs this node.
+void add_node_options(CLI::App& app, AdmittanceNodeOptions& o);
+
 class AdmittanceNode {
  public:
   AdmittanceNode(const AdmittanceNodeOptions& options, const NodeContext& ctx);

@@ -27,6 +27,9 @@ struct EstimatorNodeOptions {
 // descheduled: a receive buffer of ~500 ticks of traffic keeps every state.
 constexpr int kEstimatorReceiveBufferBytes = 2 * 1024 * 1024;
 
+// qm_estimator's options (--config, --truth), for every program that runs this node.
+void add_node_options(CLI::App& app, EstimatorNodeOptions& o);
+
 class EstimatorNode {
  public:
   EstimatorNode(const EstimatorNodeOptions& options, const NodeContext& ctx);

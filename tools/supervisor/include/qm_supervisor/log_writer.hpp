@@ -106,6 +106,7 @@ class LcmLogger {
 
  private:
   static void on_message(const void* rbuf, const char* channel, void* self);
+  lcm_t* open_all_channels(const std::string& url);  // throws std::runtime_error
   void run();
   int handle_ready(int timeout_ms);  // messages handled on any bus, -1 on an error
   void probe_socket();

@@ -36,6 +36,12 @@ struct WbcNodeOptions {
   int64_t inject_count = 0;
 };
 
+// qm_wbc's options (--config, --admittance, --robot, --model, --mode, --inject-qp-failures), for
+// every program that runs this node (qm_wbc, qm_redrive). `inject` receives SEQ COUNT; pass it
+// to apply_fault_injection after parsing.
+void add_node_options(CLI::App& app, WbcNodeOptions& o, std::vector<int64_t>& inject);
+void apply_fault_injection(const std::vector<int64_t>& inject, WbcNodeOptions& o);
+
 // The leg effort limits of the robot description: the actuators' control ranges.
 std::array<double, kNumJoints> actuator_effort_limits(const model::RobotModel& model);
 
