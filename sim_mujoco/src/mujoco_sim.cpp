@@ -75,6 +75,25 @@ MujocoSim::MujocoSim(const SimConfig& config) : config_(config) {
       throw SimError("floor friction must be positive, got " + std::to_string(config.floor_friction));
     }
     model_->geom_friction[3 * floor_geom_] = config.floor_friction;
+    if (config.actuators.enabled) {
+      // The true friction replaces the MJCF's small joint damping and friction loss: MuJoCo's
+      // constraint solver gives a true Coulomb (set-valued at rest) and the Euler integrator
+      // treats dof damping implicitly, so both stay stable on the light wrist joints.
+      // MuJoCo's friction loss is a soft constraint: below a velocity of about
+      // Fc / (I (2 / timeconst)) it acts as a damper, not as Coulomb friction (with the default
+      // timeconst 0.02 s that is ~0.3 rad/s on a knee). The stiffest stable reference (timeconst
+      // twice the timestep, critically damped) and an impedance near 1 bring that region down to
+      // a few hundredths of a rad/s, so the injected friction is the model the fit assumes.
+      for (int i = 0; i < kNumJoints; ++i) {
+        const int dof = dof_adr_[i];
+        model_->dof_frictionloss[dof] = config.actuators.coulomb[i];
+        model_->dof_damping[dof] = config.actuators.viscous[i];
+        model_->dof_solref[mjNREF * dof] = 2 * model_->opt.timestep;
+        model_->dof_solref[mjNREF * dof + 1] = 1.0;
+        const double imp[mjNIMP] = {0.99, 0.99, 0.001, 0.5, 2.0};
+        for (int k = 0; k < mjNIMP; ++k) model_->dof_solimp[mjNIMP * dof + k] = imp[k];
+      }
+    }
   } catch (...) {
     mj_deleteModel(model_);
     throw;
@@ -99,11 +118,22 @@ void MujocoSim::reset() {
   for (int i = 0; i < kNumJoints; ++i) data_->qpos[qpos_adr_[i]] = config_.joint_positions[i];
   disturbances_.clear();
   applied_force_ = applied_torque_ = {};
+  measured_tau_ = {};
+  noise_rng_.seed(config_.actuators.noise_seed);
+  noise_.reset();
   mj_forward(model_, data_);
 }
 
 void MujocoSim::set_joint_torques(const std::array<double, kNumJoints>& tau) {
-  for (int i = 0; i < kNumJoints; ++i) data_->ctrl[actuator_id_[i]] = tau[i];
+  const ActuatorTruth& a = config_.actuators;
+  if (!a.enabled) {
+    for (int i = 0; i < kNumJoints; ++i) data_->ctrl[actuator_id_[i]] = tau[i];
+    return;
+  }
+  for (int i = 0; i < kNumJoints; ++i) {
+    data_->ctrl[actuator_id_[i]] = a.gain[i] * tau[i] + a.offset[i];
+    measured_tau_[i] = tau[i] + a.torque_noise_sigma[i] * noise_(noise_rng_);
+  }
 }
 
 void MujocoSim::apply_disturbances() {
@@ -174,7 +204,7 @@ void MujocoSim::read_sensors(SensorSample& out) const {
   for (int i = 0; i < kNumJoints; ++i) {
     out.q[i] = data_->qpos[qpos_adr_[i]];
     out.qd[i] = data_->qvel[dof_adr_[i]];
-    out.tau[i] = data_->actuator_force[actuator_id_[i]];
+    out.tau[i] = config_.actuators.enabled ? measured_tau_[i] : data_->actuator_force[actuator_id_[i]];
   }
   const mjtNum* s = data_->sensordata;
   for (int i = 0; i < 4; ++i) out.imu_orientation_wxyz[i] = s[imu_quat_adr_ + i];

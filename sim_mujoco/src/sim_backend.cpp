@@ -71,6 +71,15 @@ SimHalConfig load_sim_hal_config(const Config& c) {
   s.floor_friction = c.get_double("sim.floor_friction", s.floor_friction);
   const std::string robot_path = resolve_path(c.get_string("sim.robot_config"), c.origin_of("sim.robot_config"));
   set_start_pose(s, load_nominal_pose(Config::load(robot_path)));
+  // The identification scene hangs the trunk up (robots/scene_identify.xml): its start height
+  // is the scene's, not the standing pose's.
+  if (c.has("sim.base_position")) s.base_position = c.get_array<3>("sim.base_position");
+  // Known friction and actuator non-idealities to identify (qm/sim/actuator_truth.hpp); off
+  // unless given.
+  if (c.has("sim.actuator_truth")) {
+    s.actuators =
+        load_actuator_truth(resolve_path(c.get_string("sim.actuator_truth"), c.origin_of("sim.actuator_truth")));
+  }
   c.reject_unknown_keys();
   return h;
 }

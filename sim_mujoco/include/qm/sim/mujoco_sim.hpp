@@ -4,6 +4,7 @@
 // virtual CAN robot; knows nothing about LCM or processes.
 #include <array>
 #include <memory>
+#include <random>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -12,6 +13,7 @@
 
 #include "qm/common/joint_order.hpp"
 #include "qm/common/robot_config.hpp"
+#include "qm/sim/actuator_truth.hpp"
 
 namespace qm::sim {
 
@@ -27,6 +29,8 @@ struct SimConfig {
   std::array<double, 3> base_position{0, 0, 0.4};  // start pose, world [m]
   std::array<double, 4> base_orientation_wxyz{1, 0, 0, 0};
   std::array<double, kNumJoints> joint_positions{};  // start pose [rad]
+  // Known friction and actuator non-idealities (qm/sim/actuator_truth.hpp); off by default.
+  ActuatorTruth actuators;
 };
 
 // The start pose of `sim`: config/robot.toml's nominal pose.
@@ -84,7 +88,8 @@ class MujocoSim {
   const std::array<double, kNumJoints>& effort_limits() const { return effort_limit_; }
 
   // Torques to hold for the next physics steps, joint order. Must be finite and within the
-  // effort limits (the HAL clamps); MuJoCo clamps again to the actuator ctrlrange.
+  // effort limits (the HAL clamps); MuJoCo clamps again to the actuator ctrlrange. With
+  // actuator truth on, the joint gets gain * tau + offset and the sensors report tau + noise.
   void set_joint_torques(const std::array<double, kNumJoints>& tau);
   // Advances the physics by one step, applying the active disturbances.
   void step();
@@ -131,6 +136,10 @@ class MujocoSim {
   std::vector<ActiveDisturbance> disturbances_;
   std::array<double, 3> applied_force_{}, applied_torque_{};
   bool forward_is_current_ = false;  // forward() ran on the state step() would start from
+  // What the drives report as their torque when actuator truth is on (tau_cmd + noise).
+  std::array<double, kNumJoints> measured_tau_{};
+  std::mt19937_64 noise_rng_;
+  std::normal_distribution<double> noise_{0.0, 1.0};
 };
 
 }  // namespace qm::sim

@@ -1,0 +1,115 @@
+#pragma once
+// Offline identification of joint friction and actuator torque gain from a recorded run
+// (docs/identification.md). The model, per joint j and sample k:
+//
+//   g_j tau_cmd(k) + o_j - Fc_j sign(qd(k)) - Fv_j qd(k) = [M(q) qdd + n(q, qd)]_j   (trunk at rest)
+//
+// tau_cmd: the torque the drive was asked for, which it reports (tau_meas = tau_cmd + noise);
+// g: its torque gain (the joint gets g tau + o); o: an offset; Fc, Fv: Coulomb and viscous
+// friction. M, n: robot_model's joint rows. The residual is taken where the noise is, on the
+// reported torque:
+//
+//   r(k) = tau_meas(k) - (tau_model(k) + Fc sign(qd) + Fv qd - o) / g
+//
+// (the form linear in the parameters, g tau_meas + o - ... - tau_model, has the noise in a
+// regressor and biases g low by about g sigma^2 / var(tau): errors in variables). Samples slower
+// than v_min are left out: at rest Coulomb friction is anywhere in [-Fc, Fc].
+#include <array>
+#include <string>
+#include <vector>
+
+#include <ceres/sized_cost_function.h>
+
+#include "qm/identification/log_data.hpp"
+#include "qm/robot_model/robot_model.hpp"
+
+namespace qm::ident {
+
+inline constexpr int kNumParams = 4;  // gain, offset, coulomb, viscous
+inline constexpr std::array<const char*, kNumParams> kParamNames = {"gain", "offset", "coulomb", "viscous"};
+
+struct JointParams {
+  double gain = 1, offset = 0, coulomb = 0, viscous = 0;
+  std::array<double, kNumParams> as_array() const { return {gain, offset, coulomb, viscous}; }
+  static JointParams from_array(const double* x) { return {x[0], x[1], x[2], x[3]}; }
+};
+
+// The residual of one sample (above) with its analytic Jacobian: with f = tau_model + Fc sign(qd)
+// + Fv qd - o, d r / d (g, o, Fc, Fv) = (f / g^2, 1 / g, -sign(qd) / g, -qd / g).
+class JointDynamicsResidual final : public ceres::SizedCostFunction<1, kNumParams> {
+ public:
+  JointDynamicsResidual(double tau_meas, double qd, double tau_model)
+      : tau_(tau_meas), sign_(qd > 0 ? 1.0 : (qd < 0 ? -1.0 : 0.0)), qd_(qd), model_(tau_model) {}
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
+
+ private:
+  double tau_, sign_, qd_, model_;
+};
+
+// The torque the drive would report for a model torque `tau_model` at velocity qd under params p
+// (the prediction compared with the measurement on a held-out run): (tau_model + friction - o) / g.
+double predict_measured_torque(const JointParams& p, double qd, double tau_model);
+
+struct FitOptions {
+  std::string model_path;               // MJCF of the rigid-body model (robots/scene.xml)
+  double start = -1, end = -1;          // window on robot time [s]; < 0: from the start / to the end
+  double filter_hz = 20;                // zero-phase low-pass (2nd-order Butterworth, forward and back)
+  double trim_s = 0.25;                 // dropped at each end of the window after filtering (edge effects)
+  double v_min = 0.05;                  // [rad/s] slower samples are not used (Coulomb is set-valued at rest)
+  double min_duration_s = 2.0;          // a shorter window is refused
+  int min_samples = 1000;               // per joint, moving faster than v_min
+  double min_direction_fraction = 0.1;  // of the moving samples, in each direction
+  double max_condition = 1000;          // of the column-scaled regressor
+  // A gain whose standard deviation exceeds this fraction of it is not claimed: the acceptance
+  // asks for the gain within 2 %, which a 2-sigma interval of 1 % just meets.
+  double max_gain_rel_sigma = 0.01;
+  double max_step_error_s = 1e-6;  // a sample interval further than this from the median is a gap
+  bool autocorrelation = true;     // inflate the covariance by the residuals' integrated autocorrelation time
+  std::vector<int> joints;         // joint indices to fit; empty: all
+};
+
+// The log, filtered, differentiated and run through the model: per joint and sample (at the
+// midpoints between consecutive ticks, see prepare()), the measured torque, the velocity and the
+// model torque.
+struct Prepared {
+  double dt = 0;
+  double t0 = 0, t1 = 0;  // the window used [s]
+  int64_t seq0 = 0, seq1 = 0;
+  std::vector<double> t;
+  std::vector<uint8_t> running;  // the HAL applied the controller's commands (not damping/off)
+  std::array<std::vector<double>, kNumJoints> tau, qd, qdd, model;
+  double model_time_s = 0;  // spent in the model's M, n
+};
+
+// Throws InputError: window too short, a gap in the seqs or the timing, non-finite data.
+// The torque ROBOT_STATE k reports acted over [t_{k-1}, t_k] (the HAL applies the command of
+// tick k-1 until tick k), so each sample pairs it with the state at the midpoint and the
+// acceleration (qd_k - qd_{k-1}) / dt of the filtered velocity.
+Prepared prepare(const LogData& log, const FitOptions& o, model::RobotModel& model);
+
+// Zero-phase low-pass: a 2nd-order Butterworth run forward and backward (no phase lag), with
+// odd-reflected padding against start-up transients.
+std::vector<double> filtfilt(const std::vector<double>& x, double cutoff_hz, double sample_hz);
+
+struct JointFit {
+  int joint = 0;
+  bool excited = false;
+  std::string reason;  // why not excited (no numbers then)
+  JointParams p, sigma;
+  std::array<bool, kNumParams> at_bound{};
+  int samples = 0;                    // used (moving, HAL running)
+  double cost = 0;                    // final Ceres cost (robust)
+  double residual_rms = 0;            // of all used samples [N m]
+  double noise_sigma = 0;             // robust (MAD) residual scale [N m]
+  double condition = 0;               // of the column-scaled regressor
+  double autocorrelation_factor = 1;  // covariance inflation (1 + 2 sum rho_k)
+  std::string termination;            // Ceres' termination type
+  int iterations = 0;
+  double fit_time_s = 0;          // Ceres solves + covariance of this joint
+  std::vector<double> residuals;  // per used sample, at the final parameters
+  std::vector<int> used;          // sample indices
+};
+
+JointFit fit_joint(const Prepared& data, int joint, const FitOptions& o);
+
+}  // namespace qm::ident

@@ -1,0 +1,90 @@
+#include "qm/identification/excite_node.hpp"
+
+#include <cstdio>
+#include <limits>
+
+#include <mujoco/mujoco.h>
+
+#include "qm/common/channels.hpp"
+
+namespace qm::ident {
+
+void joint_limits(const model::RobotModel& model, JointArray& lower, JointArray& upper) {
+  const mjModel* m = model.mujoco_model();
+  for (int i = 0; i < kNumJoints; ++i) {
+    const int j = mj_name2id(m, mjOBJ_JOINT, std::string(kJointNames[i]).c_str());
+    const bool limited = j >= 0 && m->jnt_limited[j];
+    lower[i] = limited ? m->jnt_range[2 * j] : -std::numeric_limits<double>::infinity();
+    upper[i] = limited ? m->jnt_range[2 * j + 1] : std::numeric_limits<double>::infinity();
+  }
+}
+
+ExcitationConfig load_excitation_for(const ExciteNodeOptions& o, const model::RobotModel& model) {
+  JointArray lo, hi;
+  joint_limits(model, lo, hi);
+  const Config c = Config::load_layers(o.scenario_paths);
+  ExcitationConfig e = load_excitation(c, lo, hi);
+  c.reject_unknown_keys();
+  return e;
+}
+
+ExciteNode::ExciteNode(const ExciteNodeOptions& options, const NodeContext& ctx)
+    : ctx_(ctx),
+      model_(options.model_path),
+      trajectory_(std::make_unique<ExcitationTrajectory>(load_excitation_for(options, model_))),
+      heartbeat_(ctx.lcm, ctx.name) {
+  cmd_.source = ctx.name;
+  cmd_.mode = qm::joint_command_t::MODE_TORQUE;
+  // The trunk is held still in the identification scene: the model's base at rest, upright.
+  state_.base_position = Eigen::Vector3d(0, 0, 1.0);
+  ctx.lcm.subscribe(channel::kRobotState, &ExciteNode::on_state, this);
+  std::fprintf(stderr, "qm_excite: trajectory of %.1f s (Fourier %.1f s, then sweeps)\n", trajectory_->duration(),
+               trajectory_->fourier_duration());
+}
+
+int ExciteNode::run() {
+  heartbeat_.set_state(qm::heartbeat_t::STATE_RUNNING, "exciting");
+  spin(ctx_, heartbeat_);
+  heartbeat_.set_state(qm::heartbeat_t::STATE_STOPPING, "stopping");
+  std::fprintf(stderr, "qm_excite: answered %lld states\n", (long long)heartbeat_.ticks());
+  return 0;
+}
+
+void ExciteNode::on_state(const lcm::ReceiveBuffer*, const std::string&, const qm::robot_state_t* s) {
+  // Each state is answered exactly once: the HAL repeats state 0 until it hears from us.
+  if (s->seq <= last_seq_) return;
+  last_seq_ = s->seq;
+  const int64_t t_in = ctx_.clock.now_ns();
+  const double t = s->utime * 1e-6;
+  const TrajectorySample d = trajectory_->sample(t);
+  if (t > trajectory_->duration() && !announced_end_) {
+    announced_end_ = true;
+    heartbeat_.set_state(qm::heartbeat_t::STATE_RUNNING, "trajectory done: holding the centre");
+  }
+  // Inverse dynamics of the desired motion (joint rows, trunk at rest).
+  for (int i = 0; i < kNumJoints; ++i) {
+    state_.q[i] = d.q[i];
+    state_.qd[i] = d.qd[i];
+  }
+  model_.update(state_);
+  model::JointVector qdd;
+  for (int i = 0; i < kNumJoints; ++i) qdd[i] = d.qdd[i];
+  const model::JointVector tau =
+      model_.mass_matrix().bottomRightCorner<kNumJoints, kNumJoints>() * qdd + model_.bias().tail<kNumJoints>();
+  const ExcitationConfig& e = trajectory_->config();
+  cmd_.seq = s->seq;
+  cmd_.utime = s->utime;
+  for (int i = 0; i < kNumJoints; ++i) {
+    cmd_.tau_ff[i] = tau[i];
+    cmd_.q_des[i] = d.q[i];
+    cmd_.qd_des[i] = d.qd[i];
+    cmd_.kp[i] = e.kp[i];
+    cmd_.kd[i] = e.kd[i];
+  }
+  ctx_.lcm.publish(channel::kJointCommand, &cmd_);
+  heartbeat_.add_tick();
+  heartbeat_.record_loop_time_us((ctx_.clock.now_ns() - t_in) * 1e-3);
+  heartbeat_.maybe_publish();
+}
+
+}  // namespace qm::ident
