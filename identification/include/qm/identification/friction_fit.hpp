@@ -51,11 +51,15 @@ class JointDynamicsResidual final : public ceres::SizedCostFunction<1, kNumParam
 double predict_measured_torque(const JointParams& p, double qd, double tau_model);
 
 struct FitOptions {
-  std::string model_path;               // MJCF of the rigid-body model (robots/scene.xml)
-  double start = -1, end = -1;          // window on robot time [s]; < 0: from the start / to the end
-  double filter_hz = 20;                // zero-phase low-pass (2nd-order Butterworth, forward and back)
-  double trim_s = 0.25;                 // dropped at each end of the window after filtering (edge effects)
-  double v_min = 0.05;                  // [rad/s] slower samples are not used (Coulomb is set-valued at rest)
+  std::string model_path;       // MJCF of the rigid-body model (robots/scene.xml)
+  double start = -1, end = -1;  // window on robot time [s]; < 0: from the start / to the end
+  double filter_hz = 20;        // zero-phase low-pass (2nd-order Butterworth, forward and back)
+  double trim_s = 0.25;         // dropped at each end of the window after filtering (edge effects)
+  // [rad/s] slower samples are not used: at rest Coulomb friction is set-valued, and just above
+  // rest a real joint (pre-sliding, Stribeck) and MuJoCo's soft friction loss (a damper below
+  // v* = Fc / (I 2 / timeconst), up to 0.05 rad/s on the knees of the identification scene) are
+  // not sign(qd) Coulomb. 0.2 rad/s is four times the largest v* (docs/identification.md).
+  double v_min = 0.2;
   double min_duration_s = 2.0;          // a shorter window is refused
   int min_samples = 1000;               // per joint, moving faster than v_min
   double min_direction_fraction = 0.1;  // of the moving samples, in each direction
