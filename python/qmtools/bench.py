@@ -88,7 +88,18 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3, help="realtime full-stack runs (medians)")
     ap.add_argument("--quick", action="store_true", help="10 s realtime runs, 1 repeat, no separate-process run")
     ap.add_argument("--json", help="also write the figures here")
+    ap.add_argument("--identification", action="store_true",
+                    help="only the identification benchmark: qm_fit's time per joint and for the whole robot")
     args = ap.parse_args(argv)
+    if args.identification:
+        from qmtools.paths import use_build_dir
+        from qmtools.experiments import identify_bench
+        use_build_dir(args.build_dir)
+        res = identify_bench.run(args.build_dir)
+        identify_bench.print_table(res)
+        if args.json:
+            Path(args.json).write_text(json.dumps(res, indent=2) + "\n")
+        return
     if args.quick:
         args.stack_seconds, args.repeat = 10.0, 1
     from qmtools.paths import use_build_dir
