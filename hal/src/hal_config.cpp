@@ -1,5 +1,7 @@
 #include "qm/hal/hal_config.hpp"
 
+#include "qm/common/robot_config.hpp"
+
 namespace qm::hal {
 
 LoopMode parse_loop_mode(const std::string& text) {
@@ -32,6 +34,11 @@ HalConfig load_hal_loop_config(const Config& c) {
   for (int i = 0; i < kNumJoints; ++i) {
     if (kd[i] < 0) c.fail("damping.kd", "gains must not be negative");
     h.damping_kd[i] = kd[i];
+  }
+  if (c.has("friction_compensation.file")) {
+    const double eps = c.get_double("friction_compensation.velocity_epsilon", 0.02);
+    h.friction_compensation = load_friction_compensation(
+        resolve_path(c.get_string("friction_compensation.file"), c.origin_of("friction_compensation.file")), eps);
   }
   return h;
 }

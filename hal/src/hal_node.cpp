@@ -167,7 +167,13 @@ bool HalNode::tick() {
     if (sel.state == HalState::kRunning && seq_ > 0) heartbeat_.set_state(qm::heartbeat_t::STATE_RUNNING, "ok");
   }
   hal_state_ = sel.state;
-  const WriteResult w = backend_->write(*sel.command);
+  // Identified friction and torque gains (off unless configured): the same correction for every backend.
+  const JointCommand* cmd = sel.command;
+  if (config_.friction_compensation.enabled) {
+    compensate(config_.friction_compensation, *sel.command, compensated_);
+    cmd = &compensated_;
+  }
+  const WriteResult w = backend_->write(*cmd);
   trace::record(trace::Event::kHalPhysicsDone, applied_seq());
   if (!w.ok) {
     report("backend write failed: " + w.error, qm::heartbeat_t::STATE_FAULT);

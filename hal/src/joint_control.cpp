@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "qm/common/config.hpp"
+
 namespace qm::hal {
 
 TorqueResult compute_joint_torques(const JointCommand& c, const JointArray& q, const JointArray& qd,
@@ -34,6 +36,53 @@ bool is_finite(const JointCommand& c) {
     }
   }
   return true;
+}
+
+FrictionCompensation load_friction_compensation(const std::string& path, double velocity_epsilon) {
+  const Config c = Config::load(path);
+  FrictionCompensation f;
+  f.enabled = true;
+  f.source = path;
+  f.velocity_epsilon = velocity_epsilon;
+  f.gain.fill(1.0);
+  if (!(velocity_epsilon > 0)) throw ConfigError(path + ": the velocity epsilon must be positive");
+  c.tolerate("meta");
+  c.tolerate("not_identified");
+  for (const std::string& name : c.keys("joint")) {
+    int j = -1;
+    for (int i = 0; i < kNumJoints; ++i) {
+      if (kJointNames[i] == name) j = i;
+    }
+    if (j < 0) throw ConfigError(path + ": [joint." + name + "]: no joint of that name");
+    const std::string k = "joint." + name + ".";
+    f.gain[j] = c.get_double(k + "gain");
+    f.offset[j] = c.get_double(k + "offset");
+    f.coulomb[j] = c.get_double(k + "coulomb");
+    f.viscous[j] = c.get_double(k + "viscous");
+    c.tolerate("joint." + name);  // sigmas and fit metadata
+    if (!(f.gain[j] > 0) || !std::isfinite(f.gain[j]))
+      throw ConfigError(path + ": joint " + name + ": gain must be positive");
+    if (!(f.coulomb[j] >= 0) || !(f.viscous[j] >= 0) || !std::isfinite(f.offset[j]) || !std::isfinite(f.coulomb[j]) ||
+        !std::isfinite(f.viscous[j])) {
+      throw ConfigError(path + ": joint " + name + ": friction must be non-negative and finite");
+    }
+    f.fitted[j] = true;
+  }
+  c.reject_unknown_keys();
+  return f;
+}
+
+void compensate(const FrictionCompensation& f, const JointCommand& in, JointCommand& out) {
+  out = in;
+  if (!f.enabled || in.mode != CommandMode::kTorque) return;
+  for (int i = 0; i < kNumJoints; ++i) {
+    if (!f.fitted[i]) continue;
+    const double v = in.qd_des[i];
+    const double friction = f.coulomb[i] * std::tanh(v / f.velocity_epsilon) + f.viscous[i] * v;
+    out.tau_ff[i] = (in.tau_ff[i] + friction - f.offset[i]) / f.gain[i];
+    out.kp[i] = in.kp[i] / f.gain[i];
+    out.kd[i] = in.kd[i] / f.gain[i];
+  }
 }
 
 }  // namespace qm::hal

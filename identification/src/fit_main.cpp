@@ -61,6 +61,9 @@ int main(int argc, char** argv) {
   app.add_option("--evaluate", evaluate_path,
                  "instead of fitting: predict the measured torque of this log with the fitted file given here and "
                  "with the nominal model, print both RMS errors");
+  bool tracking = false;
+  app.add_flag("--tracking", tracking,
+               "instead of fitting: print the joint tracking error (q_des of the command before each state - q)");
   app.add_option("--truth", truth_path, "actuator truth file of the simulated run: print true/fitted/sigma");
   app.add_option("--json", json_path, "also write a JSON summary (per-joint values, sigmas, times) here");
   CLI11_PARSE(app, argc, argv);
@@ -77,6 +80,12 @@ int main(int argc, char** argv) {
     }
     const auto t_all = std::chrono::steady_clock::now();
     const LogData log = read_log(log_path);
+    if (tracking) {
+      const Tracking t = tracking_errors(log, o.start, o.end);
+      print_tracking(t, stdout);
+      if (!json_path.empty()) write_tracking_json(json_path, t);
+      return 0;
+    }
     model::RobotModel model(o.model_path);
     const Prepared data = prepare(log, o, model);
 

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <stdexcept>
 
 namespace qm::ident {
@@ -87,6 +88,53 @@ void write_evaluation_json(const std::string& path, const Evaluation& e) {
   }
   o << "}, \"samples\": " << e.samples_all << ", \"rms_nominal\": " << jnum(e.rms_nominal_all)
     << ", \"rms_fitted\": " << jnum(e.rms_fitted_all) << "}\n";
+  if (!o) throw std::runtime_error(path + ": cannot write");
+}
+
+Tracking tracking_errors(const LogData& log, double start, double end) {
+  Tracking tr;
+  std::map<int64_t, const JointCommandSample*> by_seq;
+  for (const JointCommandSample& c : log.commands) by_seq[c.seq] = &c;
+  std::array<double, kNumJoints> ss{};
+  for (const StateSample& s : log.states) {
+    if ((start >= 0 && s.t < start) || (end >= 0 && s.t > end)) continue;
+    auto it = by_seq.find(s.seq - 1);
+    if (it == by_seq.end() || it->second->mode != 0) continue;
+    for (int j = 0; j < kNumJoints; ++j) {
+      const double e = it->second->q_des[j] - s.q[j];
+      ss[j] += e * e;
+      tr.max[j] = std::max(tr.max[j], std::abs(e));
+    }
+    ++tr.samples;
+  }
+  if (tr.samples == 0)
+    throw InputError(log.path + ": no ROBOT_STATE with the torque-mode JOINT_CMD before it in the window");
+  double all = 0;
+  for (int j = 0; j < kNumJoints; ++j) {
+    tr.rms[j] = std::sqrt(ss[j] / tr.samples);
+    all += ss[j];
+  }
+  tr.rms_all = std::sqrt(all / (double(tr.samples) * kNumJoints));
+  return tr;
+}
+
+void print_tracking(const Tracking& t, std::FILE* out) {
+  std::fprintf(out, "joint tracking error q_des - q over %d ticks [mrad]\n%-18s %10s %10s\n", t.samples, "joint", "rms",
+               "max");
+  for (int j = 0; j < kNumJoints; ++j) {
+    std::fprintf(out, "%-18s %10.3f %10.3f\n", std::string(kJointNames[j]).c_str(), 1e3 * t.rms[j], 1e3 * t.max[j]);
+  }
+  std::fprintf(out, "%-18s %10.3f\n", "all joints", 1e3 * t.rms_all);
+}
+
+void write_tracking_json(const std::string& path, const Tracking& t) {
+  std::ofstream o(path);
+  o << "{\"samples\": " << t.samples << ", \"rms_all\": " << jnum(t.rms_all) << ", \"joints\": {";
+  for (int j = 0; j < kNumJoints; ++j) {
+    o << (j ? ", " : "") << jstr(std::string(kJointNames[j])) << ": {\"rms\": " << jnum(t.rms[j])
+      << ", \"max\": " << jnum(t.max[j]) << "}";
+  }
+  o << "}}\n";
   if (!o) throw std::runtime_error(path + ": cannot write");
 }
 

@@ -39,10 +39,11 @@ def short_scenario(tmp, name, **excitation):
     return p
 
 
-def record(tmp, name, port, **excitation):
+def record(tmp, name, port, compensate=None, **excitation):
     out = Path(tmp) / name
     rc = identify.main(["excite", str(short_scenario(tmp, name, **excitation)), "--out", str(out),
-                        "--port", str(port), "--build-dir", str(BUILD)])
+                        "--port", str(port), "--build-dir", str(BUILD)]
+                       + (["--compensate", str(compensate)] if compensate else []))
     assert rc == 0, (out / "supervisor.stderr.txt").read_text()[-3000:]
     return out / "run.lcmlog"
 
@@ -128,6 +129,21 @@ def test_heldout_prediction_error_halves(fitted, runs):
     assert e["rms_fitted"] <= 0.5 * e["rms_nominal"], r.stdout
     for j, v in e["joints"].items():
         assert v["rms_fitted"] <= 0.5 * v["rms_nominal"], (j, v)
+
+
+def test_compensation_in_the_hal_halves_the_tracking_error(fitted, runs):
+    """Use: the held-out trajectory again, the HAL compensating friction and gains with the fitted
+    file; every compensated joint's tracking RMS at most half of what it was without."""
+    out = fitted[0]
+    tmp, _, heldout = runs
+    comp_log = record(tmp, "heldout_compensated", PORT + 2, compensate=out, seed=99, fourier_periods=2,
+                      sweep_speeds=[0.6, 1.5])
+    before, after = tmp / "before.json", tmp / "after.json"
+    assert qm_fit(heldout, "--tracking", "--json", before).returncode == 0
+    assert qm_fit(comp_log, "--tracking", "--json", after).returncode == 0
+    b, a = json.loads(before.read_text())["joints"], json.loads(after.read_text())["joints"]
+    for j in set(JOINTS) - NOT_EXCITED:
+        assert a[j]["rms"] <= 0.5 * b[j]["rms"], (j, b[j], a[j])
 
 
 def test_bad_input_is_named_and_writes_nothing(runs, tmp_path):

@@ -1,12 +1,13 @@
 #!/usr/bin/env python3
 """qm excite / qm fit: identification runs and their fit (docs/identification.md).
 
-  qm excite [<scenario>] [--out DIR] [--no-truth]
+  qm excite [<scenario>] [--out DIR] [--no-truth] [--compensate PARAMS]
       records an identification run of config/scenarios/<scenario>.toml (default identify_sim):
       the sim HAL with the robot hung up (robots/scene_identify.xml) and, unless --no-truth, the
       scenario's known friction and actuator values injected; qm_excite drives every joint
       through the excitation. Writes DIR (default results/<scenario>/): run.lcmlog, launch.toml,
-      scenario files, supervisor.stderr.txt, run.json.
+      scenario files, supervisor.stderr.txt, run.json. --compensate: the HAL applies the friction
+      compensation and gain correction of a fitted file (the before/after experiment).
   qm fit <log> [qm_fit options] [--report DIR]
       runs the C++ Ceres program qm_fit (build/bin/qm_fit --help) and, with --report, draws the
       report's plots (qmtools.experiments.identify_report).
@@ -90,6 +91,11 @@ def excite(args):
                 overlay = out / "truth_overlay.toml"
                 toml_write.write({"sim": {"actuator_truth": str(truth)}}, overlay)
                 p["args"] += ["--config", str(overlay)]
+            if args.compensate:
+                # The HAL's friction compensation from a fitted file (docs/identification.md, "Use").
+                comp = out / "compensation_overlay.toml"
+                toml_write.write({"friction_compensation": {"file": str(Path(args.compensate).resolve())}}, comp)
+                p["args"] += ["--config", str(comp)]
             p["args"] += ["--duration", repr(duration), "--stats", str(out / "hal_stats.json")]
         if p["name"] == "excite":
             p["args"] = list(p["args"]) + scen_args
@@ -103,7 +109,7 @@ def excite(args):
     r = Run(launch_path, log_path, args.port, supervisor_args=("--quiet",)).wait(timeout=args.timeout)
     wall = time.monotonic() - t0
     (out / "supervisor.stderr.txt").write_text(r.stderr)
-    info = {"scenario": name, "layers": [str(x) for x in layers], "truth": str(truth) if truth else None,
+    info = {"compensation": args.compensate, "scenario": name, "layers": [str(x) for x in layers], "truth": str(truth) if truth else None,
             "duration_s": duration, "wall_s": wall, "returncode": r.returncode, "log": str(log_path)}
     (out / "run.json").write_text(json.dumps(info, indent=2) + "\n")
     print("qm excite: supervisor exit %d after %.1f s wall; log %s" % (r.returncode, wall, log_path), file=sys.stderr)
@@ -135,6 +141,7 @@ def main(argv=None):
     ap.add_argument("scenario", nargs="?", default="identify_sim", help="config/scenarios/<name>.toml or a path")
     ap.add_argument("--out", help="run folder (default results/<scenario>/)")
     ap.add_argument("--no-truth", action="store_true", help="no injected friction / actuator values")
+    ap.add_argument("--compensate", help="a fitted file (qm fit --out): the HAL compensates friction and gains with it")
     ap.add_argument("--port", type=int, default=DEFAULT_PORT, help="LCM port of the run")
     ap.add_argument("--timeout", type=float, default=900, help="bound on the run's wall time [s]")
     ap.add_argument("--build-dir")

@@ -5,6 +5,7 @@
 
 #include "qm/common/config.hpp"
 #include "qm/hal/hardware_interface.hpp"
+#include "qm/hal/joint_control.hpp"
 
 namespace qm::hal {
 
@@ -25,6 +26,9 @@ struct HalConfig {
   double lockstep_startup_timeout_s = 30;  // lockstep.startup_timeout_s [s]: wait for the controller's first command
   int watchdog_stale_ms = 20;              // watchdog.stale_ms: command older than this -> damping (latched)
   JointArray damping_kd{};                 // damping.kd (required) [N m s/rad]: damping mode and safe state
+  // friction_compensation.file (optional, off without it) and .velocity_epsilon [rad/s]: identified
+  // friction and torque gains applied to every torque command (joint_control.hpp).
+  FrictionCompensation friction_compensation;
 };
 
 LoopMode parse_loop_mode(const std::string& text);  // throws ConfigError

@@ -85,6 +85,7 @@ class HalNode {
   std::unique_ptr<HardwareBackend> backend_;
   HeartbeatPublisher heartbeat_;
   CommandArbiter arbiter_;
+  JointCommand compensated_;  // the command with the friction compensation applied (no allocation)
   int64_t duration_ticks_;
   int64_t seq_ = 0;
   uint32_t clamped_ = 0;

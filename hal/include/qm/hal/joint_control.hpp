@@ -4,6 +4,8 @@
 //   damping: tau = -kd qd   (the backend's default damping gain where the command's kd is 0)
 //   off:     tau = 0
 // then clamped to the effort limit.
+#include <string>
+
 #include "qm/hal/hardware_interface.hpp"
 
 namespace qm::hal {
@@ -18,5 +20,29 @@ TorqueResult compute_joint_torques(const JointCommand& command, const JointArray
 
 // A command whose every number is finite.
 bool is_finite(const JointCommand& command);
+
+// Feed-forward friction compensation and torque-gain correction from identified parameters
+// (qm_fit's file, docs/identification.md "Use"). A joint with torque gain g, offset o, Coulomb
+// Fc and viscous Fv friction turns a requested torque tau into g tau_sent + o - friction; so the
+// torque to send is
+//   tau_sent = (tau + Fc tanh(qd_des / eps) + Fv qd_des - o) / g
+// with tau the command's whole law (tau_ff + kp (q_des - q) + kd (qd_des - qd)). Dividing tau_ff,
+// kp and kd by g and adding the friction to tau_ff gives exactly that, on the HAL's law and on a
+// drive's on-board PD alike. The friction is evaluated at the desired velocity (noise-free, zero
+// for a joint told to hold, so no push at rest) and tanh with eps keeps it continuous through 0.
+struct FrictionCompensation {
+  bool enabled = false;
+  std::string source;                     // the fitted file
+  std::array<bool, kNumJoints> fitted{};  // joints the file has numbers for (the others unchanged)
+  JointArray gain{}, offset{}, coulomb{}, viscous{};
+  double velocity_epsilon = 0.02;  // [rad/s]
+};
+
+// Reads the [joint.<name>] tables of a fitted file (the rest is metadata, accepted unread).
+// Throws ConfigError naming the file: unknown joint, a gain that is not positive, negative friction.
+FrictionCompensation load_friction_compensation(const std::string& path, double velocity_epsilon);
+
+// The command with the compensation applied (torque mode only; damping and off pass unchanged).
+void compensate(const FrictionCompensation& comp, const JointCommand& in, JointCommand& out);
 
 }  // namespace qm::hal

@@ -30,6 +30,17 @@ Evaluation evaluate(const Prepared& data, const std::array<FittedJoint, kNumJoin
 void print_evaluation(const Evaluation& e, std::FILE* out);
 void write_evaluation_json(const std::string& path, const Evaluation& e);
 
+// Joint tracking of a run: q_des of the command answering state k-1 (applied over [t_{k-1}, t_k])
+// against q of state k, RMS and max per joint, over the states in [start, end] (< 0: all).
+struct Tracking {
+  int samples = 0;
+  std::array<double, kNumJoints> rms{}, max{};
+  double rms_all = 0;  // over all joints together
+};
+Tracking tracking_errors(const LogData& log, double start, double end);
+void print_tracking(const Tracking& t, std::FILE* out);
+void write_tracking_json(const std::string& path, const Tracking& t);
+
 void print_fits(const std::vector<JointFit>& fits, const FitMeta& meta, std::FILE* out);
 // True, fitted, sigma, relative error and whether the 2-sigma interval covers the truth.
 void print_recovery(const std::vector<JointFit>& fits, const ActuatorTruthTable& truth, std::FILE* out);
