@@ -23,3 +23,7 @@ target_compile_definitions(qm_fit PRIVATE QM_SOURCE_DIR="${QM_SOURCE_DIR}")
 
 qm_add_gtest(identification_test SOURCES test/friction_fit_test.cpp test/excitation_test.cpp
              LIBS qm_identification qm_excitation)
+
+# The drives' PD over the CAN path (the HAL's CAN backend against the virtual robot, userspace buses).
+qm_add_gtest(identification_drive_pd_test SOURCES test/drive_pd_test.cpp
+             LIBS qm_identification qm_excite_node qm_hal_can qm_virtual_robot_lib qm_sim_backend)

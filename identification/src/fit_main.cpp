@@ -61,6 +61,10 @@ int main(int argc, char** argv) {
   app.add_option("--evaluate", evaluate_path,
                  "instead of fitting: predict the measured torque of this log with the fitted file given here and "
                  "with the nominal model, print both RMS errors");
+  bool drive_pd = false;
+  app.add_flag("--drive-pd", drive_pd,
+               "instead of friction: fit the leg drives' effective on-board PD gains (kp, kd scales against the "
+               "commanded ones) from JOINT_CMD and ROBOT_STATE (a CAN-path run)");
   bool tracking = false;
   app.add_flag("--tracking", tracking,
                "instead of fitting: print the joint tracking error (q_des of the command before each state - q)");
@@ -85,6 +89,22 @@ int main(int argc, char** argv) {
       print_tracking(t, stdout);
       if (!json_path.empty()) write_tracking_json(json_path, t);
       return 0;
+    }
+    if (drive_pd) {
+      int missing = 0;
+      std::printf("%-18s %8s %18s %18s %8s\n", "joint", "ticks", "kp scale", "kd scale", "cond");
+      for (int j : o.joints) {
+        if (j >= kNumLegJoints) continue;  // the arm takes torques: no drive PD
+        const DrivePdFit f = fit_drive_pd(log, j, o);
+        if (!f.identified) {
+          ++missing;
+          std::fprintf(stderr, "qm_fit: %s\n", f.reason.c_str());
+          continue;
+        }
+        std::printf("%-18s %8d %9.4f+-%-7.4f %9.4f+-%-7.4f %8.3g\n", std::string(kJointNames[j]).c_str(), f.samples,
+                    f.kp_scale, f.kp_scale_sigma, f.kd_scale, f.kd_scale_sigma, f.condition);
+      }
+      return missing ? 3 : 0;
     }
     model::RobotModel model(o.model_path);
     const Prepared data = prepare(log, o, model);

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cmath>
+#include <map>
 #include <memory>
 #include <numeric>
 
@@ -360,6 +361,124 @@ JointFit fit_joint(const Prepared& d, int j, const FitOptions& o) {
     return f;
   }
   f.excited = true;
+  return f;
+}
+
+bool DrivePdResidual::Evaluate(double const* const* parameters, double* residuals, double** jacobians) const {
+  const double* x = parameters[0];
+  residuals[0] = tau_ - ff_ - x[0] * p_ - x[1] * d_;
+  if (jacobians && jacobians[0]) {
+    jacobians[0][0] = -p_;
+    jacobians[0][1] = -d_;
+  }
+  return true;
+}
+
+DrivePdFit fit_drive_pd(const LogData& log, int j, const FitOptions& o) {
+  DrivePdFit f;
+  f.joint = j;
+  const std::string name(kJointNames[j]);
+  const auto t_start = std::chrono::steady_clock::now();
+  std::map<int64_t, const JointCommandSample*> cmd;
+  for (const JointCommandSample& c : log.commands) cmd[c.seq] = &c;
+  std::vector<std::unique_ptr<DrivePdResidual>> costs;
+  for (std::size_t i = 1; i < log.states.size(); ++i) {
+    const StateSample &s = log.states[i], &prev = log.states[i - 1];
+    if ((o.start >= 0 && s.t < o.start) || (o.end >= 0 && s.t > o.end)) continue;
+    if (prev.seq != s.seq - 1 || s.hal_state != 0 || (s.clamped_mask >> j & 1u)) continue;
+    auto it = cmd.find(s.seq - 1);
+    if (it == cmd.end() || it->second->mode != 0) continue;
+    const JointCommandSample& c = *it->second;
+    costs.push_back(std::make_unique<DrivePdResidual>(s.tau[j], c.tau_ff[j], c.kp[j] * (c.q_des[j] - prev.q[j]),
+                                                      c.kd[j] * (c.qd_des[j] - prev.qd[j])));
+  }
+  f.samples = int(costs.size());
+  char buf[512];
+  if (f.samples < o.min_samples) {
+    std::snprintf(buf, sizeof buf, "joint %s: only %d ticks with a torque command after a state (at least %d)",
+                  name.c_str(), f.samples, o.min_samples);
+    f.reason = buf;
+    return f;
+  }
+  double x[2] = {1.0, 1.0};
+  ceres::Problem::Options po;
+  po.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  auto build = [&](ceres::Problem& p, ceres::LossFunction* loss) {
+    for (auto& c : costs) p.AddResidualBlock(c.get(), loss, x);
+    for (int i = 0; i < 2; ++i) {
+      p.SetParameterLowerBound(x, i, 0.1);
+      p.SetParameterUpperBound(x, i, 5.0);
+    }
+  };
+  ceres::Problem plain(po);
+  build(plain, nullptr);
+  ceres::CRSMatrix J;
+  plain.Evaluate(ceres::Problem::EvaluateOptions(), nullptr, nullptr, nullptr, &J);
+  Eigen::Matrix2d JtJ = Eigen::Matrix2d::Zero();
+  for (int r = 0; r < J.num_rows; ++r) {
+    double row[2] = {0, 0};
+    for (int p = J.rows[r]; p < J.rows[r + 1]; ++p) row[J.cols[p]] = J.values[p];
+    for (int a = 0; a < 2; ++a) {
+      for (int b = 0; b < 2; ++b) JtJ(a, b) += row[a] * row[b];
+    }
+  }
+  const Eigen::Vector2d sc = JtJ.diagonal().cwiseSqrt().cwiseMax(1e-300).cwiseInverse();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(sc.asDiagonal() * JtJ * sc.asDiagonal());
+  f.condition = eig.eigenvalues()(0) > 0 ? std::sqrt(eig.eigenvalues()(1) / eig.eigenvalues()(0)) : INFINITY;
+  if (!(f.condition <= o.max_condition) || !(JtJ(0, 0) > 0) || !(JtJ(1, 1) > 0)) {
+    std::snprintf(buf, sizeof buf,
+                  "joint %s: the PD terms do not tell kp and kd apart (condition number %.3g, at most %.3g; no "
+                  "position or velocity error to see them in)",
+                  name.c_str(), f.condition, o.max_condition);
+    f.reason = buf;
+    return f;
+  }
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_QR;
+  so.max_num_iterations = 100;
+  so.function_tolerance = 1e-12;
+  so.parameter_tolerance = 1e-12;
+  so.num_threads = 1;
+  ceres::Solver::Summary s1, s2;
+  ceres::Solve(so, &plain, &s1);
+  std::vector<double> r(costs.size());
+  plain.Evaluate(ceres::Problem::EvaluateOptions(), nullptr, &r, nullptr, nullptr);
+  ceres::HuberLoss huber(1.345 * std::max(1.4826 * median_abs(r), 1e-9));
+  ceres::Problem robust(po);
+  build(robust, &huber);
+  ceres::Solve(so, &robust, &s2);
+  f.termination = ceres::TerminationTypeToString(s2.termination_type);
+  f.kp_scale = x[0];
+  f.kd_scale = x[1];
+  plain.Evaluate(ceres::Problem::EvaluateOptions(), nullptr, &r, nullptr, nullptr);
+  double ss = 0;
+  for (double v : r) ss += v * v;
+  f.residual_rms = std::sqrt(ss / r.size());
+  f.autocorrelation_factor = o.autocorrelation ? autocorrelation_factor(r) : 1.0;
+  ceres::Covariance::Options co;
+  co.algorithm_type = ceres::DENSE_SVD;
+  ceres::Covariance cov(co);
+  std::vector<std::pair<const double*, const double*>> blocks = {{x, x}};
+  double C[4];
+  if (!cov.Compute(blocks, &plain) || !cov.GetCovarianceBlock(x, x, C)) {
+    f.reason = "joint " + name + ": the covariance could not be computed";
+    return f;
+  }
+  const double scale = ss / double(r.size() - 2) * f.autocorrelation_factor;
+  f.kp_scale_sigma = std::sqrt(std::max(0.0, C[0]) * scale);
+  f.kd_scale_sigma = std::sqrt(std::max(0.0, C[3]) * scale);
+  f.fit_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  if (f.kp_scale_sigma > 0.025 * f.kp_scale || f.kd_scale_sigma > 0.025 * f.kd_scale) {
+    std::snprintf(buf, sizeof buf,
+                  "joint %s: the drive's gains are not determined well enough (kp scale %.3g +- %.2g %%, kd scale %.3g "
+                  "+- %.2g %%; at most 2.5 %%): too little position or velocity error in the run",
+                  name.c_str(), f.kp_scale, 100 * f.kp_scale_sigma / f.kp_scale, f.kd_scale,
+                  100 * f.kd_scale_sigma / f.kd_scale);
+    f.reason = buf;
+    return f;
+  }
+  f.identified = true;
   return f;
 }
 

@@ -274,7 +274,11 @@ void VirtualRobot::step() {
     if (m.enabled && !m.dead && fresh) {
       if (j < kNumLegJoints) {
         const MotorCommand& c = m.cmd;
-        tau = c.t + c.kp * (c.p - (s_.q[j] - m.offset)) + c.kd * (c.v - s_.qd[j]);
+        // A drive's effective gains may differ from the commanded ones (actuator truth, to identify).
+        const ActuatorTruth& a = config_.sim.actuators;
+        const double kp = a.enabled ? a.drive_kp_scale[j] * c.kp : c.kp,
+                     kd = a.enabled ? a.drive_kd_scale[j] * c.kd : c.kd;
+        tau = c.t + kp * (c.p - (s_.q[j] - m.offset)) + kd * (c.v - s_.qd[j]);
         const Range& r = config_.layout.leg_models[j].t;
         tau = std::clamp(tau, r.lo, r.hi);
       } else if (m.drive) {

@@ -19,6 +19,13 @@ VirtualRobotConfig load_virtual_robot_config(const Config& c) {
   NominalPose pose =
       load_nominal_pose(Config::load(resolve_path(c.get_string("sim.robot_config"), c.origin_of("sim.robot_config"))));
   set_start_pose(vc.sim, pose);
+  // As the sim HAL's (qm/sim/sim_backend.hpp): the hung-up identification scene's start height,
+  // and known friction, actuator and drive-PD values to identify (off unless given).
+  if (c.has("sim.base_position")) vc.sim.base_position = c.get_array<3>("sim.base_position");
+  if (c.has("sim.actuator_truth")) {
+    vc.sim.actuators =
+        load_actuator_truth(resolve_path(c.get_string("sim.actuator_truth"), c.origin_of("sim.actuator_truth")));
+  }
   c.reject_unknown_keys();
   return vc;
 }

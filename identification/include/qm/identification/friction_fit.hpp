@@ -116,4 +116,36 @@ struct JointFit {
 
 JointFit fit_joint(const Prepared& data, int joint, const FitOptions& o);
 
+// --- The drives' on-board PD (a leg motor computes tau = t + kp (p - q) + kd (v - qd) itself) ---
+// The torque a drive reports at tick k is its law for the command answering state k-1, evaluated
+// at that state, with effective gains s_p kp and s_d kd:
+//   r(k) = tau_reported(k) - tau_ff - s_p kp (q_des - q(k-1)) - s_d kd (qd_des - qd(k-1))
+// Linear in (s_p, s_d); fitted with Ceres like the friction (Huber, covariance scaled by the
+// residual variance and autocorrelation). Ticks whose torque the HAL clamped are left out.
+class DrivePdResidual final : public ceres::SizedCostFunction<1, 2> {
+ public:
+  DrivePdResidual(double tau, double tau_ff, double p_term, double d_term)
+      : tau_(tau), ff_(tau_ff), p_(p_term), d_(d_term) {}
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
+
+ private:
+  double tau_, ff_, p_, d_;  // p_term = kp (q_des - q), d_term = kd (qd_des - qd)
+};
+
+struct DrivePdFit {
+  int joint = 0;
+  bool identified = false;
+  std::string reason;
+  double kp_scale = 1, kd_scale = 1, kp_scale_sigma = 0, kd_scale_sigma = 0;
+  int samples = 0;
+  double condition = 0, residual_rms = 0, autocorrelation_factor = 1, fit_time_s = 0;
+  std::string termination;
+};
+
+// Per joint over the states in [o.start, o.end]. A joint is not identified when fewer than
+// o.min_samples ticks carry a torque-mode command, when the condition number of its scaled
+// regressor exceeds o.max_condition, or when a scale's sigma exceeds 2.5 % (a 2-sigma interval
+// inside the 5 % the acceptance asks for).
+DrivePdFit fit_drive_pd(const LogData& log, int joint, const FitOptions& o);
+
 }  // namespace qm::ident

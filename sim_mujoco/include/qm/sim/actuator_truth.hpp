@@ -29,14 +29,18 @@ struct ActuatorTruth {
   std::array<double, kNumJoints> gain{};                // [-], 1 = ideal
   std::array<double, kNumJoints> offset{};              // [N m]
   std::array<double, kNumJoints> torque_noise_sigma{};  // [N m], of the reported torque
-  uint64_t noise_seed = 1;                              // the noise is reproducible run to run
-  std::string source;                                   // the file it came from ("" if off)
+  // The leg drives' on-board MIT-style PD (virtual CAN robot only; the sim HAL evaluates its own
+  // law): the drive applies kp_scale * kp and kd_scale * kd of the gains it is sent.
+  std::array<double, kNumJoints> drive_kp_scale{}, drive_kd_scale{};
+  uint64_t noise_seed = 1;  // the noise is reproducible run to run
+  std::string source;       // the file it came from ("" if off)
 };
 
 // The ideal actuators (gain 1, no offset, no noise) and the MJCF's own friction.
 ActuatorTruth ideal_actuators();
 
-// Reads a truth file ([actuators] coulomb, viscous, gain, offset, torque_noise_sigma: 18 numbers
+// Reads a truth file ([actuators] coulomb, viscous, gain, offset, torque_noise_sigma,
+// drive_kp_scale, drive_kd_scale: 18 numbers
 // each in joint order, or one number for every joint; noise_seed). Refuses unknown keys,
 // negative friction or noise, a gain outside (0, 2]. Throws ConfigError naming the file.
 ActuatorTruth load_actuator_truth(const std::string& path);
