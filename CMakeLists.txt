@@ -52,10 +52,11 @@ find_program(QM_CLANG_FORMAT clang-format)
 
 add_subdirectory(lcmtypes)
 add_subdirectory(common)
-foreach(dir robots robot_model estimator admittance wbc controller can sim_mujoco hal stand_controller tools/supervisor tools/disturb tests)
+foreach(dir robots robot_model gait estimator admittance wbc controller can sim_mujoco hal stand_controller tools/supervisor tools/disturb tests)
   if(EXISTS ${CMAKE_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()
 endforeach()
 # qm_redrive (`qm redrive`): a node re-driven by a recorded run's inputs.
 add_subdirectory(tools/redrive)
+add_subdirectory(tools/operator)

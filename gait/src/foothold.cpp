@@ -1,0 +1,26 @@
+#include "qm/gait/foothold.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace qm::gait {
+
+Eigen::Vector3d foothold(const FootholdInputs& in, const FootholdGains& g) {
+  // The hip's nominal point now and at touch-down, the heading turning at the commanded rate.
+  const double yaw_td = in.trunk_yaw + in.yaw_rate_command * in.time_to_touchdown;
+  const Eigen::Vector2d off(std::cos(yaw_td) * in.nominal_offset.x() - std::sin(yaw_td) * in.nominal_offset.y(),
+                            std::sin(yaw_td) * in.nominal_offset.x() + std::cos(yaw_td) * in.nominal_offset.y());
+  const Eigen::Vector2d v_cmd = in.velocity_command.head<2>();
+  const Eigen::Vector2d hip_td = in.trunk_position.head<2>() + v_cmd * in.time_to_touchdown + off;
+  // Commanded velocity of that point: the trunk's plus the turn's w x r.
+  const Eigen::Vector2d v_hip = v_cmd + in.yaw_rate_command * Eigen::Vector2d(-off.y(), off.x());
+  const double z_c = std::max(in.com.z() - in.ground_height, 0.05);
+  const double k = std::sqrt(z_c / g.gravity);
+  Eigen::Vector2d correction = k * (in.velocity.head<2>() - v_cmd);
+  for (int i = 0; i < 2; ++i) correction[i] = std::clamp(correction[i], -g.max_correction, g.max_correction);
+  const Eigen::Vector2d com_offset = (in.com - in.trunk_position).head<2>();
+  const Eigen::Vector2d p = hip_td + com_offset + 0.5 * in.stance_duration * v_hip + correction;
+  return Eigen::Vector3d(p.x(), p.y(), in.ground_height);
+}
+
+}  // namespace qm::gait

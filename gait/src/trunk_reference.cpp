@@ -1,0 +1,47 @@
+#include "qm/gait/trunk_reference.hpp"
+
+#include <cmath>
+
+namespace qm::gait {
+
+TrunkReference trunk_reference(const TrunkCommand& c, int64_t utime) {
+  TrunkReference r;
+  r.position = c.position;
+  r.rpy = c.rpy;
+  const double t = utime > c.utime ? (utime - c.utime) * 1e-6 : 0.0;
+  if (utime < c.utime) return r;  // before it takes effect: the pose, at rest
+  const double w = c.yaw_rate, th0 = c.rpy.z(), th = th0 + w * t;
+  const double vx = c.velocity.x(), vy = c.velocity.y();
+  // Integral of R(theta) v over [0, t] with theta = th0 + w s: int cos = (sin th - sin th0) / w,
+  // int sin = (cos th0 - cos th) / w; their limits for w -> 0 are t cos th0, t sin th0.
+  double ic, is;
+  if (std::abs(w * t) > 1e-9) {
+    ic = (std::sin(th) - std::sin(th0)) / w;
+    is = (std::cos(th0) - std::cos(th)) / w;
+  } else {
+    ic = t * std::cos(th0);
+    is = t * std::sin(th0);
+  }
+  r.position.x() += vx * ic - vy * is;
+  r.position.y() += vx * is + vy * ic;
+  r.rpy.z() = th;
+  const double c_th = std::cos(th), s_th = std::sin(th);
+  r.velocity = Eigen::Vector3d(vx * c_th - vy * s_th, vx * s_th + vy * c_th, 0.0);
+  r.rpy_rate = Eigen::Vector3d(0.0, 0.0, w);
+  r.acceleration = Eigen::Vector3d(-w * r.velocity.y(), w * r.velocity.x(), 0.0);
+  return r;
+}
+
+TrunkCommand continue_with(const TrunkCommand& previous, int64_t utime, const Eigen::Vector2d& velocity,
+                           double yaw_rate) {
+  const TrunkReference r = trunk_reference(previous, utime);
+  TrunkCommand c;
+  c.utime = utime;
+  c.position = r.position;
+  c.rpy = r.rpy;
+  c.velocity = velocity;
+  c.yaw_rate = yaw_rate;
+  return c;
+}
+
+}  // namespace qm::gait

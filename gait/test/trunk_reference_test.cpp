@@ -1,0 +1,63 @@
+#include "qm/gait/trunk_reference.hpp"
+
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+namespace qm::gait {
+namespace {
+
+TEST(TrunkReference, StraightLineInTheHeadingFrame) {
+  TrunkCommand c;
+  c.utime = 1000000;
+  c.position = Eigen::Vector3d(1, 2, 0.37);
+  c.rpy = Eigen::Vector3d(0, 0, M_PI / 2);
+  c.velocity = Eigen::Vector2d(0.3, 0.1);
+  const TrunkReference r = trunk_reference(c, 3000000);
+  // Heading +y: forward is +y, lateral (left) is -x.
+  EXPECT_NEAR(r.position.x(), 1 - 0.2, 1e-12);
+  EXPECT_NEAR(r.position.y(), 2 + 0.6, 1e-12);
+  EXPECT_NEAR(r.position.z(), 0.37, 1e-12);
+  EXPECT_NEAR(r.velocity.y(), 0.3, 1e-12);
+  EXPECT_NEAR(r.acceleration.norm(), 0.0, 1e-12);
+  // Before its utime: the pose at rest.
+  const TrunkReference before = trunk_reference(c, 0);
+  EXPECT_EQ(before.position, c.position);
+  EXPECT_EQ(before.velocity, Eigen::Vector3d::Zero());
+}
+
+TEST(TrunkReference, ArcMatchesNumericalIntegration) {
+  TrunkCommand c;
+  c.rpy.z() = 0.3;
+  c.velocity = Eigen::Vector2d(0.4, -0.1);
+  c.yaw_rate = 0.5;
+  Eigen::Vector2d p = Eigen::Vector2d::Zero();
+  const int n = 200000;
+  const double T = 2.0, dt = T / n;
+  for (int i = 0; i < n; ++i) {
+    const double th = 0.3 + 0.5 * (i + 0.5) * dt;
+    p += dt * Eigen::Vector2d(0.4 * std::cos(th) + 0.1 * std::sin(th), 0.4 * std::sin(th) - 0.1 * std::cos(th));
+  }
+  const TrunkReference r = trunk_reference(c, 2000000);
+  EXPECT_NEAR(r.position.x(), p.x(), 1e-8);
+  EXPECT_NEAR(r.position.y(), p.y(), 1e-8);
+  EXPECT_NEAR(r.rpy.z(), 0.3 + 1.0, 1e-12);
+  // The velocity is the derivative of the position.
+  const TrunkReference r2 = trunk_reference(c, 2000001);
+  EXPECT_NEAR((r2.position.x() - r.position.x()) / 1e-6, r.velocity.x(), 1e-5);
+  EXPECT_NEAR((r2.velocity.y() - r.velocity.y()) / 1e-6, r.acceleration.y(), 1e-5);
+}
+
+TEST(TrunkReference, ContinueWithIsContinuous) {
+  TrunkCommand c;
+  c.velocity = Eigen::Vector2d(0.3, 0);
+  c.yaw_rate = 0.2;
+  const TrunkCommand next = continue_with(c, 4000000, Eigen::Vector2d::Zero(), 0.0);
+  const TrunkReference a = trunk_reference(c, 4000000), b = trunk_reference(next, 4000000);
+  EXPECT_NEAR((a.position - b.position).norm(), 0, 1e-12);
+  EXPECT_NEAR(a.rpy.z(), b.rpy.z(), 1e-12);
+  EXPECT_EQ(trunk_reference(next, 9000000).position, b.position);  // stopped
+}
+
+}  // namespace
+}  // namespace qm::gait
