@@ -10,7 +10,7 @@ qm_add_gtest(hierarchical_qp_test SOURCES test/hierarchical_qp_test.cpp LIBS qm_
 
 add_library(qm_wbc_lib src/whole_body_controller.cpp)
 target_include_directories(qm_wbc_lib PUBLIC include)
-target_link_libraries(qm_wbc_lib PUBLIC qm_hqp qm_admittance_lib qm_robot_model)
+target_link_libraries(qm_wbc_lib PUBLIC qm_hqp qm_admittance_lib qm_robot_model qm_gait)
 
 qm_add_gtest(whole_body_controller_test SOURCES test/whole_body_controller_test.cpp LIBS qm_wbc_lib mujoco::mujoco)
 
@@ -24,7 +24,7 @@ target_link_libraries(qm_wbc_messages PUBLIC qm_wbc_lib qm_lcmtypes PRIVATE mujo
 
 # qm_wbc_node: the process's logic over LCM (qm/wbc/wbc_node.hpp); qm_wbc is a thin main over it.
 add_library(qm_wbc_node src/wbc_node.cpp)
-target_link_libraries(qm_wbc_node PUBLIC qm_wbc_messages qm_process PRIVATE mujoco::mujoco)
+target_link_libraries(qm_wbc_node PUBLIC qm_wbc_messages qm_process qm_gait_command PRIVATE mujoco::mujoco)
 
 add_executable(qm_wbc src/wbc_main.cpp)
 target_link_libraries(qm_wbc PRIVATE qm_wbc_node)

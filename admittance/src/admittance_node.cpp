@@ -6,7 +6,6 @@
 #include "qm/common/angles.hpp"
 #include "qm/common/channels.hpp"
 #include "qm/common/loop_trace.hpp"
-#include "qm/common/operator_targets.hpp"
 #include "qm/common/robot_config.hpp"
 
 namespace qm::admittance {
@@ -31,6 +30,7 @@ AdmittanceNode::AdmittanceNode(const AdmittanceNodeOptions& options, const NodeC
   c_resets_ = heartbeat_.add_counter("resets");
   c_ik_ = heartbeat_.add_counter("ik_failures");
   c_bad_operator_ = heartbeat_.add_counter("rejected_operator_commands");
+  c_clamped_operator_ = heartbeat_.add_counter("clamped_operator_commands");
   // Default targets: the nominal pose, until an OPERATOR_CMD says otherwise.
   model_.update_kinematics(nominal_);
   target_.position = model_.ee_position();
@@ -38,6 +38,10 @@ AdmittanceNode::AdmittanceNode(const AdmittanceNodeOptions& options, const NodeC
   trunk_reference_.head<3>() = nominal_.base_position;
   trunk_reference_.tail<3>() = RobotModel::rpy_from_rotation(nominal_.base_orientation.toRotationMatrix());
   arm_reference_ = nominal_.q.tail<6>();
+  command_.trunk.position = trunk_reference_.head<3>();
+  command_.trunk.rpy = trunk_reference_.tail<3>();
+  command_.ee_position = target_.position;
+  command_.ee_orientation = target_.orientation;
   ctx.lcm.subscribe(channel::kRobotState, &AdmittanceNode::on_state, this);
   ctx.lcm.subscribe(channel::kBaseState, &AdmittanceNode::on_base, this);
   ctx.lcm.subscribe(channel::kOperatorCommand, &AdmittanceNode::on_operator, this);
@@ -72,30 +76,37 @@ void AdmittanceNode::on_base(const lcm::ReceiveBuffer*, const std::string&, cons
 }
 
 void AdmittanceNode::on_operator(const lcm::ReceiveBuffer*, const std::string&, const qm::operator_command_t* m) {
-  if (!operator_targets_valid(*m)) {
+  gait::OperatorCommand c;
+  const gait::CommandCheck check = gait::from_message(*m, c);
+  if (check.refused) {
     heartbeat_.increment_counter(c_bad_operator_);
-    std::fprintf(stderr, "qm_admittance: ignored an OPERATOR_CMD with non-finite or invalid targets\n");
+    std::fprintf(stderr, "qm_admittance: refused an OPERATOR_CMD: %s\n", check.refused);
     return;
   }
-  EndEffectorTarget t;
-  t.position = Eigen::Vector3d(m->ee_target_position[0], m->ee_target_position[1], m->ee_target_position[2]);
-  t.orientation = Eigen::Quaterniond(m->ee_target_orientation_wxyz[0], m->ee_target_orientation_wxyz[1],
-                                     m->ee_target_orientation_wxyz[2], m->ee_target_orientation_wxyz[3]);
-  t.orientation.normalize();
-  bool changed = !t.position.isApprox(target_.position, 1e-12) ||
-                 !t.orientation.coeffs().isApprox(target_.orientation.coeffs(), 1e-12);
-  for (int i = 0; i < 3; ++i) {
-    // The arm reference is solved with the trunk at its reference: a new trunk target moves it.
-    changed = changed || trunk_reference_[i] != m->base_target_position[i] ||
-              trunk_reference_[3 + i] != m->base_target_rpy[i];
-    trunk_reference_[i] = m->base_target_position[i];
-    trunk_reference_[3 + i] = m->base_target_rpy[i];
-  }
-  target_ = t;
-  if (changed) update_arm_reference();
-  if (m->gait != gait_) {
-    gait_ = m->gait;
-    bank_.initialized = false;  // reset on mode change
+  if (check.clamped) heartbeat_.increment_counter(c_clamped_operator_);
+  if (!commands_.push(c)) heartbeat_.increment_counter(c_bad_operator_);
+}
+
+// The commands due at this tick: the trunk reference, the end-effector target (and the arm
+// reference that reaches it), the gait.
+void AdmittanceNode::apply_due_commands(int64_t utime) {
+  commands_.pop_due(utime, [&](const gait::OperatorCommand& c) {
+    command_ = c;
+    const gait::TrunkReference r = gait::trunk_reference(c.trunk, c.utime);
+    trunk_reference_.head<3>() = r.position;
+    trunk_reference_.tail<3>() = r.rpy;
+    const gait::WorldTarget t = gait::end_effector_target(c, r);
+    target_.position = t.position;
+    target_.orientation = t.orientation;
+    // The arm reference is solved with the trunk at its reference; a target carried by the
+    // trunk reference keeps it as the reference moves.
+    update_arm_reference();
+    plan_.request(c.gait, c.period, c.duty, c.utime);
+  });
+  const gait::GaitType running = plan_.gait_at(utime);
+  if (running != gait_) {
+    gait_ = running;
+    bank_.initialized = false;  // re-initialized on a gait change
   }
 }
 
@@ -130,11 +141,23 @@ void AdmittanceNode::try_step(int64_t seq) {
   joiner_.mark_joined(seq);
   trace::record(trace::Event::kAdmittanceIn, seq);
   const qm::robot_state_t& state = joiner_.get<kState>(seq);
+  apply_due_commands(state.utime);
+  // The trunk reference of this tick (moving under velocity commands) and the end-effector
+  // target with it.
+  const gait::TrunkReference r = gait::trunk_reference(command_.trunk, state.utime);
+  const gait::WorldTarget t = gait::end_effector_target(command_, r);
+  target_.position = t.position;
+  target_.orientation = t.orientation;
+  target_.velocity = t.velocity;
   BankInputs in = make_inputs(state, joiner_.get<kBase>(seq));
-  for (int i = 0; i < 6; ++i) {
-    in.q0[i] = trunk_reference_[i];
-    in.q0[kFirstArmCoordinate + i] = arm_reference_[i];
+  for (int i = 0; i < 3; ++i) {
+    in.q0[i] = r.position[i];
+    in.q0[3 + i] = r.rpy[i];
+    in.dq0[i] = r.velocity[i];
+    in.dq0[3 + i] = r.rpy_rate[i];
+    in.ddq0[i] = r.acceleration[i];
   }
+  for (int i = 0; i < 6; ++i) in.q0[kFirstArmCoordinate + i] = arm_reference_[i];
   if (have_yaw_) in.q0[5] = in.q[5] + wrap_angle(in.q0[5] - in.q[5]);  // nearest turn
   const bool was_initialized = bank_.initialized;
   const BankOutputs out = step(config_, bank_, in);

@@ -91,5 +91,33 @@ TEST_F(AdmittanceNodeTest, OperatorCommandsWithNonFiniteTargetsAreIgnoredAndCoun
   EXPECT_EQ(node.heartbeat().counter("rejected_operator_commands"), 1);
 }
 
+TEST_F(AdmittanceNodeTest, AVelocityCommandMovesTheTrunkReferenceFromItsUtime) {
+  AdmittanceNode node(shipped(), bus.context());
+  qm::operator_command_t m{};
+  m.utime = 5000;
+  for (int i = 0; i < 3; ++i) m.base_target_position[i] = pose.base_position[i];
+  m.ee_target_orientation_wxyz[0] = 1;
+  m.ee_frame = qm::operator_command_t::EE_FRAME_TRUNK_REFERENCE;
+  m.ee_target_position[0] = 0.33;
+  m.ee_target_position[2] = 0.52;
+  m.base_velocity[0] = 0.3;
+  m.gait = qm::operator_command_t::GAIT_TROT;
+  m.gait_period = 0.5;
+  m.gait_duty = 0.6;
+  bus.publish(channel::kOperatorCommand, m);
+  for (int64_t seq = 0; seq <= 25; ++seq) {
+    bus.publish(channel::kRobotState, testing::standing_state(pose, seq));
+    bus.publish(channel::kBaseState, testing::standing_base(pose, seq));
+  }
+  bus.drain();
+  ASSERT_EQ(proxies.size(), 26u);
+  const auto& at = [&](std::size_t seq) { return proxies.messages()[seq]; };
+  EXPECT_EQ(at(4).dq0[0], 0.0);  // not yet due
+  EXPECT_EQ(at(4).q0[0], pose.base_position[0]);
+  EXPECT_DOUBLE_EQ(at(25).dq0[0], 0.3);
+  EXPECT_NEAR(at(25).q0[0], pose.base_position[0] + 0.3 * 0.020, 1e-12);
+  EXPECT_EQ(node.heartbeat().counter("resets"), 2);  // the start, and the switch to trot
+}
+
 }  // namespace
 }  // namespace qm::admittance

@@ -183,6 +183,9 @@ std::array<bool, kNumFeet> BaseEstimator::stance_feet(int64_t utime, StepReport&
   if (gait_.gait == Gait::kStand) {
     stance = {true, true, true, true};
     rep.stance_source = StanceSource::kGait;
+  } else if (gait_.gait == Gait::kScheduled) {
+    stance = gait_.stance;
+    rep.stance_source = StanceSource::kGait;
   } else if (gait_.gait == Gait::kTrot && gait_.period > 0) {
     stance = trot_schedule(gait_, utime);
     rep.stance_source = StanceSource::kGait;

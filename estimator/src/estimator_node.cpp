@@ -23,6 +23,7 @@ EstimatorNode::EstimatorNode(const EstimatorNodeOptions& options, const NodeCont
   c_gaps_ = heartbeat_.add_counter("time_gaps");
   c_gait_ = heartbeat_.add_counter("stance_from_gait");
   c_missed_ = heartbeat_.add_counter("missed_states");
+  c_bad_operator_ = heartbeat_.add_counter("rejected_operator_commands");
   if (est_) {
     ctx.lcm.subscribe(channel::kRobotState, &EstimatorNode::on_state, this);
     ctx.lcm.subscribe(channel::kOperatorCommand, &EstimatorNode::on_operator, this);
@@ -56,19 +57,30 @@ int EstimatorNode::finish() {
 }
 
 void EstimatorNode::on_operator(const lcm::ReceiveBuffer*, const std::string&, const qm::operator_command_t* m) {
-  GaitCommand g;
-  switch (m->gait) {
-    case qm::operator_command_t::GAIT_STAND: g.gait = Gait::kStand; break;
-    case qm::operator_command_t::GAIT_TROT: g.gait = Gait::kTrot; break;
-    default: g.gait = Gait::kUnknown; break;
+  gait::OperatorCommand c;
+  const gait::CommandCheck check = gait::from_message(*m, c);
+  if (check.refused) {
+    heartbeat_.increment_counter(c_bad_operator_);
+    std::fprintf(stderr, "qm_estimator: refused an OPERATOR_CMD: %s\n", check.refused);
+    return;
   }
-  g.utime = m->utime;
-  g.period = m->gait_period;
-  g.phase_offset = m->gait_phase_offset;
-  if (g.gait == Gait::kTrot && !(std::isfinite(g.period) && g.period > 0)) {
-    g.gait = Gait::kUnknown;  // unusable schedule: foot-force fallback
-  }
-  est_->set_gait(g);
+  if (!commands_.push(c)) heartbeat_.increment_counter(c_bad_operator_);
+}
+
+// The stance set of this tick from the shared gait plan, once a command has been applied
+// (before: the foot-force fallback).
+void EstimatorNode::apply_gait(int64_t utime) {
+  commands_.pop_due(utime, [&](const gait::OperatorCommand& c) {
+    plan_.request(c.gait, c.period, c.duty, c.utime);
+    have_plan_ = true;
+  });
+  if (!have_plan_ || !est_) return;
+  const gait::GaitState g = plan_.at(utime);
+  GaitCommand cmd;
+  cmd.gait = Gait::kScheduled;
+  cmd.utime = utime;
+  for (int f = 0; f < kNumFeet; ++f) cmd.stance[f] = g.feet[f].stance;
+  est_->set_gait(cmd);
 }
 
 void EstimatorNode::on_state(const lcm::ReceiveBuffer*, const std::string&, const qm::robot_state_t* s) {
@@ -80,6 +92,7 @@ void EstimatorNode::on_state(const lcm::ReceiveBuffer*, const std::string&, cons
   last_seq_ = s->seq;
   const int64_t t_in = ctx_.clock.now_ns();
   trace::record(trace::Event::kEstimatorIn, s->seq);
+  apply_gait(s->utime);
   in_.utime = s->utime;
   for (int i = 0; i < kNumJoints; ++i) {
     in_.q[i] = s->q[i];

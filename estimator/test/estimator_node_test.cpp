@@ -51,5 +51,30 @@ TEST(EstimatorNode, TruthModeForwardsSimTruth) {
   EXPECT_EQ(bases.last().position[2], 0.42);
 }
 
+TEST(EstimatorNode, StanceFollowsTheSharedScheduleFromTheCommandsUtime) {
+  testing::MemqBus bus("estimator");
+  testing::Recorder<qm::base_state_t> bases(bus.lcm(), channel::kBaseState);
+  EstimatorNode node(shipped(false), bus.context());
+  const NominalPose pose = testing::shipped_nominal_pose();
+  qm::operator_command_t m{};
+  m.utime = 10000;  // the trot starts at 10 ms; LF and RH lift off at 60 ms
+  m.base_target_position[2] = pose.base_position[2];
+  m.ee_target_orientation_wxyz[0] = 1;
+  m.gait = qm::operator_command_t::GAIT_TROT;
+  m.gait_period = 0.5;
+  m.gait_duty = 0.6;
+  bus.publish(channel::kOperatorCommand, m);
+  for (int64_t seq = 0; seq <= 60; ++seq) bus.publish(channel::kRobotState, testing::standing_state(pose, seq));
+  bus.drain();
+  ASSERT_EQ(bases.size(), 61u);
+  const qm::base_state_t& lifted = bases.messages()[60];
+  EXPECT_EQ(lifted.contact[0], 1);
+  EXPECT_EQ(lifted.contact[1], 0);
+  EXPECT_EQ(lifted.contact[2], 0);
+  EXPECT_EQ(lifted.contact[3], 1);
+  for (int f = 0; f < 4; ++f) EXPECT_EQ(bases.messages()[59].contact[f], 1) << f;
+  EXPECT_EQ(node.heartbeat().counter("rejected_operator_commands"), 0);
+}
+
 }  // namespace
 }  // namespace qm::estimator

@@ -9,7 +9,6 @@
 #include "qm/common/channels.hpp"
 #include "qm/common/clock.hpp"
 #include "qm/common/loop_trace.hpp"
-#include "qm/common/operator_targets.hpp"
 #include "qm/common/robot_config.hpp"
 #include "qm/wbc/message_inputs.hpp"
 
@@ -61,6 +60,38 @@ std::string running_status(Mode mode) {
 }
 }  // namespace
 
+namespace {
+// Each foot's nominal point in the trunk's heading frame, from the nominal pose (level trunk).
+gait::LocomotionConfig locomotion_config(gait::LocomotionConfig c, const model::RobotModel& nominal) {
+  for (int f = 0; f < kNumFeet; ++f) {
+    const Eigen::Vector3d r = nominal.foot_position(f) - nominal.admittance_position().head<3>();
+    c.nominal_offset[f] = r.head<2>();
+  }
+  return c;
+}
+
+model::GeneralizedState nominal_state(const WbcNodeOptions& o) {
+  return model::standing_state(load_nominal_pose(Config::load_layers(o.robot_paths)));
+}
+
+// Full force cap: twice the weight, so that only the hand-over ever binds.
+gait::LocomotionPlanner make_planner(const gait::LocomotionConfig& c, const WbcNodeOptions& o, model::RobotModel& m) {
+  m.update_kinematics(nominal_state(o));
+  return gait::LocomotionPlanner(locomotion_config(c, m), 2.0 * m.total_mass() * 9.81);
+}
+
+// The nominal pose as the command in force before any OPERATOR_CMD: stand, trunk and
+// end-effector where the nominal pose has them, fixed in the world.
+gait::OperatorCommand nominal_command(const model::RobotModel& m) {
+  gait::OperatorCommand c;
+  c.trunk.position = m.admittance_position().head<3>();
+  c.trunk.rpy = m.admittance_position().segment<3>(3);
+  c.ee_position = m.ee_position();
+  c.ee_orientation = Eigen::Quaterniond(m.ee_rotation());
+  return c;
+}
+}  // namespace
+
 WbcNode::WbcNode(const WbcNodeOptions& options, const NodeContext& ctx)
     : ctx_(ctx),
       inject_from_(options.inject_from),
@@ -68,14 +99,17 @@ WbcNode::WbcNode(const WbcNodeOptions& options, const NodeContext& ctx)
       model_(options.model_path),
       config_(load_config(options, model_)),
       wbc_(config_),
-      heartbeat_(ctx.lcm, ctx.name) {
+      heartbeat_(ctx.lcm, ctx.name),
+      planner_(make_planner(config_.locomotion, options, model_)) {
   c_fail_ = heartbeat_.add_counter("qp_failures");
   c_damp_ = heartbeat_.add_counter("damping_requests");
   c_bad_ = heartbeat_.add_counter("non_finite_inputs");
   c_bad_operator_ = heartbeat_.add_counter("rejected_operator_commands");
-  const NominalPose nominal = load_nominal_pose(Config::load_layers(options.robot_paths));
+  c_clamped_operator_ = heartbeat_.add_counter("clamped_operator_commands");
   ft_in_ee_ = relative_site_pose(model_, "wrist_ft", "end_effector");
-  model_.update_kinematics(model::standing_state(nominal));
+  model_.update_kinematics(nominal_state(options));
+  command_ = nominal_command(model_);
+  planner_.set_trunk_command(command_.trunk);
   inputs_.ee_target.position = model_.ee_position();
   inputs_.ee_target.orientation = Eigen::Quaterniond(model_.ee_rotation());
   for (int i = 0; i < 6; ++i) inputs_.q0[i] = model_.admittance_position()[i];
@@ -116,22 +150,58 @@ void WbcNode::on_proxy(const lcm::ReceiveBuffer*, const std::string&, const qm::
 }
 
 void WbcNode::on_operator(const lcm::ReceiveBuffer*, const std::string&, const qm::operator_command_t* m) {
-  if (!operator_targets_valid(*m)) {
+  gait::OperatorCommand c;
+  const gait::CommandCheck check = gait::from_message(*m, c);
+  if (check.refused) {
     heartbeat_.increment_counter(c_bad_operator_);
-    std::fprintf(stderr, "qm_wbc: ignored an OPERATOR_CMD with non-finite or invalid targets\n");
+    std::fprintf(stderr, "qm_wbc: refused an OPERATOR_CMD: %s\n", check.refused);
     return;
   }
-  inputs_.ee_target.position =
-      Eigen::Vector3d(m->ee_target_position[0], m->ee_target_position[1], m->ee_target_position[2]);
-  inputs_.ee_target.orientation = Eigen::Quaterniond(m->ee_target_orientation_wxyz[0], m->ee_target_orientation_wxyz[1],
-                                                     m->ee_target_orientation_wxyz[2], m->ee_target_orientation_wxyz[3])
-                                      .normalized();
-  for (int i = 0; i < 3; ++i) {
-    inputs_.q0[i] = m->base_target_position[i];
-    inputs_.q0[3 + i] = m->base_target_rpy[i];
+  if (check.clamped) {
+    heartbeat_.increment_counter(c_clamped_operator_);
+    std::fprintf(stderr, "qm_wbc: OPERATOR_CMD %s clamped to its limit\n", check.clamped);
   }
-  // Only standing is implemented by the gait side so far: every foot is in stance.
-  inputs_.stance = {true, true, true, true};
+  if (!commands_.push(c)) {
+    heartbeat_.increment_counter(c_bad_operator_);
+    std::fprintf(stderr, "qm_wbc: more than %d OPERATOR_CMDs pending: dropped the one due last\n",
+                 gait::CommandQueue::kCapacity);
+  }
+}
+
+void WbcNode::apply_due_commands(int64_t utime) {
+  commands_.pop_due(utime, [&](const gait::OperatorCommand& c) {
+    command_ = c;
+    planner_.set_trunk_command(c.trunk);
+    planner_.request_gait(c.gait, c.period, c.duty, c.utime);
+  });
+}
+
+void WbcNode::plan_tick(int64_t utime) {
+  gait::MeasuredState ms;
+  ms.trunk_position = model_.admittance_position().head<3>();
+  ms.trunk_yaw = model_.admittance_position()[5];
+  ms.trunk_velocity = model_.admittance_velocity().head<3>();
+  ms.com = model_.com();
+  for (int f = 0; f < kNumFeet; ++f) ms.foot_position[f] = model_.foot_position(f);
+  const gait::LocomotionOutput& g = planner_.update(utime, ms);
+  for (int f = 0; f < kNumFeet; ++f) {
+    inputs_.stance[f] = g.gait.feet[f].stance;
+    inputs_.normal_force_cap[f] = g.force_cap[f];
+    inputs_.swing_position[f] = g.swing[f].position;
+    inputs_.swing_velocity[f] = g.swing[f].velocity;
+    inputs_.swing_acceleration[f] = g.swing[f].acceleration;
+  }
+  for (int i = 0; i < 3; ++i) {
+    inputs_.q0[i] = g.trunk.position[i];
+    inputs_.q0[3 + i] = g.trunk.rpy[i];
+    inputs_.q0_velocity[i] = g.trunk.velocity[i];
+    inputs_.q0_velocity[3 + i] = g.trunk.rpy_rate[i];
+    inputs_.q0_acceleration[i] = g.trunk.acceleration[i];
+  }
+  const gait::WorldTarget ee = gait::end_effector_target(command_, g.trunk);
+  inputs_.ee_target.position = ee.position;
+  inputs_.ee_target.orientation = ee.orientation;
+  inputs_.ee_target.velocity = ee.velocity;
 }
 
 void WbcNode::try_step(int64_t seq) {
@@ -162,6 +232,8 @@ WbcOutput WbcNode::solve(const qm::robot_state_t& s, const qm::base_state_t& b, 
     return out;  // ok = false: handled as a failed solve
   }
   model_.update(g);
+  apply_due_commands(s.utime);
+  plan_tick(s.utime);
   inputs_.ee_wrench_world = end_effector_wrench(model_, ft_in_ee_, s);
   out = wbc_.compute(model_, inputs_);
   if (s.seq >= inject_from_ && s.seq < inject_from_ + inject_count_) out.ok = false;  // fault injection
@@ -185,6 +257,22 @@ void WbcNode::publish_debug(const qm::robot_state_t& s, const WbcOutput& out) {
     dbg_.active_constraints += reports[i].active_inequalities;
   }
   dbg_.solve_time_us = out.solve_time_us;
+  const gait::LocomotionOutput& g = planner_.output();
+  dbg_.gait = int8_t(g.gait.gait);
+  dbg_.gait_phase = g.gait.cycle_phase;
+  for (int i = 0; i < 3; ++i) {
+    dbg_.trunk_reference[i] = g.trunk.position[i];
+    dbg_.trunk_reference[3 + i] = g.trunk.rpy[i];
+    dbg_.trunk_reference_rate[i] = g.trunk.velocity[i];
+    dbg_.trunk_reference_rate[3 + i] = g.trunk.rpy_rate[i];
+  }
+  for (int f = 0; f < kNumFeet; ++f) {
+    dbg_.normal_force_cap[f] = inputs_.stance[f] ? inputs_.normal_force_cap[f] : 0.0;
+    for (int i = 0; i < 3; ++i) {
+      dbg_.foot_target[f][i] = inputs_.stance[f] ? 0.0 : inputs_.swing_position[f][i];
+      dbg_.touch_down[f][i] = inputs_.stance[f] ? 0.0 : g.touch_down[f][i];
+    }
+  }
   for (int f = 0; f < kNumFeet; ++f) {
     dbg_.contact[f] = inputs_.stance[f] ? 1 : 0;
     for (int i = 0; i < 3; ++i) dbg_.foot_force[f][i] = out.ok ? out.foot_force[f][i] : 0.0;

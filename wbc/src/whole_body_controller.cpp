@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <utility>
 
 #include "qm/common/angles.hpp"
 
@@ -49,6 +50,15 @@ WbcConfig load_wbc_config(const Config& wbc, const Config& adm, const std::array
     if (kd[i] < 0) wbc.fail("failure.fallback_kd", "gains must not be negative");
     c.failure_fallback_kd[i] = kd[i];
   }
+  gait::LocomotionConfig& g = c.locomotion;
+  g.swing_height = wbc.get_double("gait.swing_height", g.swing_height);
+  g.freeze_fraction = wbc.get_double("gait.freeze_fraction", g.freeze_fraction);
+  g.ground_height = wbc.get_double("gait.ground_height", g.ground_height);
+  g.foothold.max_correction = wbc.get_double("gait.max_capture_correction", g.foothold.max_correction);
+  if (!(g.swing_height >= 0 && g.swing_height < 0.3)) wbc.fail("gait.swing_height", "must be in [0, 0.3) m");
+  if (!(g.freeze_fraction >= 0 && g.freeze_fraction < 1)) wbc.fail("gait.freeze_fraction", "must be in [0, 1)");
+  if (!std::isfinite(g.ground_height)) wbc.fail("gait.ground_height", "must be finite");
+  if (!(g.foothold.max_correction >= 0)) wbc.fail("gait.max_capture_correction", "must not be negative");
   wbc.reject_unknown_keys();
   // The whole of admittance.toml, checked as qm_admittance checks it (unknown keys too): the WBC
   // takes the tracking gains and the impedance from it.
@@ -65,10 +75,25 @@ WbcConfig load_wbc_config(const Config& wbc, const Config& adm, const std::array
 
 namespace {
 
-// Level and task indices of the hierarchy (see the header).
+// Level and task indices of the hierarchy (see the header), in the order of mode ours.
 enum LevelIndex { kDynamics, kLimits, kTracking, kArm, kTrunkWrench, kRegularization, kNumLevels };
 
+// Where a level sits in the hierarchy of `mode`. In cI the arm's joint-space dynamics (the arm
+// driven by the impedance command) come before the trunk PD: cI has no arm task at level 2, so
+// the arm's accelerations are free there, and wherever the stance cannot produce the trunk's
+// wrench (two feet on a line cannot turn the trunk about that line) the least squares drafted the
+// arm as a reaction wheel; trotting, the arm spun and the robot fell within 3 s (measured). Where
+// the stance can, both orders give the same solution.
+int slot(Mode mode, LevelIndex i) {
+  if (mode == Mode::kCi && i == kTracking) return kArm;
+  if (mode == Mode::kCi && i == kArm) return kTracking;
+  return i;
+}
+
 enum class Rows { kEquality, kInequality };
+
+// Per stance foot: f_z >= 0, four pyramid faces, f_z <= the gait's cap.
+constexpr int kFrictionRows = 6;
 
 // A task sized once (see make_levels), its rows A x = b or C x <= d.
 Task make_task(const char* name, int rows, int n, Rows kind = Rows::kEquality) {
@@ -86,13 +111,14 @@ std::vector<Level> make_levels(Mode mode, int nc) {
   std::vector<Level> levels(kNumLevels);
   levels[kDynamics].tasks = {make_task("floating_base_dynamics", 6, n), make_task("stance_feet_still", nf, n)};
   levels[kLimits].tasks = {make_task("torque_limits", 2 * kNumJoints, n, Rows::kInequality),
-                           make_task("friction_pyramids", 5 * nc, n, Rows::kInequality)};
+                           make_task("friction_pyramids", kFrictionRows * nc, n, Rows::kInequality)};
   levels[kTracking].tasks = {mode == Mode::kOurs ? make_task("proxy_tracking", kNumCoordinates, n)
                                                  : make_task("trunk_pd", 6, n)};
   for (int f = nc; f < kNumFeet; ++f) levels[kTracking].tasks.push_back(make_task("swing_foot", 3, n));
   levels[kArm].tasks = {make_task("arm_dynamics", 6, n)};
   levels[kTrunkWrench].tasks = {make_task("stance_wrench", 6, n)};
   levels[kRegularization].tasks = {make_task("regularization", n, n)};
+  if (mode == Mode::kCi) std::swap(levels[kTracking], levels[kArm]);  // slot()
   return levels;
 }
 
@@ -125,7 +151,7 @@ WbcOutput WholeBodyController::compute(const model::RobotModel& m, const WbcInpu
   std::vector<Level>& levels = level_sets_[int(config_.mode)][c.nc];
   levels_ = &levels;
   fill_dynamics(m, c, levels);     // level 1a
-  fill_limits(m, c, levels);       // level 1b
+  fill_limits(m, in, c, levels);   // level 1b
   fill_tracking(m, in, levels);    // level 2
   fill_swing_feet(m, in, levels);  // level 2
   WbcOutput out;
@@ -170,8 +196,10 @@ void WholeBodyController::fill_dynamics(const model::RobotModel& m, const Contac
   contact.b = -c.Jdv_st;
 }
 
-// Level 1b: joint torque limits (eq. 15) and friction pyramids with normal force >= 0.
-void WholeBodyController::fill_limits(const model::RobotModel& m, const Contacts& c, std::vector<Level>& levels) {
+// Level 1b: joint torque limits (eq. 15), friction pyramids with normal force >= 0, and the
+// gait's cap on the normal force.
+void WholeBodyController::fill_limits(const model::RobotModel& m, const WbcInputs& in, const Contacts& c,
+                                      std::vector<Level>& levels) {
   const model::MatrixNv& M = m.mass_matrix();
   const model::VectorNv& nle = m.bias();
   // C = [Tj; -Tj], d = [lim - offset; lim + offset]
@@ -190,9 +218,10 @@ void WholeBodyController::fill_limits(const model::RobotModel& m, const Contacts
   friction.d.setZero();
   const double mu = config_.mu;
   for (int i = 0; i < c.nc; ++i) {
-    Eigen::Matrix<double, 5, 3> F;
-    F << 0, 0, -1, 1, 0, -mu, -1, 0, -mu, 0, 1, -mu, 0, -1, -mu;
-    friction.C.block<5, 3>(5 * i, kNv + 3 * i) = F;
+    Eigen::Matrix<double, kFrictionRows, 3> F;
+    F << 0, 0, -1, 1, 0, -mu, -1, 0, -mu, 0, 1, -mu, 0, -1, -mu, 0, 0, 1;
+    friction.C.block<kFrictionRows, 3>(kFrictionRows * i, kNv + 3 * i) = F;
+    friction.d[kFrictionRows * i + kFrictionRows - 1] = in.normal_force_cap[c.st[i]];
   }
 }
 
@@ -204,7 +233,7 @@ void WholeBodyController::fill_tracking(const model::RobotModel& m, const WbcInp
   const model::VectorAdm& ydot = m.admittance_velocity();
   const model::VectorAdm& Tdv = m.admittance_bias();
   const int rows = config_.mode == Mode::kOurs ? kNumCoordinates : 6;
-  Task& track = levels[kTracking].tasks[0];
+  Task& track = levels[slot(config_.mode, kTracking)].tasks[0];
   track.A.setZero();
   track.A.leftCols(kNv) = T.topRows(rows);
   for (int i = 0; i < rows; ++i) {
@@ -216,7 +245,7 @@ void WholeBodyController::fill_tracking(const model::RobotModel& m, const WbcInp
       a = in.u_dot[i] + g.Ds / g.Ms * (in.u[i] - ydot[i]) + g.Ks / g.Ms * e;
     } else {
       const double e = angle ? wrap_angle(in.q0[i] - y[i]) : in.q0[i] - y[i];
-      a = g.Ks / g.Ms * e - g.Ds / g.Ms * ydot[i];
+      a = in.q0_acceleration[i] + g.Ks / g.Ms * e + g.Ds / g.Ms * (in.q0_velocity[i] - ydot[i]);
     }
     track.b[i] = a - Tdv[i];
   }
@@ -228,7 +257,7 @@ void WholeBodyController::fill_swing_feet(const model::RobotModel& m, const WbcI
   int swing_task = 1;
   for (int f = 0; f < kNumFeet; ++f) {
     if (in.stance[f]) continue;
-    Task& swing = levels[kTracking].tasks[swing_task++];
+    Task& swing = levels[slot(config_.mode, kTracking)].tasks[swing_task++];
     swing.A.setZero();
     swing.A.leftCols(kNv) = m.foot_jacobian(f);
     const Eigen::Vector3d vf = m.foot_jacobian(f) * v;
@@ -259,7 +288,7 @@ void WholeBodyController::fill_force_tracking(const model::RobotModel& m, const 
   base.b << tau_o[0], tau_o[1], tau_o[2], E.transpose().partialPivLu().solve(tau_rpy);
   const model::MatrixNv& M = m.mass_matrix();
   const model::VectorNv& nle = m.bias();
-  Task& arm = levels[kArm].tasks[0];
+  Task& arm = levels[slot(config_.mode, kArm)].tasks[0];
   arm.A.setZero();
   arm.A.leftCols(kNv) = M.bottomRows<6>();
   for (int i = 0; i < 6; ++i) arm.b[i] = -nle[kNv - 6 + i] + c.JeFe[kNv - 6 + i] + tau_o[kFirstArmCoordinate + i];

@@ -23,6 +23,8 @@
 #include "qm/admittance/admittance_bank.hpp"
 #include "qm/admittance/commanded_force.hpp"
 #include "qm/common/node.hpp"
+#include "qm/gait/gait_plan.hpp"
+#include "qm/gait/operator_command.hpp"
 #include "qm/robot_model/robot_model.hpp"
 
 namespace qm::admittance {
@@ -56,6 +58,7 @@ class AdmittanceNode {
   void on_operator(const lcm::ReceiveBuffer*, const std::string&, const qm::operator_command_t* m);
   void on_wbc(const lcm::ReceiveBuffer*, const std::string&, const qm::wbc_debug_t* m);
 
+  void apply_due_commands(int64_t utime);
   void update_arm_reference();
   void try_step(int64_t seq);
   // The bank's inputs from the state and base of one seq; q[0] is NaN if they are unusable.
@@ -73,7 +76,12 @@ class AdmittanceNode {
   BankInputs last_valid_;
   EndEffectorTarget target_;
   Eigen::Matrix<double, 6, 1> trunk_reference_, arm_reference_;
-  int8_t gait_ = qm::operator_command_t::GAIT_STAND;
+  // OPERATOR_CMD, applied at its utime: the command in force and the gait plan (the bank is
+  // re-initialized on the tick the running gait changes).
+  gait::CommandQueue commands_;
+  gait::OperatorCommand command_;
+  gait::GaitPlan plan_;
+  gait::GaitType gait_ = gait::GaitType::kStand;
   // States wait here for the BASE_STATE of the same seq: where nothing downstream paces the HAL
   // on PROXY (the stand loop), the next state can arrive before the estimate of this one.
   SeqJoiner<qm::robot_state_t, qm::base_state_t> joiner_;
@@ -83,7 +91,7 @@ class AdmittanceNode {
   std::array<double, 6> stance_wrench_{};
   qm::proxy_state_t msg_{};
   int64_t t_in_ = 0;
-  int c_held_, c_saturated_, c_resets_, c_ik_, c_bad_operator_;
+  int c_held_, c_saturated_, c_resets_, c_ik_, c_bad_operator_, c_clamped_operator_;
 };
 
 }  // namespace qm::admittance

@@ -75,13 +75,17 @@ struct EstimatorConfig {
 // Relative paths are resolved against the config file's directory.
 EstimatorConfig load_estimator_config(const Config& c);
 
-enum class Gait : int8_t { kUnknown = -1, kStand = 0, kTrot = 1 };
+// kScheduled: the stance set is given with the command, tick by tick (qm_estimator passes the
+// shared gait plan's, gait/gait_plan.hpp); kTrot: this estimator's own 50 % diagonal trot from
+// period and phase (offline use and tests).
+enum class Gait : int8_t { kUnknown = -1, kStand = 0, kTrot = 1, kScheduled = 2 };
 
 struct GaitCommand {
   Gait gait = Gait::kUnknown;
-  int64_t utime = 0;        // robot time the command refers to [us]
-  double period = 0.5;      // full cycle [s]
-  double phase_offset = 0;  // phase at utime, [0, 1)
+  int64_t utime = 0;                                          // robot time the command refers to [us]
+  double period = 0.5;                                        // full cycle [s]
+  double phase_offset = 0;                                    // phase at utime, [0, 1)
+  std::array<bool, kNumFeet> stance{true, true, true, true};  // kScheduled: the stance set
 };
 
 // Trot: phase in [0, 0.5) -> RF and LH in stance, [0.5, 1) -> LF and RH. (Assumption of this

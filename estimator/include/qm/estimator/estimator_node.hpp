@@ -15,6 +15,8 @@
 
 #include "qm/common/node.hpp"
 #include "qm/estimator/base_estimator.hpp"
+#include "qm/gait/gait_plan.hpp"
+#include "qm/gait/operator_command.hpp"
 
 namespace qm::estimator {
 
@@ -43,6 +45,7 @@ class EstimatorNode {
   HeartbeatPublisher& heartbeat() { return heartbeat_; }
 
  private:
+  void apply_gait(int64_t utime);
   void on_operator(const lcm::ReceiveBuffer*, const std::string&, const qm::operator_command_t* m);
   void on_state(const lcm::ReceiveBuffer*, const std::string&, const qm::robot_state_t* s);
   void on_truth(const lcm::ReceiveBuffer*, const std::string&, const qm::sim_truth_t* t);
@@ -56,8 +59,11 @@ class EstimatorNode {
   EstimatorInput in_;
   qm::base_state_t out_{};
   int64_t last_seq_ = -1;
+  gait::CommandQueue commands_;
+  gait::GaitPlan plan_;
+  bool have_plan_ = false;
   int64_t last_reject_utime_ = 0;
-  int c_imu_, c_joints_, c_gaps_, c_gait_, c_missed_;
+  int c_imu_, c_joints_, c_gaps_, c_gait_, c_missed_, c_bad_operator_;
 };
 
 }  // namespace qm::estimator

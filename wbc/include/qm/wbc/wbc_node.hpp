@@ -4,7 +4,8 @@
 // first, then the JOINT_CMD, so that the admittance sees this tick's stance force before the
 // next state exists. A QP failure is never silent: the last valid torques go out with damping
 // added, the failure is reported, and after failure.max_in_a_row failures in a row the HAL is
-// told to damp (latched).
+// told to damp (latched). OPERATOR_CMD is checked (gait/operator_command.hpp) and applied at its
+// utime; the gait (gait/locomotion_planner.hpp) sets the stance set and the swing feet.
 #include <array>
 #include <cstdint>
 #include <string>
@@ -20,6 +21,8 @@
 
 #include "qm/common/node.hpp"
 #include "qm/common/window_stats.hpp"
+#include "qm/gait/locomotion_planner.hpp"
+#include "qm/gait/operator_command.hpp"
 #include "qm/robot_model/robot_model.hpp"
 #include "qm/wbc/whole_body_controller.hpp"
 
@@ -66,6 +69,10 @@ class WbcNode {
   void on_operator(const lcm::ReceiveBuffer*, const std::string&, const qm::operator_command_t* m);
 
   void try_step(int64_t seq);
+  void apply_due_commands(int64_t utime);
+  // The gait's part of the inputs at this tick: stance set, swing points, force caps, the trunk
+  // reference (cI) and the end-effector target. `model_` must be updated.
+  void plan_tick(int64_t utime);
   WbcOutput solve(const qm::robot_state_t& s, const qm::base_state_t& b, const qm::proxy_state_t& p);
   void publish_debug(const qm::robot_state_t& s, const WbcOutput& out);
   void publish_command(const qm::robot_state_t& s, const WbcOutput& out);
@@ -81,6 +88,9 @@ class WbcNode {
   HeartbeatPublisher heartbeat_;
   Eigen::Isometry3d ft_in_ee_;
   WbcInputs inputs_;
+  gait::LocomotionPlanner planner_;
+  gait::CommandQueue commands_;
+  gait::OperatorCommand command_;  // the one in force
   SeqJoiner<qm::robot_state_t, qm::base_state_t, qm::proxy_state_t> joiner_;
   qm::wbc_debug_t dbg_{};
   qm::joint_command_t cmd_{};
@@ -88,7 +98,7 @@ class WbcNode {
   bool have_last_ = false, damping_requested_ = false;
   int consecutive_failures_ = 0;
   WindowStats solve_times_{1 << 17};
-  int c_fail_, c_damp_, c_bad_, c_bad_operator_;
+  int c_fail_, c_damp_, c_bad_, c_bad_operator_, c_clamped_operator_;
 };
 
 }  // namespace qm::wbc

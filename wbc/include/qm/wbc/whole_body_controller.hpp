@@ -8,10 +8,11 @@
 //   1a floating-base equations of motion (top 6 rows, with the measured wrist wrench F_e);
 //      stance feet not accelerating
 //   1b leg and arm torque limits (eq. 15); friction pyramids with the controller's mu, normal
-//      force >= 0
+//      force >= 0 and <= the gait's cap (the load hand-over, docs/gait.md)
 //   2  ours: the 12 admittance coordinates track the proxy (eq. 11):
 //             yddot = u' + Ms^-1 Ds (u - ydot) + Ms^-1 Ks (p - y),  yddot = T vdot + Tdot v
-//      cI:   the trunk tracks its reference q0 by PD with the same Ms, Ks, Ds (no proxy)
+//      cI:   the trunk tracks its reference q0 (moving under velocity commands) by PD with the
+//            same Ms, Ks, Ds (no proxy)
 //      both: swing feet track their trajectory with kP, kD (eq. 16)
 //   3a force, arm: the arm's joint-space dynamics give the arm part of tau (eq. 12b)
 //   3b force, trunk: the stance wrench on the trunk equals the trunk part of tau (eq. 12a)
@@ -19,6 +20,9 @@
 //      (Table I's priority 3 is split so that the trunk wrench cannot be bought with arm
 //      accelerations where level 2 leaves them free, as it does in cI.)
 //   4  regularization: small accelerations and forces (uniqueness)
+// In mode cI, 3a comes before 2: cI has no arm task at level 2, and where two stance feet cannot
+// turn the trunk about their support line, level 2 would otherwise swing the arm as a reaction
+// wheel (slot() in the source says what was measured).
 // Torques (eq. 17): tau_j = M_j vdot + n_j - J_st,j^T F_st - J_e,j^T F_e.
 #include <array>
 #include <string>
@@ -29,6 +33,7 @@
 #include "qm/admittance/admittance_bank.hpp"
 #include "qm/admittance/commanded_force.hpp"
 #include "qm/common/config.hpp"
+#include "qm/gait/locomotion_planner.hpp"
 #include "qm/robot_model/robot_model.hpp"
 #include "qm/wbc/hierarchical_qp.hpp"
 
@@ -51,6 +56,10 @@ struct WbcConfig {
   int failure_max_in_a_row = 5;                                      // QP failures in a row, then damping
   std::array<double, kNumJoints>
       failure_fallback_kd{};  // (required) damping added to the last valid command [N m s/rad]
+  // gait.swing_height, gait.freeze_fraction, gait.ground_height,
+  // gait.max_capture_correction (docs/gait.md); the feet's nominal points are the node's, from
+  // the model.
+  gait::LocomotionConfig locomotion;
 };
 
 // From config/wbc.toml (mode, mu, limits, swing gains, failure policy) and
@@ -61,11 +70,15 @@ WbcConfig load_wbc_config(const Config& wbc, const Config& admittance,
 
 struct WbcInputs {
   std::array<bool, kNumFeet> stance{true, true, true, true};
+  // Cap on each stance foot's normal force [N] (the gait's hand-over at touch-down and lift-off,
+  // docs/gait.md); the default never binds.
+  std::array<double, kNumFeet> normal_force_cap{1e4, 1e4, 1e4, 1e4};
   model::Vector6 ee_wrench_world = model::Vector6::Zero();  // F_e at the end-effector point, world
   // ours: the PROXY outputs
   admittance::Vector12 p{}, u{}, u_dot{}, tau{};
   // cI: references
-  admittance::Vector12 q0{};  // trunk reference (first 6 used)
+  admittance::Vector12 q0{};                              // trunk reference (first 6 used)
+  admittance::Vector12 q0_velocity{}, q0_acceleration{};  // its rates (rpy rates for the angles)
   admittance::EndEffectorTarget ee_target;
   // swing feet: desired position, velocity, acceleration (world) for feet not in stance
   std::array<Eigen::Vector3d, kNumFeet> swing_position = zeros(), swing_velocity = zeros(),
@@ -102,7 +115,7 @@ class WholeBodyController {
   // compute(), level by level (the header's comment lists them).
   static void find_contacts(const model::RobotModel& m, const WbcInputs& in, Contacts& c);
   void fill_dynamics(const model::RobotModel& m, const Contacts& c, std::vector<Level>& levels);
-  void fill_limits(const model::RobotModel& m, const Contacts& c, std::vector<Level>& levels);
+  void fill_limits(const model::RobotModel& m, const WbcInputs& in, const Contacts& c, std::vector<Level>& levels);
   void fill_tracking(const model::RobotModel& m, const WbcInputs& in, std::vector<Level>& levels);
   void fill_swing_feet(const model::RobotModel& m, const WbcInputs& in, std::vector<Level>& levels);
   void fill_force_tracking(const model::RobotModel& m, const WbcInputs& in, const Contacts& c,
