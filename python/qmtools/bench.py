@@ -16,7 +16,7 @@ as one table with the targets of docs/performance.md:
   floor      before and after the runs: how late a 1 kHz SCHED_FIFO sleep wakes on this machine
              now (qm_bench_tick); a loop cannot be more punctual than its machine
 
-Usage: ./qm bench [--stack-seconds 60] [--repeat 3] [--quick] [--json FILE]
+Usage: ./qm bench [--stack-seconds 60] [--repeat 3] [--quick] [--json FILE] [--trot | --identification]
 Figures are medians over the repeats unless the row says otherwise. The machine is what it is:
 rerun ../probes-style floors (docs/performance.md) beside a benchmark when it seems slow.
 """
@@ -81,6 +81,38 @@ def realtime_figures(stats):
             "latency_max_us": stats["latency_us"]["max"], "watchdog_tripped": stats["watchdog_tripped"]}
 
 
+def trot_figures(build_dir, tmp, realtime_s):
+    """The WBC's solve time per tick trotting against standing (WBC_DEBUG of a lockstep
+    trot_in_place), and the full stack trotting in realtime: overruns, latency, whether it stayed up."""
+    from qmtools.experiments import locomotion, metrics, runner
+    _, scn = runner.load_scenario("trot_in_place")
+    scn["scenario"]["duration"] = 8.0
+    scn["command"] = [c for c in scn["command"] if c["t"] < 8.0]
+    r = runner.run(scn, "ours", Path(tmp) / "trot_lock", 7909)
+    from qmtools.lcmlog import Decoder, LogReader
+    dec = Decoder()
+    solve = {0: [], 1: []}
+    for ev in LogReader(r["log"]):
+        if ev.channel == "WBC_DEBUG":
+            m = dec.decode(ev.data)
+            if m.utime >= 200000:  # after the first ticks' start-up
+                solve[m.gait].append(m.solve_time_us)
+    out = {}
+    for g, name in ((0, "stand"), (1, "trot")):
+        x = sorted(solve[g])
+        out["wbc_solve_us_" + name] = {"p50": x[len(x) // 2], "p99": x[int(len(x) * 0.99)], "max": x[-1], "ticks": len(x)}
+    scn["scenario"]["duration"] = realtime_s + 1.0
+    scn["command"] = [{"t": 1.0, "gait": "trot", "period": 0.5, "duty": 0.6}]
+    r = runner.run(scn, "ours", Path(tmp) / "trot_rt", 7911, realtime=True)
+    S = metrics.load_series(r["log"])
+    M = locomotion.compute(scn, S, metrics.compute(scn, S, "ours"))
+    st = r["hal_stats"]
+    out["realtime"] = dict(realtime_figures(st), fell=M["fell"], max_xy_error_m=M.get("max_xy_error_m"),
+                           max_height_error_m=M.get("max_height_error_m"), supervisor_exit=r["returncode"])
+    Path(r["log"]).unlink()
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--build-dir", default=str(SOURCE / "build"))
@@ -90,7 +122,18 @@ def main(argv=None):
     ap.add_argument("--json", help="also write the figures here")
     ap.add_argument("--identification", action="store_true",
                     help="only the identification benchmark: qm_fit's time per joint and for the whole robot")
+    ap.add_argument("--trot", action="store_true",
+                    help="only the trot figures: the WBC's solve time trotting against standing, the trot in realtime")
     args = ap.parse_args(argv)
+    if args.trot:
+        from qmtools.paths import use_build_dir
+        use_build_dir(args.build_dir)
+        with tempfile.TemporaryDirectory() as tmp:
+            res = trot_figures(args.build_dir, tmp, 10.0 if args.quick else 30.0)
+        print(json.dumps(res, indent=2))
+        if args.json:
+            Path(args.json).write_text(json.dumps(res, indent=2) + "\n")
+        return
     if args.identification:
         from qmtools.paths import use_build_dir
         from qmtools.experiments import identify_bench
@@ -181,6 +224,19 @@ def main(argv=None):
                          "%.2f %% / %.0f us / %s" % (f["answered_in_time_pct"], f["latency_p99_us"],
                                                      "TRIPPED" if f["watchdog_tripped"] else "ok"), ""))
             log.unlink()
+
+        # Trotting: the WBC's solve time, and the loop in realtime.
+        say("trot in place: lockstep 8 s, then realtime %.0f s ..." % (10.0 if args.quick else 30.0))
+        tr = trot_figures(args.build_dir, tmp, 10.0 if args.quick else 30.0)
+        out["trot"] = tr
+        for g in ("stand", "trot"):
+            w_ = tr["wbc_solve_us_" + g]
+            rows.append(("WBC solve time per tick, %s (lockstep): p50 / p99 / max" % g,
+                         "%.0f / %.0f / %.0f us" % (w_["p50"], w_["p99"], w_["max"]), ""))
+        rt_ = tr["realtime"]
+        rows.append(("trot in place, realtime: fell / overruns / latency p50, p99",
+                     "%s / %.2f %% / %.0f, %.0f us" % ("FELL" if rt_["fell"] else "no", rt_["overrun_pct"],
+                                                       rt_["latency_p50_us"], rt_["latency_p99_us"]), "no fall"))
 
         floor("after")
         # The WBC alone, on the states of a lockstep run.

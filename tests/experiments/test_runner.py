@@ -174,3 +174,23 @@ def test_toml_write_round_trips_what_the_tools_write(tmp_path):
     assert tomllib.loads("v = " + toml_write.value(path))["v"] == path
     with pytest.raises(TypeError):
         toml_write.value(object())
+
+
+def test_commands_add_the_operator_before_the_hal_with_the_schedule(tmp_path):
+    scn = copy.deepcopy(runner.load_scenario("trot_forward")[1])
+    launch = derive(scn, "ours", tmp_path)
+    names = [p["name"] for p in launch["process"]]
+    assert names.index("operator") == names.index("hal") - 1, names
+    args = args_of(launch, "operator")
+    schedule = tomllib.loads(Path(args[args.index("--schedule") + 1]).read_text())
+    assert schedule["command"] == scn["command"]
+    # No [[disturbance]]: the HAL gets no disturbance file.
+    assert "--disturbances" not in args_of(launch, "hal")
+
+
+def test_a_scenario_with_neither_push_nor_command_is_refused(tmp_path):
+    p = tmp_path / "idle.toml"
+    p.write_text('[scenario]\nduration = 1.0\nmodes = ["ours"]\nfloor_friction = 1.0\ncontroller_mu = 0.3\n'
+                 'response = "trunk"\n')
+    with pytest.raises(SystemExit, match="nothing happens"):
+        runner.load_scenario(str(p))

@@ -64,6 +64,25 @@ ROWS = [
     ("simulation diverged (MuJoCo reset) at", "diverged_at_s", 1, " s"),
     ("QP failure ticks", "qp_failure_ticks", None, ""),
 ]
+# Rows about a push (shown only for scenarios with a [[disturbance]]); the foot slip of a standing
+# robot too: a walking one's is per stance phase (qmtools.experiments.locomotion).
+PUSH_KEYS = {"peak_deviation_m", "max_error_after_release_m", "pre_push_offset_m", "overshoot_pct", "band_m",
+             "band_exits", "band_crossings", "settling_time_s", "final_error_m", "max_proxy_separation_trunk_x_m",
+             "max_stance_fx_N", "friction_bound_at_peak_N", "at_friction_bound_s", "max_ground_fx_over_fz",
+             "max_foot_slip_m", "slipped"}
+
+
+def acceptance(scn, M):
+    """Mode ours' acceptance: the push's (metrics.acceptance) where the scenario pushes, the
+    locomotion bounds where it walks (locomotion.acceptance); both for a push while trotting."""
+    from qmtools.experiments import locomotion
+    from qmtools.experiments import metrics as metrics_mod
+    out = {}
+    if scn.get("command"):
+        out.update(locomotion.acceptance(scn, M))
+    if scn.get("disturbance"):
+        out.update(metrics_mod.acceptance(scn, M))
+    return out
 
 
 def table(name, scn, metrics, acc):
@@ -71,7 +90,11 @@ def table(name, scn, metrics, acc):
     out = ["### %s — %s (%s)" % (name, scn["scenario"]["description"], scn["scenario"].get("paper", "")), "",
            "| metric | " + " | ".join(m if m != "ci" else "cI" for m in modes) + " |",
            "|---|" + "---|" * len(modes)]
+    from qmtools.experiments import locomotion
+    pushed = bool(scn.get("disturbance"))
     for label, key, scale, unit in ROWS:
+        if not pushed and key in PUSH_KEYS:
+            continue
         vals = []
         for m in modes:
             v = metrics[m].get(key)
@@ -87,8 +110,9 @@ def table(name, scn, metrics, acc):
             vals.append("%.1f / %.0f N·m, %.2f s sat.%s" % (J["max_applied_Nm"], J["limit_Nm"], J["saturated_s"],
                                                           (", τ_d %.0f" % cmd) if cmd is not None else ""))
         out.append("| arm joint %d: max \\|τ\\| / limit, saturated | %s |" % (j + 1, " | ".join(vals)))
+    out += locomotion.table_rows(metrics, fmt)
     if acc:
-        out += ["", "Acceptance (mode ours, issue 6):", "", "| criterion | value | bound | result |", "|---|---|---|---|"]
+        out += ["", "Acceptance (mode ours):", "", "| criterion | value | bound | result |", "|---|---|---|---|"]
         for k, (ok, v, b) in acc.items():
             out.append("| %s | %s | %s | %s |" % (k, fmt(v), fmt(b), "PASS" if ok else "FAIL"))
     return "\n".join(out) + "\n"
@@ -149,16 +173,19 @@ def override_scenario(scn, duration=None, force=None, floor_friction=None, contr
         s["floor_friction"] = float(floor_friction)
     if controller_mu is not None:
         s["controller_mu"] = float(controller_mu)
+    pushes = scn.get("disturbance", [])
+    if (force is not None or push_duration is not None) and not pushes:
+        raise SystemExit("--force / --push-duration: the scenario has no [[disturbance]]")
     if force is not None:
-        for d in scn["disturbance"]:
+        for d in pushes:
             n = sum(v * v for v in d["force"]) ** 0.5
             if not n > 0:
                 raise SystemExit("--force: a disturbance has no force direction to scale (force = %s)" % d["force"])
             d["force"] = [float(force) * v / n for v in d["force"]]
     if push_duration is not None:
-        for d in scn["disturbance"]:
+        for d in pushes:
             d["duration"] = float(push_duration)
-    for d in scn["disturbance"]:
+    for d in pushes:
         if float(d["start"]) + float(d["duration"]) >= float(s["duration"]):
             raise SystemExit("the push (from %g s for %g s) must end before the run does (%g s): nothing would "
                              "measure the release" % (float(d["start"]), float(d["duration"]), float(s["duration"])))
@@ -221,6 +248,7 @@ def run_experiment(name_or_path, out_dir=None, build_dir=None, port=7870, modes=
                    quiet=False, scn_override=None, realtime=False):
     build_dir = Path(build_dir or SOURCE / "build")
     runner.setup_paths(build_dir)
+    from qmtools.experiments import locomotion
     from qmtools.experiments import metrics as metrics_mod
     from qmtools.experiments import plots
     name, scn = runner.load_scenario(name_or_path)
@@ -250,9 +278,9 @@ def run_experiment(name_or_path, out_dir=None, build_dir=None, port=7870, modes=
         S = metrics_mod.load_series(r["log"])
         if not rt:
             series[mode] = S  # the figures show the lockstep runs
-        metrics[key] = metrics_mod.compute(scn, S, mode)
+        metrics[key] = locomotion.compute(scn, S, metrics_mod.compute(scn, S, mode))
         metrics[key]["timing"] = timings[key]
-    acc = metrics_mod.acceptance(scn, metrics["ours"]) if "ours" in metrics else None
+    acc = acceptance(scn, metrics["ours"]) if "ours" in metrics else None
     gains = gains_used(out / modes[0])
     result = {"scenario": name, "settings": scn, "gains": gains, "metrics": metrics,
               "acceptance_ours": {k: {"pass": bool(ok), "value": v, "bound": b} for k, (ok, v, b) in acc.items()} if acc else None}
@@ -274,9 +302,13 @@ def run_experiment(name_or_path, out_dir=None, build_dir=None, port=7870, modes=
         print()
         print(md)
     if len(series):
-        plots.response(scn, series, metrics, out / "response.png")
+        if scn.get("disturbance"):
+            plots.response(scn, series, metrics, out / "response.png")
+            plots.trunk_force(scn, series, metrics, out / "trunk_force.png")
         plots.arm_joints(scn, series, metrics, out / "arm_joints.png")
-        plots.trunk_force(scn, series, metrics, out / "trunk_force.png")
+        if scn.get("command"):
+            plots.velocity(scn, series, metrics, out / "velocity.png")
+            plots.gait_diagram(scn, series, metrics, out / "gait.png")
         if render:
             from qmtools.experiments import render as render_mod
             try:

@@ -26,10 +26,13 @@ def load_series(log_path):
     """Numpy arrays of the channels the metrics and plots use, one row per tick."""
     from qmtools.lcmlog import Decoder, LogReader
     dec = Decoder()
-    truth, cmd, proxy, dbg, hb = {}, {}, {}, {}, {}
+    truth, cmd, proxy, dbg, hb, base = {}, {}, {}, {}, {}, {}
     for ev in LogReader(log_path):
         ch = ev.channel
-        if ch == "SIM_TRUTH":
+        if ch == "BASE_STATE":
+            m = dec.decode(ev.data)
+            base.setdefault(m.seq, m)
+        elif ch == "SIM_TRUTH":
             m = dec.decode(ev.data)
             truth[m.seq] = m
         elif ch == "JOINT_CMD":
@@ -84,6 +87,18 @@ def load_series(log_path):
         S["stance_wrench"] = aligned(dbg, "stance_wrench", 6)
         S["stance_fz"] = aligned(dbg, "stance_fz", 1)[:, 0]
         S["qp_fail"] = aligned(dbg, "consecutive_failures", 1)[:, 0]
+        S["contact"] = aligned(dbg, "contact", 4)
+        S["gait"] = aligned(dbg, "gait", 1)[:, 0]
+        S["force_cap"] = aligned(dbg, "normal_force_cap", 4)
+        S["wbc_foot_force"] = aligned(dbg, "foot_force", 12).reshape(n, 4, 3)
+        S["trunk_ref"] = aligned(dbg, "trunk_reference", 6)
+        S["trunk_ref_rate"] = aligned(dbg, "trunk_reference_rate", 6)
+    S["base_vel"] = np.array([truth[k].base_linear_velocity for k in seqs]).reshape(n, 3)
+    S["has_estimate"] = any(m.source == 0 for m in base.values())
+    if S["has_estimate"]:
+        S["est_pos"] = aligned(base, "position", 3)
+        S["est_vel"] = aligned(base, "linear_velocity", 3)
+        S["est_quat"] = aligned(base, "orientation_wxyz", 4)
     S["heartbeats"] = hb
     return S
 
@@ -141,8 +156,9 @@ def compute(scn, S, mode, arm_limit=None):
     s = scn["scenario"]
     mcfg = scn.get("metrics", {})
     axis = int(s.get("axis", 0))
-    d0 = scn["disturbance"][0]
-    t_on, t_off = float(d0["start"]), float(d0["start"]) + float(d0["duration"])
+    pushes = scn.get("disturbance") or []
+    d0 = pushes[0] if pushes else None
+    t_on, t_off = (float(d0["start"]), float(d0["start"]) + float(d0["duration"])) if d0 else (math.inf, math.inf)
     t = S["t"]
     nominal = tomllib.loads((SOURCE / "config" / "robot.toml").read_text())["nominal"]
     if arm_limit is None:
@@ -157,7 +173,8 @@ def compute(scn, S, mode, arm_limit=None):
     e = x - target
     M = {"mode": mode, "ticks": int(S["n"]), "simulated_s": _f(t[-1] if S["n"] else 0, 4),
          "response": s["response"], "target_m": _f(target)}
-    M.update(response_metrics(t, e, t_on, t_off, float(mcfg.get("band", 0.02))))
+    if d0:
+        M.update(response_metrics(t, e, t_on, t_off, float(mcfg.get("band", 0.02))))
 
     # Fell: trunk height or tilt out of range, or the run stopped early / the HAL went to damping.
     hmin, hmax = mcfg.get("fall_height", [0.2, 0.6])
@@ -208,7 +225,7 @@ def compute(scn, S, mode, arm_limit=None):
     # first ticks of a run, while the robot settles onto its feet and the WBC takes over, carry a
     # start-up transient (|f_x| / f_z = 0.29 in every run) that has nothing to do with the push.
     mu = float(s["controller_mu"])
-    win = S["t"] >= t_on - 0.5
+    win = S["t"] >= (t_on - 0.5 if d0 else 1.0)
     for k in ("max_stance_fx_N", "friction_bound_at_peak_N", "max_fx_over_bound", "at_friction_bound_s",
               "max_ground_fx_N", "max_ground_fx_over_fz"):
         M[k] = None  # stays None when the run ended before the push
@@ -227,7 +244,8 @@ def compute(scn, S, mode, arm_limit=None):
         M["max_ground_fx_N"] = _f(np.max(np.abs(gx)), 3)
         M["max_ground_fx_over_fz"] = _f(np.max(np.abs(gx) / np.maximum(gz, 1e-9)), 4)
 
-    # Foot slip: horizontal distance of each foot from where it started.
+    # Foot slip: horizontal distance of each foot from where it started (standing scenarios; a
+    # walking robot's slip is per stance phase, qmtools.experiments.locomotion).
     fp = S["foot_pos"][:, :, :2]
     slip = np.linalg.norm(fp - fp[0], axis=2)
     M["max_foot_slip_m"] = _f(np.max(slip))
@@ -240,10 +258,10 @@ def compute(scn, S, mode, arm_limit=None):
 
 
 def acceptance(scn, M):
-    """Issue 6's acceptance for mode ours: criterion -> (passed, value, bound)."""
+    """The push's acceptance for mode ours (the scenario's [acceptance]): criterion -> (passed, value, bound)."""
     a = scn.get("acceptance", {})
     st = M.get("settling_time_s")
-    return {
+    out = {
         "no_fall": (not M["fell"], M["fell"], False),
         "arm_torques_within_limits": (M["arm_within_limits"], max(j["max_applied_Nm"] for j in M["arm_joints"]),
                                       min(j["limit_Nm"] for j in M["arm_joints"])),
@@ -251,5 +269,7 @@ def acceptance(scn, M):
                           M.get("overshoot_pct"), a.get("max_overshoot_pct", 5.0)),
         "band_exits": (M.get("band_exits") is not None and M["band_exits"] <= a.get("max_band_exits", 1),
                        M.get("band_exits"), a.get("max_band_exits", 1)),
-        "settling_time_s": (st is not None and st <= a.get("max_settling_s", 3.0), st, a.get("max_settling_s", 3.0)),
     }
+    if "max_settling_s" in a:  # a bound only where the scenario states one
+        out["settling_time_s"] = (st is not None and st <= a["max_settling_s"], st, a["max_settling_s"])
+    return out

@@ -1,4 +1,5 @@
-"""The figures of an experiment: what the paper's Fig. 4, 5 and 6a-c show, ours against cI."""
+"""The figures of an experiment: what the paper's Fig. 4, 5 and 6a-f show, ours against cI, and the
+locomotion figures (commanded against actual velocity, the gait diagram)."""
 
 import numpy as np
 
@@ -14,7 +15,7 @@ def _plt():
 
 
 def _push(ax, scn):
-    for d in scn["disturbance"]:
+    for d in scn.get("disturbance", []):
         ax.axvspan(d["start"], d["start"] + d["duration"], color="0.85", alpha=0.5, lw=0)
 
 
@@ -120,6 +121,81 @@ def trunk_force(scn, runs, metrics, path):
         ax.legend(fontsize=7, loc="lower left")
     axs[-1, 0].set_xlabel("time [s]")
     fig.suptitle("%s — trunk force along x (cf. paper Fig. 6b, c)" % scn["scenario"].get("description", ""), fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def velocity(scn, runs, metrics, path):
+    """Commanded (the WBC's trunk reference rate) against actual trunk velocity: forward and
+    lateral in the world frame averaged over one gait cycle, and the yaw rate; the push window."""
+    from qmtools.experiments import locomotion
+    plt = _plt()
+    fig, axs = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
+    win = None
+    for mode, S in runs.items():
+        if not S.get("has_dbg"):
+            continue
+        win = locomotion.trot_window(scn, float(S["t"][-1])) or win
+        period = win[2] if win else 0.5
+        v = locomotion._cycle_mean(S["base_vel"][:, :2], period * 1000)
+        yaw = locomotion._yaw(S["base_quat"])
+        rate = np.gradient(yaw, S["t"])
+        rate = locomotion._cycle_mean(rate, period * 1000)
+        for r, (y, ref, name) in enumerate(((v[:, 0], S["trunk_ref_rate"][:, 0], "v_x [m/s]"),
+                                            (v[:, 1], S["trunk_ref_rate"][:, 1], "v_y [m/s]"),
+                                            (rate, S["trunk_ref_rate"][:, 5], "yaw rate [rad/s]"))):
+            axs[r].plot(S["t"], y, color=COLORS[mode], lw=1.2, label="%s (actual, cycle mean)" % LABELS[mode])
+            if mode == list(runs)[0]:
+                axs[r].plot(S["t"], ref, color="k", ls="--", lw=0.9, label="commanded")
+            axs[r].set_ylabel(name)
+    for ax in axs:
+        _push(ax, scn)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    axs[-1].set_xlabel("time [s]")
+    fig.suptitle("%s — commanded against actual velocity" % scn["scenario"].get("description", ""), fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def gait_diagram(scn, runs, metrics, path, span=3.0):
+    """Stance (bars) of each foot from WBC_DEBUG, and each foot's normal force against the gait's
+    cap, over `span` seconds from the trot's start (from the push's, if there is one)."""
+    from qmtools.experiments import locomotion
+    plt = _plt()
+    modes = [m for m in runs if runs[m].get("has_dbg")]
+    fig, axs = plt.subplots(2, len(modes), figsize=(6 * len(modes), 5.5), squeeze=False)
+    feet = ["RF", "LF", "RH", "LH"]
+    for c, mode in enumerate(modes):
+        S = runs[mode]
+        win = locomotion.trot_window(scn, float(S["t"][-1]))
+        pushes = scn.get("disturbance", [])
+        t0 = float(pushes[0]["start"]) - 0.5 if pushes else (win[0] if win else 0.0)
+        sel = (S["t"] >= t0) & (S["t"] < t0 + span)
+        t = S["t"][sel]
+        ax = axs[0, c]
+        for f in range(4):
+            st = np.nan_to_num(S["contact"][sel, f]) > 0.5
+            ax.fill_between(t, f + 0.1, f + 0.9, where=st, color=COLORS[mode], step="post", lw=0)
+        _push(ax, scn)
+        ax.set_xlim(t0, t0 + span)
+        ax.set_yticks([0.5, 1.5, 2.5, 3.5])
+        ax.set_yticklabels(feet)
+        ax.set_title("%s: stance (filled)" % LABELS[mode], fontsize=9)
+        ax = axs[1, c]
+        for f in range(4):
+            ln = ax.plot(t, S["wbc_foot_force"][sel, f, 2], lw=1, label="%s f_z" % feet[f])
+            ax.plot(t, np.minimum(S["force_cap"][sel, f], 400), lw=0.7, ls=":", color=ln[0].get_color())
+        _push(ax, scn)
+        ax.set_xlim(t0, t0 + span)
+        ax.set_ylim(-10, 400)
+        ax.set_ylabel("WBC normal force [N] (dotted: cap)")
+        ax.set_xlabel("time [s]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right", ncol=4)
+    fig.suptitle("%s — gait diagram" % scn["scenario"].get("description", ""), fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

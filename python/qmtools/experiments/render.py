@@ -24,9 +24,13 @@ def read_ppm(path):
 
 def moments(scn, S, M):
     """(name, time) of the three key moments of a run."""
+    t_end = float(S["t"][-1])
+    if not scn.get("disturbance"):
+        # Walking without a push: early in the trot, its middle, and the end.
+        t0 = float(scn["command"][0]["t"])
+        return [("start", min(t_end, t0 + 1.0)), ("middle", (t0 + t_end) / 2), ("end", t_end)]
     d0 = scn["disturbance"][0]
     t_on, t_off = float(d0["start"]), float(d0["start"]) + float(d0["duration"])
-    t_end = float(S["t"][-1])
     peak = M.get("peak_time_s") or (t_on + t_off) / 2
     st = M.get("settling_time_s")
     after = min(t_end, t_off + (st if st is not None else 3.0) + 0.5)
@@ -46,7 +50,7 @@ def render_runs(scn, series, metrics, out, build_dir):
     if not exe.exists():
         print("[render] %s not built (needs libosmesa6-dev): no renders" % exe)
         return []
-    body = scn["disturbance"][0]["body"]
+    body = scn["disturbance"][0]["body"] if scn.get("disturbance") else "base"
     out = Path(out)
     shots, panel = [], {}
     with tempfile.TemporaryDirectory() as tmp:

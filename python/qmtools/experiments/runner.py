@@ -36,13 +36,25 @@ def load_scenario(name_or_path):
     for key in ("duration", "modes", "floor_friction", "controller_mu", "response"):
         if key not in scn.get("scenario", {}):
             raise SystemExit("%s: [scenario] needs '%s'" % (p, key))
-    if not scn.get("disturbance"):
-        raise SystemExit("%s: no [[disturbance]]" % p)
+    if not scn.get("disturbance") and not scn.get("command"):
+        raise SystemExit("%s: neither a [[disturbance]] nor a [[command]]: nothing happens" % p)
     return p.stem, scn
 
 
 def write_disturbances(scn, path):
     return toml_write.write({"disturbance": [dict(d) for d in scn["disturbance"]]}, path)
+
+
+def write_commands(scn, path):
+    """The scenario's [[command]] entries as qm_operator's schedule (tools/operator/README.md)."""
+    return toml_write.write({"command": [dict(c) for c in scn["command"]]}, path)
+
+
+def operator_process(schedule):
+    """qm_operator with the schedule: it sends each OPERATOR_CMD ahead of its robot time."""
+    return {"name": "operator", "exec": "qm_operator",
+            "args": ["--robot", SHIPPED_ROBOT, "--model", "${QM_SOURCE_DIR}/robots/scene.xml",
+                     "--schedule", str(schedule)]}
 
 
 def arm_joints(arm):
@@ -142,7 +154,11 @@ def derive_run_launch(scn, mode, run_dir, observer=True, layout="separate", real
     extra = overlays(scn, run_dir)
     if layout == "composed":
         extra = composed_overlays(extra)
-    dist = write_disturbances(scn, run_dir / "disturbances.toml")
+    dist = write_disturbances(scn, run_dir / "disturbances.toml") if scn.get("disturbance") else None
+    if scn.get("command"):
+        # Before the HAL, so that with ordered_start it runs before the first tick.
+        idx = [p["name"] for p in launch["process"]].index("hal")
+        launch["process"].insert(idx, operator_process(write_commands(scn, run_dir / "commands.toml")))
     for p in launch["process"]:
         args = list(p.get("args", []))
         for (proc, flag), paths in extra.items():
@@ -162,7 +178,9 @@ def derive_run_launch(scn, mode, run_dir, observer=True, layout="separate", real
             args.append("--truth")
         if p["name"] == "hal":
             args += ["--duration", repr(float(s["duration"])), "--friction", repr(float(s["floor_friction"])),
-                     "--disturbances", str(dist), "--stats", str(run_dir / "hal_stats.json")]
+                     "--stats", str(run_dir / "hal_stats.json")]
+            if dist is not None:
+                args += ["--disturbances", str(dist)]
         p["args"] = args
     return write_launch(launch, run_dir / "launch.toml")
 
