@@ -39,6 +39,10 @@ HalConfig load_hal_loop_config(const Config& c) {
     const double eps = c.get_double("friction_compensation.velocity_epsilon", 0.02);
     h.friction_compensation = load_friction_compensation(
         resolve_path(c.get_string("friction_compensation.file"), c.origin_of("friction_compensation.file")), eps);
+    const std::string v = c.get_string("friction_compensation.velocity", "desired");
+    if (v != "desired" && v != "measured")
+      c.fail("friction_compensation.velocity", "must be \"desired\" or \"measured\"");
+    h.friction_compensation.use_measured_velocity = v == "measured";
   }
   return h;
 }

@@ -170,7 +170,9 @@ bool HalNode::tick() {
   // Identified friction and torque gains (off unless configured): the same correction for every backend.
   const JointCommand* cmd = sel.command;
   if (config_.friction_compensation.enabled) {
-    compensate(config_.friction_compensation, *sel.command, compensated_);
+    JointArray qd;
+    for (int i = 0; i < kNumJoints; ++i) qd[i] = state_msg_.qd[i];  // the state this tick answers
+    compensate(config_.friction_compensation, *sel.command, qd, compensated_);
     cmd = &compensated_;
   }
   const WriteResult w = backend_->write(*cmd);

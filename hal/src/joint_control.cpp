@@ -72,12 +72,13 @@ FrictionCompensation load_friction_compensation(const std::string& path, double 
   return f;
 }
 
-void compensate(const FrictionCompensation& f, const JointCommand& in, JointCommand& out) {
+void compensate(const FrictionCompensation& f, const JointCommand& in, const JointArray& qd_measured,
+                JointCommand& out) {
   out = in;
   if (!f.enabled || in.mode != CommandMode::kTorque) return;
   for (int i = 0; i < kNumJoints; ++i) {
     if (!f.fitted[i]) continue;
-    const double v = in.qd_des[i];
+    const double v = f.use_measured_velocity ? qd_measured[i] : in.qd_des[i];
     const double friction = f.coulomb[i] * std::tanh(v / f.velocity_epsilon) + f.viscous[i] * v;
     out.tau_ff[i] = (in.tau_ff[i] + friction - f.offset[i]) / f.gain[i];
     out.kp[i] = in.kp[i] / f.gain[i];

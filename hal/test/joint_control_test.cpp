@@ -90,7 +90,7 @@ TEST(FrictionCompensation, TheJointGetsTheRequestedTorque) {
   c.kp = filled(40.0);
   c.kd = filled(2.0);
   JointCommand out;
-  compensate(f, c, out);
+  compensate(f, c, filled(0.0), out);
   const JointArray q = filled(0.45), qd = filled(1.4);
   const TorqueResult want = compute_joint_torques(c, q, qd, filled(100), filled(1));
   const TorqueResult sent = compute_joint_torques(out, q, qd, filled(100), filled(1));
@@ -101,14 +101,18 @@ TEST(FrictionCompensation, TheJointGetsTheRequestedTorque) {
   EXPECT_DOUBLE_EQ(sent.tau[0], want.tau[0]);  // not fitted: unchanged
   // Damping passes unchanged; a joint told to hold (qd_des = 0) gets no Coulomb push.
   c.mode = CommandMode::kDamping;
-  compensate(f, c, out);
+  compensate(f, c, filled(0.0), out);
   EXPECT_EQ(out.kd, c.kd);
   c.mode = CommandMode::kTorque;
   c.qd_des = filled(0.0);
   c.kp = c.kd = filled(0.0);
   c.tau_ff = filled(0.0);
-  compensate(f, c, out);
+  compensate(f, c, filled(0.0), out);
   EXPECT_NEAR(out.tau_ff[2], -0.1 / 0.9, 1e-12);
+  // With the measured velocity (pure-torque controllers): the friction of the joint's motion.
+  f.use_measured_velocity = true;
+  compensate(f, c, filled(-0.8), out);
+  EXPECT_NEAR(out.tau_ff[2], (0.6 * std::tanh(-0.8 / f.velocity_epsilon) + 0.3 * -0.8 - 0.1) / 0.9, 1e-12);
 }
 
 TEST(FrictionCompensation, LoadsAFittedFileAndRefusesBadOnes) {

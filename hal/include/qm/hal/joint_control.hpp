@@ -36,6 +36,10 @@ struct FrictionCompensation {
   std::array<bool, kNumJoints> fitted{};  // joints the file has numbers for (the others unchanged)
   JointArray gain{}, offset{}, coulomb{}, viscous{};
   double velocity_epsilon = 0.02;  // [rad/s]
+  // The velocity the friction is evaluated at: the command's qd_des (default), or the measured
+  // qd, for controllers that send pure torques (qd_des = 0, as the WBC does), where the desired
+  // velocity says nothing about the motion.
+  bool use_measured_velocity = false;
 };
 
 // Reads the [joint.<name>] tables of a fitted file (the rest is metadata, accepted unread).
@@ -43,6 +47,8 @@ struct FrictionCompensation {
 FrictionCompensation load_friction_compensation(const std::string& path, double velocity_epsilon);
 
 // The command with the compensation applied (torque mode only; damping and off pass unchanged).
-void compensate(const FrictionCompensation& comp, const JointCommand& in, JointCommand& out);
+// qd_measured: the latest measured joint velocities (used with use_measured_velocity).
+void compensate(const FrictionCompensation& comp, const JointCommand& in, const JointArray& qd_measured,
+                JointCommand& out);
 
 }  // namespace qm::hal
