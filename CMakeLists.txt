@@ -52,7 +52,7 @@ find_program(QM_CLANG_FORMAT clang-format)
 
 add_subdirectory(lcmtypes)
 add_subdirectory(common)
-foreach(dir robots robot_model gait estimator admittance wbc controller can sim_mujoco hal stand_controller tools/supervisor tools/disturb tests)
+foreach(dir robots robot_model gait estimator admittance wbc controller can sim_mujoco hal identification stand_controller tools/supervisor tools/disturb tests)
   if(EXISTS ${CMAKE_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

@@ -24,9 +24,3 @@ qm_add_gtest(can_backend_test SOURCES test/can_backend_test.cpp LIBS qm_hal_can 
 # The machine's floor for a 1 kHz loop (./qm bench prints it with the loop's figures).
 add_executable(qm_bench_tick bench/bench_tick.cpp)
 target_link_libraries(qm_bench_tick PRIVATE qm_process CLI11::CLI11)
-
-# identification/ (qm_excite, qm_fit) needs qm_robot_model, qm_sim and qm_process, all defined by
-# now; added from here until the top-level list names it (the top-level CMakeLists.txt is shared).
-if(EXISTS ${CMAKE_SOURCE_DIR}/identification/CMakeLists.txt)
-  add_subdirectory(${CMAKE_SOURCE_DIR}/identification ${CMAKE_BINARY_DIR}/identification)
-endif()
