@@ -2,6 +2,7 @@
 qm_render (headless OSMesa): before the push, at peak deviation, after settling. Writes
 render_<mode>_<moment>.png and one side-by-side panel render_panel.png."""
 
+import math
 import subprocess
 import tempfile
 from pathlib import Path
@@ -26,9 +27,16 @@ def moments(scn, S, M):
     """(name, time) of the three key moments of a run."""
     t_end = float(S["t"][-1])
     if not scn.get("disturbance"):
-        # Walking without a push: early in the trot, its middle, and the end.
-        t0 = float(scn["command"][0]["t"])
-        return [("start", min(t_end, t0 + 1.0)), ("middle", (t0 + t_end) / 2), ("end", t_end)]
+        # Walking without a push: mid-swing of RF and LH (cycle phase 0.8) a second into the
+        # trot and in its middle, and the end.
+        from qmtools.experiments import locomotion
+        win = locomotion.trot_window(scn, t_end)
+        if win is None:
+            return [("start", 0.0), ("middle", t_end / 2), ("end", t_end)]
+        t0, t1, period = win
+        mid_cycle = t0 + period * math.floor((t1 - t0) / 2 / period)
+        return [("swing", min(t_end, t0 + 2 * period + 0.8 * period)), ("middle", min(t_end, mid_cycle + 0.8 * period)),
+                ("end", t_end)]
     d0 = scn["disturbance"][0]
     t_on, t_off = float(d0["start"]), float(d0["start"]) + float(d0["duration"])
     peak = M.get("peak_time_s") or (t_on + t_off) / 2
