@@ -42,9 +42,19 @@ def guest_run(tmp_path_factory):
     for p in launch["process"]:
         p["args"] = p["args"] + extra.get(p["name"], [])
     # The guest runs under software emulation on a shared host, which stalls for tens of ms at
-    # times (one 100 ms lockstep timeout in 2026-12-16's suite): the HAL waits up to 2 s for the
-    # stand controller there, so that a timeout means a lost answer, not a slow machine.
-    (work / "hal_guest.toml").write_text("[lockstep]\ntimeout_ms = 2000\n")
+    # times (one 100 ms lockstep timeout in 2026-12-16's suite) and past 200 ms at others (two of
+    # four runs on 2026-12-17: one CAN exchange's replies came after the HAL's 200 ms reply
+    # timeout, so its next command went out first, "CCRR"). There the HAL waits up to 2 s for
+    # the stand controller and 1 s for the replies of an exchange, so that a timeout means a lost
+    # frame, not a slow machine. The killed motor then costs 1 s per missed reply until it is
+    # declared dead (missed_replies_fault = 3), so the supervisor's heartbeat timeout is 4 s. The
+    # guest's CAN layout is the shipped one with that one value changed.
+    layout = (SOURCE_DIR / "config" / "can_vcan.toml").read_text()
+    assert "lockstep_reply_timeout_ms = 200 " in layout
+    (work / "can_guest.toml").write_text(layout.replace("lockstep_reply_timeout_ms = 200 ",
+                                                        "lockstep_reply_timeout_ms = 1000 "))
+    (work / "hal_guest.toml").write_text('[lockstep]\ntimeout_ms = 2000\n[can]\nlayout = "can_guest.toml"\n')
+    launch["run"]["heartbeat_timeout_ms"] = 4000
     for p in launch["process"]:
         if p["name"] == "hal":
             p["args"] = p["args"] + ["--config", "/qm/hal_guest.toml"]
@@ -81,7 +91,8 @@ ls -la /out
         work, script,
         binaries=[candump, cansend],
         trees=[(SOURCE_DIR / "config", "/qm/src/config"), (SOURCE_DIR / "robots", "/qm/src/robots")],
-        files=[(work / "launch.toml", "/qm/launch.toml"), (work / "hal_guest.toml", "/qm/hal_guest.toml")],
+        files=[(work / "launch.toml", "/qm/launch.toml"), (work / "hal_guest.toml", "/qm/hal_guest.toml"),
+               (work / "can_guest.toml", "/qm/can_guest.toml")],
         extra_binaries=ramfs_bins, timeout=900)
     return {"console": console, "out": out, "wall": wall, "work": work}
 
