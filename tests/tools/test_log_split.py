@@ -39,6 +39,13 @@ def check_parts(run):
         seqs += [struct.unpack_from(">q", e.data, 8)[0] for e in events if e.channel == "ROBOT_STATE"]
         spans.append((events[-1].timestamp - events[0].timestamp) / 1e6)
         sizes.append(p.stat().st_size)
+    # The HAL repeats state 0 every 20 ms until the controller, which may subscribe after the
+    # first one went out, answers it (HalNode::wait_for_first_command); every later state goes
+    # out once.
+    repeats_of_first = 0
+    while repeats_of_first + 1 < len(seqs) and seqs[repeats_of_first + 1] == 0:
+        repeats_of_first += 1
+    seqs = seqs[repeats_of_first:]
     assert seqs == list(range(len(seqs))) and len(seqs) == 2001, "every state once, in order, across the parts"
     return parts, spans, sizes
 
