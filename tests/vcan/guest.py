@@ -1,6 +1,8 @@
 """A throw-away Linux guest with real SocketCAN: qemu-system-x86_64 (TCG: software emulation)
 boots Debian's kernel with an initramfs made here of static busybox, the kernel's can, can-raw,
 can-dev and vcan modules, and the binaries a test names with their shared libraries (from ldd).
+The kernel and its modules are not the host's: `./qm setup` unpacks Debian's kernel package into
+.deps/guest-kernel (boot/vmlinuz-<version>, lib/modules/<version>/), without installing it.
 The guest runs a shell script as init and writes its results as a tar archive onto a virtio
 disk, which the host reads back after the guest powered off.
 
@@ -17,23 +19,37 @@ import tarfile
 import time
 from pathlib import Path
 
+from qmtools.paths import SOURCE_DIR
+
 QEMU = shutil.which("qemu-system-x86_64")
+# Debian's kernel package, unpacked by ./qm setup (install_guest_kernel in ./qm).
+GUEST_KERNEL_DIR = SOURCE_DIR / ".deps" / "guest-kernel"
 BUSYBOX_CANDIDATES = ["/bin/busybox", "/usr/bin/busybox"]
 CAN_MODULES = ["net/can/can.ko", "net/can/can-raw.ko", "drivers/net/can/dev/can-dev.ko", "drivers/net/can/vcan.ko"]
 DISK_MODULES = ["drivers/virtio/virtio_ring.ko", "drivers/virtio/virtio.ko",
                 "drivers/virtio/virtio_pci_legacy_dev.ko", "drivers/virtio/virtio_pci_modern_dev.ko",
                 "drivers/virtio/virtio_pci.ko", "drivers/block/virtio_blk.ko"]
-INSTALL_HINT = "apt-get install qemu-system-x86 linux-image-amd64 busybox-static (tools/setup/debian-packages.txt)"
+INSTALL_HINT = "apt-get install qemu-system-x86 busybox-static (tools/setup/debian-packages.txt)"
+KERNEL_HINT = "./qm setup downloads linux-image-amd64's kernel package and unpacks it there (tools/setup/README.md)"
 
 
 def _kernel():
-    """(vmlinuz, modules dir) of an installed Debian kernel that has the CAN modules uncompressed."""
-    for vmlinuz in sorted(glob.glob("/boot/vmlinuz-*"), reverse=True):
-        version = vmlinuz[len("/boot/vmlinuz-"):]
-        mods = Path("/lib/modules") / version / "kernel"
-        if all((mods / m).exists() for m in CAN_MODULES + DISK_MODULES):
-            return Path(vmlinuz), mods
-    return None, None
+    """(vmlinuz, modules dir) of the kernel unpacked into GUEST_KERNEL_DIR, or (None, reason)."""
+    vmlinuzes = sorted(GUEST_KERNEL_DIR.glob("boot/vmlinuz-*"), reverse=True)
+    if not vmlinuzes:
+        return None, "no %s/boot/vmlinuz-* (%s)" % (GUEST_KERNEL_DIR, KERNEL_HINT)
+    for vmlinuz in vmlinuzes:
+        version = vmlinuz.name[len("vmlinuz-"):]
+        # Debian 12's package ships /lib/modules; later ones /usr/lib/modules.
+        for lib in ("lib", "usr/lib"):
+            mods = GUEST_KERNEL_DIR / lib / "modules" / version / "kernel"
+            if mods.is_dir():
+                missing = [m for m in CAN_MODULES + DISK_MODULES if not (mods / m).exists()]
+                if not missing:
+                    return vmlinuz, mods
+                return None, "%s lacks the (uncompressed) modules %s (%s)" % (mods, ", ".join(missing), KERNEL_HINT)
+    return None, "no modules directory for %s under %s/lib/modules (%s)" % (
+        vmlinuzes[0].name, GUEST_KERNEL_DIR, KERNEL_HINT)
 
 
 def _busybox():
@@ -50,9 +66,9 @@ def guest_unavailable():
     """None if a guest can be booted here, else the reason."""
     if not QEMU:
         return "qemu-system-x86_64 is not installed (%s)" % INSTALL_HINT
-    vmlinuz, _ = _kernel()
+    vmlinuz, why = _kernel()
     if not vmlinuz:
-        return "no /boot/vmlinuz-* with can, can-raw, can-dev, vcan and virtio modules under /lib/modules (%s)" % INSTALL_HINT
+        return "no guest kernel: " + why
     if not _busybox():
         return "no static busybox (%s)" % INSTALL_HINT
     if not os.access(vmlinuz, os.R_OK):

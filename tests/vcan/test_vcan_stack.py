@@ -5,7 +5,8 @@ the candump capture: the trunk stands, every frame decodes, every command got it
 killed motor is detected within 10 ms. Figures (exchange round trip in the guest, real-time
 factor) are printed, not asserted.
 
-Skips only where no guest can boot at all (no qemu, kernel or static busybox installed)."""
+Skips only where no guest can boot at all (no qemu or static busybox installed, no kernel unpacked
+into .deps/guest-kernel by ./qm setup: tests/vcan/README.md)."""
 
 import json
 import math
