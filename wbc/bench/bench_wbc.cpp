@@ -111,7 +111,9 @@ int main(int argc, char** argv) {
       for (int i = 0; i < 6; ++i) in.q0[i] = m.admittance_position()[i];
       std::vector<double> us;
       std::vector<long> allocations;
-      int failures = 0, hot = 0, cold = 0, closed_form = 0;
+      int failures = 0, hot = 0, cold = 0, closed_form = 0, last_solution = 0;
+      std::vector<std::vector<double>> level_us;  // per level, per tick
+      std::vector<int> level_qp_ticks;            // ticks on which the level needed a QP
       const std::size_t first_record = dumped.size() / kRecord;
       for (const Tick* t : usable) {
         model::GeneralizedState g;
@@ -132,10 +134,16 @@ int main(int argc, char** argv) {
         dumped.resize(dumped.size() + kRecord);
         record(out, dumped.data() + dumped.size() - kRecord);
         failures += out.ok ? 0 : 1;
-        for (const auto& r : controller.hqp().reports()) {
+        const auto& reports = controller.hqp().reports();
+        if (level_us.size() < reports.size()) level_us.resize(reports.size()), level_qp_ticks.resize(reports.size());
+        for (std::size_t k = 0; k < reports.size(); ++k) {
+          const auto& r = reports[k];
           hot += r.hot_starts;
           cold += r.cold_starts;
-          closed_form += r.status == -1;
+          closed_form += r.status == wbc::LevelReport::kClosedForm;
+          last_solution += r.status == wbc::LevelReport::kLastSolution;
+          level_us[k].push_back(r.time_us);
+          level_qp_ticks[k] += r.hot_starts + r.cold_starts > 0;
         }
       }
       std::vector<double> s = us;
@@ -144,10 +152,18 @@ int main(int argc, char** argv) {
       std::sort(allocations.begin(), allocations.end());
       std::printf(
           "WBC mode %-4s on %zu recorded ticks: solve time median %.1f us, p99 %.1f us, max %.1f us; "
-          "QP failures %d; qpOASES hot starts %d, cold starts %d; levels solved in closed form %d; "
+          "QP failures %d; qpOASES hot starts %d, cold starts %d; levels solved in closed form %d, "
+          "by the last solution %d; "
           "heap allocations per tick median %ld, max %ld\n",
           wbc::mode_name(mode), s.size(), pct(0.5), pct(0.99), s.back(), failures, hot, cold, closed_form,
-          allocations[allocations.size() / 2], allocations.back());
+          last_solution, allocations[allocations.size() / 2], allocations.back());
+      for (std::size_t k = 0; k < level_us.size(); ++k) {
+        std::vector<double>& l = level_us[k];
+        std::sort(l.begin(), l.end());
+        std::printf("  level %zu (%s): median %.1f us, p99 %.1f us; a QP on %d of %zu ticks\n", k,
+                    controller.levels()[k].tasks.empty() ? "-" : controller.levels()[k].tasks[0].name.c_str(),
+                    l[l.size() / 2], l[std::size_t(0.99 * double(l.size() - 1) + 0.5)], level_qp_ticks[k], l.size());
+      }
       if (!reference.empty()) {
         // Largest |difference| per quantity over this mode's ticks, and how many ticks differ at all.
         const std::size_t n_ticks = dumped.size() / kRecord - first_record;

@@ -1,6 +1,7 @@
 #include "qm/wbc/hierarchical_qp.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <optional>
@@ -18,8 +19,8 @@ using RowMajorView = Eigen::Map<RowMajorMatrix, Eigen::AlignedMax>;
 using VectorView = Eigen::Map<Eigen::VectorXd, Eigen::AlignedMax>;
 // Rows appended level by level without moving the rows already there.
 using StackedView = Eigen::Map<Eigen::MatrixXd, Eigen::AlignedMax, Eigen::OuterStride<>>;
-using Cod = Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd>;
 using Qr = Eigen::ColPivHouseholderQR<Eigen::MatrixXd>;
+using SmallQr = Eigen::HouseholderQR<Eigen::MatrixXd>;
 
 namespace {
 
@@ -83,10 +84,10 @@ struct HierarchicalQp::LevelQp {
 
 struct HierarchicalQp::Workspace {
   Buffer A, b, C, d, C_acc, d_acc, Z, Z_next, AZ, residual0, z, w, x_ls, product_n, product_in, product_acc;
-  Buffer Q, N, householder, cod_c, cod_temp, cod_copy;       // null space and least-squares step
+  Buffer N, rhs, y, Rt, reflector_temp, last_x, to_last;     // null space and least-squares step
   Buffer H, g, Ac, lb, ub, lbA, ubA, sol, AtA, Atr, CZ, Cx;  // a level's QP
-  DecompositionCache<Cod> cods;
-  DecompositionCache<Qr> qrs;
+  DecompositionCache<Qr> qrs;                                // of (A Z)^T, one per size
+  DecompositionCache<SmallQr> small_qrs;                     // of R^T, for rank-deficient rows
 };
 
 // Views of the workspace for the level being solved.
@@ -101,6 +102,8 @@ struct HierarchicalQp::LevelData {
   VectorView d_acc;
   MatrixView Z;
   VectorView z, w;
+  bool Z_is_identity;  // the first level with equalities: A Z = A, Z N = N
+  Qr* qr = nullptr;    // of (A Z)^T, from the least-squares step, for the null space after it
 };
 
 HierarchicalQp::HierarchicalQp(const HqpOptions& options) : options_(options), ws_(std::make_unique<Workspace>()) {
@@ -116,6 +119,7 @@ HierarchicalQp::HierarchicalQp(const HqpOptions& options) : options_(options), w
 HierarchicalQp::~HierarchicalQp() = default;
 
 void HierarchicalQp::reset() {
+  last_n_ = 0;
   for (auto& q : qps_) q->initialized = false;
   for (auto& q : hard_qps_) q->initialized = false;
 }
@@ -163,43 +167,6 @@ void apply_householder_on_the_left(Vector&& v, const Essential& essential, doubl
   t += v(0);
   v(0) -= tau * t;
   for (Index i = 0; i < bottom.size(); ++i) bottom(i) -= (tau * essential(i)) * t;
-}
-
-// CompleteOrthogonalDecomposition::solve for one right-hand side, Eigen 3.4's _solve_impl step
-// for step (so the result is the same to the bit), with its temporaries given: Eigen's own
-// allocates on every call (the copy of rhs, Z's workspace, the permutation's mask, the
-// reflectors' temporaries).
-void cod_solve(const Cod& cod, const VectorView& rhs, VectorView& dst, Buffer& c_buffer, Buffer& temp_buffer,
-               Buffer& copy_buffer) {
-  const Index rank = cod.rank();
-  if (rank == 0) {
-    dst.setZero();
-    return;
-  }
-  VectorView c = c_buffer.vector(rhs.size());
-  c = rhs;
-  // c.applyOnTheLeft(cod.matrixQ().setLength(rank).adjoint()): the reflectors in order.
-  const Index rows = cod.rows();
-  for (Index k = 0; k < rank; ++k)
-    apply_householder_on_the_left(c.tail(rows - k), cod.matrixQTZ().col(k).tail(rows - k - 1), cod.hCoeffs()(k));
-  dst.topRows(rank) =
-      cod.matrixT().topLeftCorner(rank, rank).template triangularView<Eigen::Upper>().solve(c.topRows(rank));
-  const Index cols = cod.cols();
-  if (rank < cols) {
-    // applyZAdjointOnTheLeftInPlace
-    dst.bottomRows(cols - rank).setZero();
-    VectorView temp = temp_buffer.vector(cols);
-    for (Index k = 0; k < rank; ++k) {
-      if (k != rank - 1) dst.row(k).swap(dst.row(rank - 1));
-      dst.middleRows(rank - 1, cols - rank + 1)
-          .applyHouseholderOnTheLeft(cod.matrixQTZ().row(k).tail(cols - rank).adjoint(), cod.zCoeffs()(k), &temp(0));
-      if (k != rank - 1) dst.row(k).swap(dst.row(rank - 1));
-    }
-  }
-  // dst = P * dst, which Eigen does in place with a heap-allocated mask; only moves values.
-  VectorView copy = copy_buffer.vector(cols);
-  copy = dst;
-  for (Index i = 0; i < cols; ++i) dst(cod.colsPermutation().indices()(i)) = copy(i);
 }
 
 }  // namespace
@@ -368,13 +335,20 @@ struct HierarchicalQp::Progress {
   double* Z_next_data;
   int r;
   Index m_acc;
+  bool Z_is_identity;  // no equality solved yet
 };
 
 bool HierarchicalQp::solve(const std::vector<Level>& levels, int n, Eigen::VectorXd& x) {
   check_columns(levels, n);
   Progress p = start(levels, n, x);
-  for (std::size_t k = 0; k < levels.size(); ++k)
-    if (!solve_level(k, levels[k], n, p, x)) return false;
+  for (std::size_t k = 0; k < levels.size(); ++k) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const bool ok = solve_level(k, levels[k], n, p, x);
+    reports_[k].time_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+    if (!ok) return false;
+  }
+  last_n_ = n;
+  VectorView(ws_->last_x.reserve(n), n) = x;
   report_residuals(levels, x);
   return true;
 }
@@ -411,6 +385,7 @@ HierarchicalQp::Progress HierarchicalQp::start(const std::vector<Level>& levels,
   MatrixView(p.Z_data, n, n).setIdentity();
   p.r = n;
   p.m_acc = 0;
+  p.Z_is_identity = true;
   return p;
 }
 
@@ -432,7 +407,8 @@ bool HierarchicalQp::solve_level(std::size_t k, const Level& level, int n, Progr
               VectorView(p.d_acc_data, p.m_acc),
               MatrixView(p.Z_data, n, p.r),
               ws.z.vector(p.r),
-              ws.w.vector(m_in)};
+              ws.w.vector(m_in),
+              p.Z_is_identity};
   rep.null_space_dim = p.r;
   L.z.setZero();
   L.w.setZero();
@@ -451,7 +427,10 @@ bool HierarchicalQp::solve_level(std::size_t k, const Level& level, int n, Progr
 bool HierarchicalQp::step_in_null_space(std::size_t k, LevelData& L, Eigen::VectorXd& x, LevelReport& rep) {
   Workspace& ws = *ws_;
   const Index n = L.Z.rows(), m_in = L.C.rows();
-  L.AZ.noalias() = L.A * L.Z;
+  if (L.Z_is_identity)
+    L.AZ = L.A;
+  else
+    L.AZ.noalias() = L.A * L.Z;
   L.residual0.noalias() = L.A * x;
   L.residual0 -= L.b;
   if (L.A.rows() > 0) least_squares_step(L);
@@ -459,7 +438,9 @@ bool HierarchicalQp::step_in_null_space(std::size_t k, LevelData& L, Eigen::Vect
   Zz.noalias() = L.Z * L.z;
   x_ls = x + Zz;
   if (satisfies_inequalities(L, x_ls)) {
-    rep.status = -1;
+    rep.status = LevelReport::kClosedForm;
+  } else if (L.A.rows() == 0 && last_solution_meets(L, x)) {
+    rep.status = LevelReport::kLastSolution;
   } else if (!(m_in > 0 && solve_level_qp(k, false, L, x, rep)) && !solve_level_qp(k, true, L, x, rep)) {
     return false;
   }
@@ -468,13 +449,76 @@ bool HierarchicalQp::step_in_null_space(std::size_t k, LevelData& L, Eigen::Vect
   return true;
 }
 
-// z = -(AZ)^+ residual0.
+// A level of inequalities only is optimal at any point that meets them all (its objective is
+// its slack; eps |z|^2 only makes the QP's answer unique). The last solution, moved into this
+// null space (z = Z^T (x_last - x), Z orthonormal), is such a point on most ticks: the state
+// moved little since. If it meets them, it is this level's step, and no QP is solved.
+bool HierarchicalQp::last_solution_meets(LevelData& L, const Eigen::VectorXd& x) {
+  Workspace& ws = *ws_;
+  const Index n = L.Z.rows();
+  if (last_n_ != n) return false;
+  VectorView to_last = ws.to_last.vector(n);
+  to_last = VectorView(ws.last_x.reserve(n), n) - x;
+  L.z.noalias() = L.Z.transpose() * to_last;
+  VectorView Zz = ws.product_n.vector(n), x_c = ws.x_ls.vector(n);
+  Zz.noalias() = L.Z * L.z;
+  x_c = x + Zz;
+  // Within the margin the lower levels were given (add_to_higher_inequalities): a last solution
+  // on one of these bounds sits on it up to that margin, which is the solver's tolerance.
+  const Index m_in = L.C.rows();
+  VectorView Cx = ws.product_in.vector(m_in);
+  Cx.noalias() = L.C * x_c;
+  const bool own = ((Cx - L.d).array() <= options_.feasibility_margin * (1.0 + L.d.array().abs())).all();
+  bool higher = true;
+  if (own && L.C_acc.rows() > 0) {
+    VectorView Cx_acc = ws.product_acc.vector(L.C_acc.rows());
+    Cx_acc.noalias() = L.C_acc * x_c;
+    higher = ((Cx_acc - L.d_acc).array() <= 0).all();
+  }
+  if (own && higher) return true;
+  L.z.setZero();
+  return false;
+}
+
+// z = -(AZ)^+ residual0, the minimum-norm least-squares step, from the column-pivoted QR of
+// (AZ)^T that the null-space update reuses (one factorization per level):
+//     (AZ)^T P = Q R,  R = [R_k; 0] (its first k = rank rows),  so  AZ = P R_k^T Q_k^T
+// and with z = Q [y; 0] (orthogonal to the null space, hence of minimum norm)
+//     |AZ z + residual0| = |R_k^T y + P^T residual0|,
+// a triangular solve when the rows are independent (k = rows), else a small least squares.
 void HierarchicalQp::least_squares_step(LevelData& L) {
   Workspace& ws = *ws_;
-  Cod& cod = ws.cods.get(L.AZ.rows(), L.AZ.cols());
-  cod.compute(L.AZ);
-  cod_solve(cod, L.residual0, L.z, ws.cod_c, ws.cod_temp, ws.cod_copy);
-  L.z = -L.z;
+  const Index r = L.AZ.cols(), m = L.AZ.rows();
+  Qr& qr = ws.qrs.get(r, m);
+  qr.setThreshold(options_.rank_tolerance);
+  qr.compute(L.AZ.transpose());
+  L.qr = &qr;
+  const Index k = qr.rank();
+  L.z.setZero();
+  if (k == 0) return;
+  VectorView c = ws.rhs.vector(m);  // -P^T residual0
+  const auto& perm = qr.colsPermutation().indices();
+  for (Index j = 0; j < m; ++j) c(j) = -L.residual0(perm(j));
+  VectorView y = ws.y.vector(k);
+  const auto R_k = qr.matrixQR().topRows(k);  // k x m, upper trapezoidal
+  if (k == m) {
+    y = c;
+    R_k.leftCols(k).transpose().template triangularView<Eigen::Lower>().solveInPlace(y);
+  } else {
+    SmallQr& small = ws.small_qrs.get(m, k);
+    MatrixView Rt = ws.Rt.matrix(m, k);
+    Rt = R_k.transpose().template triangularView<Eigen::Lower>();  // zeroes the reflectors' part
+    small.compute(Rt);
+    // y = argmin |R_k^T y - c|: apply the small Q^T to c, then solve its triangle.
+    for (Index i = 0; i < k; ++i)
+      apply_householder_on_the_left(c.tail(m - i), small.matrixQR().col(i).tail(m - i - 1), small.hCoeffs()(i));
+    y = c.head(k);
+    small.matrixQR().topLeftCorner(k, k).template triangularView<Eigen::Upper>().solveInPlace(y);
+  }
+  // z = Q [y; 0]: the reflectors, last first.
+  L.z.head(k) = y;
+  for (Index i = qr.hCoeffs().size() - 1; i >= 0; --i)
+    apply_householder_on_the_left(L.z.tail(r - i), qr.matrixQR().col(i).tail(r - i - 1), qr.hCoeffs()(i));
 }
 
 bool HierarchicalQp::satisfies_inequalities(const LevelData& L, const VectorView& x_ls) {
@@ -510,24 +554,26 @@ void HierarchicalQp::add_to_higher_inequalities(LevelData& L, const Eigen::Vecto
   p.m_acc += m_in;
 }
 
-// Z <- Z N, N an orthonormal basis of the null space of A Z (computed by step_in_null_space,
-// unchanged since).
+// Z <- Z N, N = Q [0; I] an orthonormal basis of the null space of A Z, Q from the QR of the
+// least-squares step (unchanged since). N is made by applying Q's reflectors to [0; I], last
+// first; Q itself is never formed.
 void HierarchicalQp::shrink_null_space(const LevelData& L, Progress& p) {
   Workspace& ws = *ws_;
-  const int r = p.r;
+  const Qr& qr = *L.qr;
+  const int r = p.r, rank = int(qr.rank());
+  if (rank == 0) return;
   const Index n = L.Z.rows();
-  Qr& qr = ws.qrs.get(r, L.AZ.rows());
-  qr.compute(L.AZ.transpose());
-  qr.setThreshold(options_.rank_tolerance);
-  const int rank = int(qr.rank());
-  MatrixView Q = ws.Q.matrix(r, r);
-  VectorView householder = ws.householder.vector(r);
-  qr.householderQ().evalTo(Q, householder);
-  MatrixView N = ws.N.matrix(r, r - rank);
-  N = Q.rightCols(r - rank);
-  MatrixView(p.Z_next_data, n, r - rank).noalias() = L.Z * N;
+  const int dim = r - rank;
+  MatrixView N = L.Z_is_identity ? MatrixView(p.Z_next_data, n, dim) : ws.N.matrix(r, dim);
+  N.setZero();
+  N.bottomRows(dim).setIdentity();
+  VectorView temp = ws.reflector_temp.vector(std::max(dim, 1));
+  for (Index i = qr.hCoeffs().size() - 1; i >= 0; --i)
+    N.bottomRows(r - i).applyHouseholderOnTheLeft(qr.matrixQR().col(i).tail(r - i - 1), qr.hCoeffs()(i), &temp(0));
+  if (!L.Z_is_identity) MatrixView(p.Z_next_data, n, dim).noalias() = L.Z * N;
   std::swap(p.Z_data, p.Z_next_data);
-  p.r -= rank;
+  p.r = dim;
+  p.Z_is_identity = false;
 }
 
 // Residuals of every level at the final solution, task by task (the stacked rows' norm is the

@@ -146,5 +146,41 @@ TEST(HierarchicalQp, CountsItsColdAndHotStarts) {
   EXPECT_EQ(hqp.reports()[1].status, 0);
 }
 
+// A level of inequalities only below an equality: the equality's minimum-norm point (0, 0)
+// violates x0 + x1 >= 2, so the first solve needs a QP. On the next solve the last solution,
+// moved into the new null space, meets them and is taken; when it no longer does, a QP again.
+TEST(HierarchicalQp, ALevelOfInequalitiesOnlyStartsFromTheLastSolution) {
+  HierarchicalQp hqp;
+  std::vector<Level> levels(3);
+  levels[0].tasks = {equality(row({1, -1, 0}), vec(0))};      // x0 = x1
+  levels[1].tasks = {inequality(row({-1, -1, 0}), vec(-2))};  // x0 + x1 >= 2
+  levels[2].tasks = {equality(Eigen::MatrixXd::Identity(3, 3), Eigen::Vector3d(0, 0, 3))};
+  Eigen::VectorXd x;
+  ASSERT_TRUE(hqp.solve(levels, 3, x));
+  EXPECT_EQ(hqp.reports()[1].cold_starts, 1);
+  EXPECT_NEAR(x[0], 1, 1e-7);
+  EXPECT_NEAR(x[1], 1, 1e-7);
+  EXPECT_NEAR(x[2], 3, 1e-7);
+
+  levels[0].tasks[0].b[0] = 0.5;  // x0 = x1 + 0.5: (1, 1, 3) moved into it is (1.25, 0.75, 3)
+  ASSERT_TRUE(hqp.solve(levels, 3, x));
+  EXPECT_EQ(hqp.reports()[1].status, LevelReport::kLastSolution);
+  EXPECT_EQ(hqp.reports()[1].cold_starts + hqp.reports()[1].hot_starts, 0);
+  EXPECT_NEAR(x[0] - x[1], 0.5, 1e-9);  // the higher equality still holds
+  EXPECT_GE(x[0] + x[1], 2 - 1e-7);     // and the inequality
+  EXPECT_NEAR(x[0] + x[1], 2, 1e-7);    // the lowest level pulls toward 0 until it binds
+  EXPECT_NEAR(x[2], 3, 1e-7);
+
+  levels[1].tasks[0].d[0] = -4;  // x0 + x1 >= 4: the last solution no longer meets it
+  ASSERT_TRUE(hqp.solve(levels, 3, x));
+  EXPECT_GE(hqp.reports()[1].status, 0);
+  EXPECT_NEAR(x[0] + x[1], 4, 1e-7);
+  EXPECT_NEAR(x[0] - x[1], 0.5, 1e-9);
+
+  hqp.reset();  // forgets the last solution too
+  ASSERT_TRUE(hqp.solve(levels, 3, x));
+  EXPECT_GE(hqp.reports()[1].status, 0);
+}
+
 }  // namespace
 }  // namespace qm::wbc

@@ -98,6 +98,12 @@ TEST_P(WbcProperties, AtRandomStatesTheSolutionIsPhysicalAndTheHierarchyStrict) 
     EXPECT_LT(hqp.reports()[1].inequality_violation, 1e-6);  // qpOASES tolerance
 
     // A lower level never worsens a higher one: compare with the higher levels solved alone.
+    // Both from a new solver: the controller's own started its levels of inequalities from the
+    // last trial's solution, which moves each QP's start and so its answer within the solver's
+    // tolerance (1e-4 of a residual at these random states), not the hierarchy.
+    HierarchicalQp full;
+    Eigen::VectorXd x_full;
+    ASSERT_TRUE(full.solve(wbc.levels(), int(kNv + 3 * kNumFeet), x_full));
     for (std::size_t k = 1; k < wbc.levels().size(); ++k) {
       HierarchicalQp alone;
       std::vector<Level> prefix(wbc.levels().begin(), wbc.levels().begin() + k);
@@ -105,7 +111,7 @@ TEST_P(WbcProperties, AtRandomStatesTheSolutionIsPhysicalAndTheHierarchyStrict) 
       ASSERT_TRUE(alone.solve(prefix, int(kNv + 3 * kNumFeet), x));
       for (std::size_t j = 0; j < k; ++j) {
         const double r = alone.reports()[j].equality_residual;
-        EXPECT_LE(hqp.reports()[j].equality_residual, r + 1e-6 * (1 + r))
+        EXPECT_LE(full.reports()[j].equality_residual, r + 1e-6 * (1 + r))
             << "trial " << trial << ": level " << j + 1 << " got worse when level " << k + 1 << " was added";
       }
     }

@@ -9,6 +9,8 @@
 //                 C_i (x* + Z z) - d_i <= w_i*  for every higher level i (their optimal slack)
 // so an inequality this level cannot meet costs slack here and never changes a higher level's
 // optimum: higher equalities hold through Z, higher inequalities keep their own slack w_i*.
+// A level of inequalities only first tries the last call's solution, moved into its null space:
+// any point that meets them is its optimum (hierarchical_qp.cpp).
 // Each level keeps its qpOASES problem between calls and hot-starts it when the dimensions are
 // unchanged (same contact set), cold-starting otherwise or when the hot start fails.
 // After the first calls with the largest dimensions, solve() does not allocate on the heap
@@ -39,19 +41,21 @@ struct Level {
 };
 
 struct LevelReport {
-  int status = 0;                      // qpOASES returnValue (0: SUCCESSFUL_RETURN); -1: closed form (no
-                                       // inequality active, so the least-squares step is the optimum)
-  int working_set_changes = 0;         // qpOASES nWSR spent
-  double equality_residual = 0;        // |A_p x - b_p| at the final solution (weighted rows)
-  double inequality_violation = 0;     // max(0, max(C_p x - d_p)) at the final solution
-  int active_inequalities = 0;         // rows of C_p with C x - d within 1e-7 of 0 or above
-  int null_space_dim = 0;              // dimension of z at this level
-  bool used_reliable_options = false;  // the fast cold start failed and was redone
-  bool new_problem = false;            // a qpOASES problem was made (sizes changed, or back from the reliable
-                                       // options): its constructor allocates, unlike every other tick
-  int hot_starts = 0;                  // qpOASES hotstart calls that succeeded at this level, this tick
-  int cold_starts = 0;                 // qpOASES init calls (first tick, new sizes, a failed hot start, the hard
-                                       // QP found infeasible and redone with slack)
+  static constexpr int kClosedForm = -1;    // no inequality active: the least-squares step is the optimum
+  static constexpr int kLastSolution = -2;  // inequalities only, met by the last solution (hierarchical_qp.cpp)
+  int status = 0;                           // qpOASES returnValue (0: SUCCESSFUL_RETURN), or one of the above
+  int working_set_changes = 0;              // qpOASES nWSR spent
+  double equality_residual = 0;             // |A_p x - b_p| at the final solution (weighted rows)
+  double inequality_violation = 0;          // max(0, max(C_p x - d_p)) at the final solution
+  int active_inequalities = 0;              // rows of C_p with C x - d within 1e-7 of 0 or above
+  int null_space_dim = 0;                   // dimension of z at this level
+  bool used_reliable_options = false;       // the fast cold start failed and was redone
+  bool new_problem = false;                 // a qpOASES problem was made (sizes changed, or back from the reliable
+                                            // options): its constructor allocates, unlike every other tick
+  int hot_starts = 0;                       // qpOASES hotstart calls that succeeded at this level, this tick
+  int cold_starts = 0;                      // qpOASES init calls (first tick, new sizes, a failed hot start, the hard
+                                            // QP found infeasible and redone with slack)
+  double time_us = 0;                       // wall time spent on this level (stacking, steps, QPs, null space)
 };
 
 struct HqpOptions {
@@ -87,6 +91,7 @@ class HierarchicalQp {
   bool solve_level(std::size_t k, const Level& level, int n, Progress& p, Eigen::VectorXd& x);
   bool step_in_null_space(std::size_t k, LevelData& level, Eigen::VectorXd& x, LevelReport& rep);
   void least_squares_step(LevelData& level);
+  bool last_solution_meets(LevelData& level, const Eigen::VectorXd& x);
   bool satisfies_inequalities(const LevelData& level, const Eigen::Map<Eigen::VectorXd, Eigen::AlignedMax>& x);
   void add_to_higher_inequalities(LevelData& level, const Eigen::VectorXd& x, Progress& p);
   void shrink_null_space(const LevelData& level, Progress& p);
@@ -99,6 +104,7 @@ class HierarchicalQp {
   HqpOptions options_;
   std::vector<std::unique_ptr<LevelQp>> qps_, hard_qps_;
   std::vector<LevelReport> reports_;
+  Eigen::Index last_n_ = 0;  // size of the last solution (in the workspace), 0: none
   std::unique_ptr<Workspace> ws_;
 };
 
