@@ -10,7 +10,7 @@ qm_add_gtest(commanded_force_test SOURCES test/commanded_force_test.cpp LIBS qm_
 
 # qm_admittance_node: the process's logic over LCM (qm/admittance/admittance_node.hpp).
 add_library(qm_admittance_node src/admittance_node.cpp)
-target_link_libraries(qm_admittance_node PUBLIC qm_admittance_lib qm_process qm_gait_command)
+target_link_libraries(qm_admittance_node PUBLIC qm_admittance_lib qm_process qm_gait_inbox)
 
 add_executable(qm_admittance src/admittance_main.cpp)
 target_link_libraries(qm_admittance PRIVATE qm_admittance_node)

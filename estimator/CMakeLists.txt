@@ -5,7 +5,7 @@ target_link_libraries(qm_estimator_lib PUBLIC qm_common qm_robot_model Eigen3::E
 
 # qm_estimator_node: the process's logic over LCM (qm/estimator/estimator_node.hpp).
 add_library(qm_estimator_node src/estimator_node.cpp)
-target_link_libraries(qm_estimator_node PUBLIC qm_estimator_lib qm_process qm_gait_command)
+target_link_libraries(qm_estimator_node PUBLIC qm_estimator_lib qm_process qm_gait_inbox)
 
 add_executable(qm_estimator src/estimator_main.cpp)
 target_link_libraries(qm_estimator PRIVATE qm_estimator_node)

@@ -16,3 +16,8 @@ qm_add_gtest(locomotion_planner_test SOURCES test/locomotion_planner_test.cpp LI
 add_library(qm_gait_command src/operator_command.cpp)
 target_link_libraries(qm_gait_command PUBLIC qm_gait qm_lcmtypes)
 qm_add_gtest(operator_command_test SOURCES test/operator_command_test.cpp LIBS qm_gait_command)
+
+# qm_gait_inbox: OPERATOR_CMD received the same way by every node (checked, counted in the
+# heartbeat, queued); the only part of gait/ that knows about processes.
+add_library(qm_gait_inbox src/operator_inbox.cpp)
+target_link_libraries(qm_gait_inbox PUBLIC qm_gait_command qm_process)

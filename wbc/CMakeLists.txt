@@ -24,7 +24,7 @@ target_link_libraries(qm_wbc_messages PUBLIC qm_wbc_lib qm_lcmtypes PRIVATE mujo
 
 # qm_wbc_node: the process's logic over LCM (qm/wbc/wbc_node.hpp); qm_wbc is a thin main over it.
 add_library(qm_wbc_node src/wbc_node.cpp)
-target_link_libraries(qm_wbc_node PUBLIC qm_wbc_messages qm_process qm_gait_command PRIVATE mujoco::mujoco)
+target_link_libraries(qm_wbc_node PUBLIC qm_wbc_messages qm_process qm_gait_inbox PRIVATE mujoco::mujoco)
 
 add_executable(qm_wbc src/wbc_main.cpp)
 target_link_libraries(qm_wbc PRIVATE qm_wbc_node)

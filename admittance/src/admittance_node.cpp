@@ -24,13 +24,12 @@ AdmittanceNode::AdmittanceNode(const AdmittanceNodeOptions& options, const NodeC
       config_(load_admittance_config(Config::load_layers(options.config_paths))),
       model_(options.model_path),
       heartbeat_(ctx.lcm, ctx.name),
+      commands_(heartbeat_, "qm_admittance"),
       nominal_(model::standing_state(load_nominal_pose(Config::load_layers(options.robot_paths)))) {
   c_held_ = heartbeat_.add_counter("held_ticks");
   c_saturated_ = heartbeat_.add_counter("saturated_ticks");
   c_resets_ = heartbeat_.add_counter("resets");
   c_ik_ = heartbeat_.add_counter("ik_failures");
-  c_bad_operator_ = heartbeat_.add_counter("rejected_operator_commands");
-  c_clamped_operator_ = heartbeat_.add_counter("clamped_operator_commands");
   // Default targets: the nominal pose, until an OPERATOR_CMD says otherwise.
   model_.update_kinematics(nominal_);
   target_.position = model_.ee_position();
@@ -76,21 +75,13 @@ void AdmittanceNode::on_base(const lcm::ReceiveBuffer*, const std::string&, cons
 }
 
 void AdmittanceNode::on_operator(const lcm::ReceiveBuffer*, const std::string&, const qm::operator_command_t* m) {
-  gait::OperatorCommand c;
-  const gait::CommandCheck check = gait::from_message(*m, c);
-  if (check.refused) {
-    heartbeat_.increment_counter(c_bad_operator_);
-    std::fprintf(stderr, "qm_admittance: refused an OPERATOR_CMD: %s\n", check.refused);
-    return;
-  }
-  if (check.clamped) heartbeat_.increment_counter(c_clamped_operator_);
-  if (!commands_.push(c)) heartbeat_.increment_counter(c_bad_operator_);
+  commands_.receive(*m);
 }
 
 // The commands due at this tick: the trunk reference, the end-effector target (and the arm
 // reference that reaches it), the gait.
 void AdmittanceNode::apply_due_commands(int64_t utime) {
-  commands_.pop_due(utime, [&](const gait::OperatorCommand& c) {
+  commands_.apply_due(utime, [&](const gait::OperatorCommand& c) {
     command_ = c;
     const gait::TrunkReference r = gait::trunk_reference(c.trunk, c.utime);
     trunk_reference_.head<3>() = r.position;

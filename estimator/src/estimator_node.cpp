@@ -14,7 +14,7 @@ void add_node_options(CLI::App& app, EstimatorNodeOptions& o) {
 }
 
 EstimatorNode::EstimatorNode(const EstimatorNodeOptions& options, const NodeContext& ctx)
-    : ctx_(ctx), heartbeat_(ctx.lcm, ctx.name) {
+    : ctx_(ctx), heartbeat_(ctx.lcm, ctx.name), commands_(heartbeat_, "qm_estimator") {
   // The configuration is checked in both modes, so that a bad file never waits for a switch.
   const EstimatorConfig config = load_estimator_config(Config::load_layers(options.config_paths));
   if (!options.truth) est_ = std::make_unique<BaseEstimator>(config);
@@ -23,7 +23,6 @@ EstimatorNode::EstimatorNode(const EstimatorNodeOptions& options, const NodeCont
   c_gaps_ = heartbeat_.add_counter("time_gaps");
   c_gait_ = heartbeat_.add_counter("stance_from_gait");
   c_missed_ = heartbeat_.add_counter("missed_states");
-  c_bad_operator_ = heartbeat_.add_counter("rejected_operator_commands");
   if (est_) {
     ctx.lcm.subscribe(channel::kRobotState, &EstimatorNode::on_state, this);
     ctx.lcm.subscribe(channel::kOperatorCommand, &EstimatorNode::on_operator, this);
@@ -57,20 +56,13 @@ int EstimatorNode::finish() {
 }
 
 void EstimatorNode::on_operator(const lcm::ReceiveBuffer*, const std::string&, const qm::operator_command_t* m) {
-  gait::OperatorCommand c;
-  const gait::CommandCheck check = gait::from_message(*m, c);
-  if (check.refused) {
-    heartbeat_.increment_counter(c_bad_operator_);
-    std::fprintf(stderr, "qm_estimator: refused an OPERATOR_CMD: %s\n", check.refused);
-    return;
-  }
-  if (!commands_.push(c)) heartbeat_.increment_counter(c_bad_operator_);
+  commands_.receive(*m);
 }
 
 // The stance set of this tick from the shared gait plan, once a command has been applied
 // (before: the foot-force fallback).
 void EstimatorNode::apply_gait(int64_t utime) {
-  commands_.pop_due(utime, [&](const gait::OperatorCommand& c) {
+  commands_.apply_due(utime, [&](const gait::OperatorCommand& c) {
     plan_.request(c.gait, c.period, c.duty, c.utime);
     have_plan_ = true;
   });

@@ -100,12 +100,11 @@ WbcNode::WbcNode(const WbcNodeOptions& options, const NodeContext& ctx)
       config_(load_config(options, model_)),
       wbc_(config_),
       heartbeat_(ctx.lcm, ctx.name),
+      commands_(heartbeat_, "qm_wbc"),
       planner_(make_planner(config_.locomotion, options, model_)) {
   c_fail_ = heartbeat_.add_counter("qp_failures");
   c_damp_ = heartbeat_.add_counter("damping_requests");
   c_bad_ = heartbeat_.add_counter("non_finite_inputs");
-  c_bad_operator_ = heartbeat_.add_counter("rejected_operator_commands");
-  c_clamped_operator_ = heartbeat_.add_counter("clamped_operator_commands");
   ft_in_ee_ = relative_site_pose(model_, "wrist_ft", "end_effector");
   model_.update_kinematics(nominal_state(options));
   command_ = nominal_command(model_);
@@ -150,26 +149,11 @@ void WbcNode::on_proxy(const lcm::ReceiveBuffer*, const std::string&, const qm::
 }
 
 void WbcNode::on_operator(const lcm::ReceiveBuffer*, const std::string&, const qm::operator_command_t* m) {
-  gait::OperatorCommand c;
-  const gait::CommandCheck check = gait::from_message(*m, c);
-  if (check.refused) {
-    heartbeat_.increment_counter(c_bad_operator_);
-    std::fprintf(stderr, "qm_wbc: refused an OPERATOR_CMD: %s\n", check.refused);
-    return;
-  }
-  if (check.clamped) {
-    heartbeat_.increment_counter(c_clamped_operator_);
-    std::fprintf(stderr, "qm_wbc: OPERATOR_CMD %s clamped to its limit\n", check.clamped);
-  }
-  if (!commands_.push(c)) {
-    heartbeat_.increment_counter(c_bad_operator_);
-    std::fprintf(stderr, "qm_wbc: more than %d OPERATOR_CMDs pending: dropped the one due last\n",
-                 gait::CommandQueue::kCapacity);
-  }
+  commands_.receive(*m);
 }
 
 void WbcNode::apply_due_commands(int64_t utime) {
-  commands_.pop_due(utime, [&](const gait::OperatorCommand& c) {
+  commands_.apply_due(utime, [&](const gait::OperatorCommand& c) {
     command_ = c;
     planner_.set_trunk_command(c.trunk);
     planner_.request_gait(c.gait, c.period, c.duty, c.utime);

@@ -24,7 +24,7 @@
 #include "qm/admittance/commanded_force.hpp"
 #include "qm/common/node.hpp"
 #include "qm/gait/gait_plan.hpp"
-#include "qm/gait/operator_command.hpp"
+#include "qm/gait/operator_inbox.hpp"
 #include "qm/robot_model/robot_model.hpp"
 
 namespace qm::admittance {
@@ -71,6 +71,7 @@ class AdmittanceNode {
   AdmittanceConfig config_;
   model::RobotModel model_;
   HeartbeatPublisher heartbeat_;
+  gait::OperatorInbox commands_;  // after heartbeat_, which it counts in
   model::GeneralizedState nominal_;
   BankState bank_;
   BankInputs last_valid_;
@@ -78,7 +79,6 @@ class AdmittanceNode {
   Eigen::Matrix<double, 6, 1> trunk_reference_, arm_reference_;
   // OPERATOR_CMD, applied at its utime: the command in force and the gait plan (the bank is
   // re-initialized on the tick the running gait changes).
-  gait::CommandQueue commands_;
   gait::OperatorCommand command_;
   gait::GaitPlan plan_;
   gait::GaitType gait_ = gait::GaitType::kStand;
@@ -91,7 +91,7 @@ class AdmittanceNode {
   std::array<double, 6> stance_wrench_{};
   qm::proxy_state_t msg_{};
   int64_t t_in_ = 0;
-  int c_held_, c_saturated_, c_resets_, c_ik_, c_bad_operator_, c_clamped_operator_;
+  int c_held_, c_saturated_, c_resets_, c_ik_;
 };
 
 }  // namespace qm::admittance

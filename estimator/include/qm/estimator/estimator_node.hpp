@@ -16,7 +16,7 @@
 #include "qm/common/node.hpp"
 #include "qm/estimator/base_estimator.hpp"
 #include "qm/gait/gait_plan.hpp"
-#include "qm/gait/operator_command.hpp"
+#include "qm/gait/operator_inbox.hpp"
 
 namespace qm::estimator {
 
@@ -56,14 +56,14 @@ class EstimatorNode {
   const NodeContext& ctx_;
   std::unique_ptr<BaseEstimator> est_;  // null in truth mode
   HeartbeatPublisher heartbeat_;
+  gait::OperatorInbox commands_;  // after heartbeat_, which it counts in
   EstimatorInput in_;
   qm::base_state_t out_{};
   int64_t last_seq_ = -1;
-  gait::CommandQueue commands_;
   gait::GaitPlan plan_;
   bool have_plan_ = false;
   int64_t last_reject_utime_ = 0;
-  int c_imu_, c_joints_, c_gaps_, c_gait_, c_missed_, c_bad_operator_;
+  int c_imu_, c_joints_, c_gaps_, c_gait_, c_missed_;
 };
 
 }  // namespace qm::estimator

@@ -22,7 +22,7 @@
 #include "qm/common/node.hpp"
 #include "qm/common/window_stats.hpp"
 #include "qm/gait/locomotion_planner.hpp"
-#include "qm/gait/operator_command.hpp"
+#include "qm/gait/operator_inbox.hpp"
 #include "qm/robot_model/robot_model.hpp"
 #include "qm/wbc/whole_body_controller.hpp"
 
@@ -86,10 +86,10 @@ class WbcNode {
   WbcConfig config_;
   WholeBodyController wbc_;
   HeartbeatPublisher heartbeat_;
+  gait::OperatorInbox commands_;  // after heartbeat_, which it counts in
   Eigen::Isometry3d ft_in_ee_;
   WbcInputs inputs_;
   gait::LocomotionPlanner planner_;
-  gait::CommandQueue commands_;
   gait::OperatorCommand command_;  // the one in force
   SeqJoiner<qm::robot_state_t, qm::base_state_t, qm::proxy_state_t> joiner_;
   qm::wbc_debug_t dbg_{};
@@ -98,7 +98,7 @@ class WbcNode {
   bool have_last_ = false, damping_requested_ = false;
   int consecutive_failures_ = 0;
   WindowStats solve_times_{1 << 17};
-  int c_fail_, c_damp_, c_bad_, c_bad_operator_, c_clamped_operator_;
+  int c_fail_, c_damp_, c_bad_;
 };
 
 }  // namespace qm::wbc
