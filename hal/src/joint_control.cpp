@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "qm/common/config.hpp"
+#include "qm/common/fitted_params.hpp"
 
 namespace qm::hal {
 
@@ -39,36 +40,21 @@ bool is_finite(const JointCommand& c) {
 }
 
 FrictionCompensation load_friction_compensation(const std::string& path, double velocity_epsilon) {
-  const Config c = Config::load(path);
+  if (!(velocity_epsilon > 0)) throw ConfigError(path + ": the velocity epsilon must be positive");
   FrictionCompensation f;
   f.enabled = true;
   f.source = path;
   f.velocity_epsilon = velocity_epsilon;
   f.gain.fill(1.0);
-  if (!(velocity_epsilon > 0)) throw ConfigError(path + ": the velocity epsilon must be positive");
-  c.tolerate("meta");
-  c.tolerate("not_identified");
-  for (const std::string& name : c.keys("joint")) {
-    int j = -1;
-    for (int i = 0; i < kNumJoints; ++i) {
-      if (kJointNames[i] == name) j = i;
-    }
-    if (j < 0) throw ConfigError(path + ": [joint." + name + "]: no joint of that name");
-    const std::string k = "joint." + name + ".";
-    f.gain[j] = c.get_double(k + "gain");
-    f.offset[j] = c.get_double(k + "offset");
-    f.coulomb[j] = c.get_double(k + "coulomb");
-    f.viscous[j] = c.get_double(k + "viscous");
-    c.tolerate("joint." + name);  // sigmas and fit metadata
-    if (!(f.gain[j] > 0) || !std::isfinite(f.gain[j]))
-      throw ConfigError(path + ": joint " + name + ": gain must be positive");
-    if (!(f.coulomb[j] >= 0) || !(f.viscous[j] >= 0) || !std::isfinite(f.offset[j]) || !std::isfinite(f.coulomb[j]) ||
-        !std::isfinite(f.viscous[j])) {
-      throw ConfigError(path + ": joint " + name + ": friction must be non-negative and finite");
-    }
+  const auto file = read_fitted_params(path);
+  for (int j = 0; j < kNumJoints; ++j) {
+    if (!file[j].present) continue;
     f.fitted[j] = true;
+    f.gain[j] = file[j].gain;
+    f.offset[j] = file[j].offset;
+    f.coulomb[j] = file[j].coulomb;
+    f.viscous[j] = file[j].viscous;
   }
-  c.reject_unknown_keys();
   return f;
 }
 

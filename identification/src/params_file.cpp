@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "qm/common/config.hpp"
+#include "qm/common/fitted_params.hpp"
 
 namespace qm::ident {
 
@@ -95,35 +96,14 @@ void write_params(const std::string& path, const FitMeta& m, const std::vector<J
 }
 
 std::array<FittedJoint, kNumJoints> read_params(const std::string& path) {
-  const Config c = Config::load(path);
   std::array<FittedJoint, kNumJoints> out{};
-  c.tolerate("meta");
-  c.tolerate("not_identified");
-  for (const std::string& name : c.keys("joint")) {
-    int j = -1;
-    for (int i = 0; i < kNumJoints; ++i) {
-      if (kJointNames[i] == name) j = i;
-    }
-    if (j < 0) throw ConfigError(path + ": [joint." + name + "]: no joint of that name");
-    const std::string k = "joint." + name + ".";
-    FittedJoint& f = out[j];
-    f.present = true;
-    f.p.gain = c.get_double(k + "gain");
-    f.p.offset = c.get_double(k + "offset");
-    f.p.coulomb = c.get_double(k + "coulomb");
-    f.p.viscous = c.get_double(k + "viscous");
-    f.sigma.gain = c.get_double(k + "gain_sigma", 0);
-    f.sigma.offset = c.get_double(k + "offset_sigma", 0);
-    f.sigma.coulomb = c.get_double(k + "coulomb_sigma", 0);
-    f.sigma.viscous = c.get_double(k + "viscous_sigma", 0);
-    c.tolerate("joint." + name);
-    if (!(f.p.gain > 0) || !std::isfinite(f.p.gain))
-      throw ConfigError(path + ": joint " + name + ": gain must be positive");
-    if (!(f.p.coulomb >= 0) || !(f.p.viscous >= 0) || !std::isfinite(f.p.offset)) {
-      throw ConfigError(path + ": joint " + name + ": friction must be non-negative and finite");
-    }
+  const auto file = read_fitted_params(path);
+  for (int j = 0; j < kNumJoints; ++j) {
+    const FittedJointParams& f = file[j];
+    out[j].present = f.present;
+    out[j].p = {f.gain, f.offset, f.coulomb, f.viscous};
+    out[j].sigma = {f.gain_sigma, f.offset_sigma, f.coulomb_sigma, f.viscous_sigma};
   }
-  c.reject_unknown_keys();
   return out;
 }
 

@@ -28,9 +28,9 @@ struct FittedJoint {
   JointParams p, sigma;
 };
 
-// Reads a fitted file: per joint (joint order) the parameters, present = false for joints the
-// file has no numbers for. Throws ConfigError naming the file: unknown joint names, a gain that is
-// not positive, negative friction.
+// Reads a fitted file (qm/common/fitted_params.hpp, the reader the HAL uses too): per joint
+// (joint order) the parameters, present = false for joints the file has no numbers for. Throws
+// ConfigError naming the file: unknown joint names, a gain that is not positive, negative friction.
 std::array<FittedJoint, kNumJoints> read_params(const std::string& path);
 
 }  // namespace qm::ident
