@@ -32,7 +32,18 @@ def response(scn, runs, metrics, path):
         M = metrics[mode]
         target = M["target_m"]
         x = S["ee_pos"][:, axis] if s["response"] == "ee" else S["base_pos"][:, axis]
-        ax.plot(S["t"], x, color=COLORS[mode], label="%s (actual)" % LABELS[mode])
+        t = S["t"]
+        label = "%s (actual)" % LABELS[mode]
+        # A robot that fell is drawn until 0.5 s after its first fall condition and marked:
+        # what it does on its back (up to the physics blowing up) would set the scale for all.
+        t_fell = M.get("fell_time_s")
+        if t_fell is not None:
+            keep = t <= t_fell + 0.5
+            t, x = t[keep], x[keep]
+            label = "%s (actual; fell at %.2f s)" % (LABELS[mode], t_fell)
+        ax.plot(t, x, color=COLORS[mode], label=label)
+        if t_fell is not None and len(t):
+            ax.plot(t[-1:], x[-1:], "x", color=COLORS[mode], ms=9, mew=2)
         if mode == "ours" and s["response"] == "trunk" and S["has_proxy"]:
             ax.plot(S["t"], S["proxy_p"][:, axis], color="tab:green", ls=":", lw=1.8, label="ours (proxy)")
     if target is not None:
