@@ -163,13 +163,21 @@ def compute(scn, S, mode, arm_limit=None):
     nominal = tomllib.loads((SOURCE / "config" / "robot.toml").read_text())["nominal"]
     if arm_limit is None:
         arm_limit = tomllib.loads((SOURCE / "config" / "wbc.toml").read_text())["limits"]["arm_torque_limit"]
+    # The response along one world axis, or along a unit direction (scenario.direction: a push
+    # from any direction is judged along itself, qmtools.experiments.evaluate).
+    direction = np.zeros(3)
+    if "direction" in s:
+        direction = np.asarray(s["direction"], dtype=float)
+        direction = direction / np.linalg.norm(direction)
+    else:
+        direction[axis] = 1.0
     if s["response"] == "ee":
         # The nominal pose is the start pose: the first sample's end-effector is the target.
-        target = S["ee_pos"][0, axis]
-        x = S["ee_pos"][:, axis]
+        target = float(S["ee_pos"][0] @ direction)
+        x = S["ee_pos"] @ direction
     else:
-        target = nominal["base_position"][axis]
-        x = S["base_pos"][:, axis]
+        target = float(np.asarray(nominal["base_position"], dtype=float) @ direction)
+        x = S["base_pos"] @ direction
     e = x - target
     M = {"mode": mode, "ticks": int(S["n"]), "simulated_s": _f(t[-1] if S["n"] else 0, 4),
          "response": s["response"], "target_m": _f(target)}

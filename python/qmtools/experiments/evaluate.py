@@ -1,0 +1,191 @@
+#!/usr/bin/env python3
+"""qm evaluate: the push acceptance on pushes nobody tuned for, drawn at random with a fixed seed.
+
+Every gain and threshold of qm is set by a rule from the model (docs/algorithm.md), and the
+scenarios of docs/experiments.md push along x. This draws --cases pushes, each from ee_push or
+trunk_push_stance (standing, the simulator's state) with the push changed:
+
+  body        end-effector or trunk, alternating
+  direction   azimuth uniform in [0, 360) deg; on the end-effector also an elevation uniform in
+              [-20, 20] deg (the trunk is pushed horizontally)
+  strength    uniform in [20, 60] N (the stance can resist about mu m g = 80 N at mu 0.3)
+  duration    uniform in [0.25, 2.0] s
+  start       uniform in [2.5, 4.0] s; the run ends 5 s after the release
+
+and runs each in every mode. The response is judged along the push's own direction, against the
+scenario's [acceptance] (no fall, arm torques within limits, overshoot <= 5 %, <= 1 band exit,
+settled within 3 s). The acceptance is asserted for mode ours only where the scenarios assert it;
+here it is counted for both modes, and the exit code is 0 whenever every run ran.
+
+Writes <out>/evaluate.json (cases and every metric) and <out>/evaluate.md (one row per case, the
+pass counts per criterion and mode). Defaults: 24 cases, seed 2024, both modes, about 15 s of wall
+time per run on a 2-core machine (12 minutes). Not part of ctest (tests/experiments runs a short
+draw).
+"""
+
+import argparse
+import json
+import math
+import random
+import shutil
+import sys
+import time
+from pathlib import Path
+
+from qmtools.experiments import runner
+
+SOURCE = runner.SOURCE
+BASE_SCENARIO = {"ee": "ee_push", "trunk": "trunk_push_stance"}
+CRITERIA = ("no_fall", "arm_torques_within_limits", "overshoot_pct", "band_exits", "settling_time_s")
+
+
+def draw_cases(n, seed):
+    """The pushes: a list of dicts, the same for the same (n, seed)."""
+    rng = random.Random(seed)
+    cases = []
+    for i in range(n):
+        body = "ee" if i % 2 == 0 else "trunk"
+        azimuth = rng.uniform(0.0, 360.0)
+        elevation = rng.uniform(-20.0, 20.0) if body == "ee" else 0.0
+        cases.append({
+            "case": i + 1,
+            "body": body,
+            "azimuth_deg": round(azimuth, 1),
+            "elevation_deg": round(elevation, 1),
+            "force_N": round(rng.uniform(20.0, 60.0), 1),
+            "duration_s": round(rng.uniform(0.25, 2.0), 2),
+            "start_s": round(rng.uniform(2.5, 4.0), 2),
+        })
+    return cases
+
+
+def direction_of(case):
+    az, el = math.radians(case["azimuth_deg"]), math.radians(case["elevation_deg"])
+    return [math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)]
+
+
+def scenario_for(case):
+    """The base scenario with this case's push, judged along the push."""
+    _, scn = runner.load_scenario(BASE_SCENARIO[case["body"]])
+    d = direction_of(case)
+    scn["scenario"]["direction"] = d
+    scn["scenario"]["duration"] = round(case["start_s"] + case["duration_s"] + 5.0, 3)
+    scn["scenario"]["description"] = "case %d: %g N on the %s, azimuth %g deg, elevation %g deg, %g s from t = %g s" % (
+        case["case"], case["force_N"], "end-effector" if case["body"] == "ee" else "trunk", case["azimuth_deg"],
+        case["elevation_deg"], case["duration_s"], case["start_s"])
+    push = scn["disturbance"][0]
+    push["force"] = [case["force_N"] * v for v in d]
+    push["start"] = case["start_s"]
+    push["duration"] = case["duration_s"]
+    scn["disturbance"] = [push]
+    return scn
+
+
+def cell(m, acc):
+    if m is None:
+        return "—"
+    if m.get("fell"):
+        return "**fell**"
+    failed = [k for k in CRITERIA if k in acc and not acc[k][0]]
+    ov = m.get("overshoot_pct")
+    st = m.get("settling_time_s")
+    text = "%.1f mm, ov %s, exits %s, %s" % (1e3 * (m.get("peak_deviation_m") or 0.0),
+                                          "%.1f %%" % ov if ov is not None else "—", m.get("band_exits", "—"),
+                                          "settled %.2f s" % st if st is not None else "not settled")
+    return text + (" — **fails " + ", ".join(failed) + "**" if failed else "")
+
+
+def report(cases, results, modes, seed, wall_s):
+    lines = ["Randomized pushes (`./qm evaluate --cases %d --seed %d`): %d runs in %.0f s wall." % (
+        len(cases), seed, len(cases) * len(modes), wall_s), "",
+        "| # | body | force | azimuth / elevation | push | " + " | ".join("cI" if m == "ci" else m for m in modes) + " |",
+        "|---|---|---|---|---|" + "---|" * len(modes)]
+    for c in cases:
+        cells = [cell(*results.get((c["case"], m), (None, {}))) for m in modes]
+        lines.append("| %d | %s | %g N | %g° / %g° | %g s at %g s | %s |" % (
+            c["case"], "end-effector" if c["body"] == "ee" else "trunk", c["force_N"], c["azimuth_deg"],
+            c["elevation_deg"], c["duration_s"], c["start_s"], " | ".join(cells)))
+    lines += ["", "Passed, of %d cases:" % len(cases), "",
+              "| criterion | " + " | ".join("cI" if m == "ci" else m for m in modes) + " |",
+              "|---|" + "---|" * len(modes)]
+    for k in CRITERIA + ("all",):
+        row = []
+        for mode in modes:
+            n = 0
+            for c in cases:
+                _, acc = results.get((c["case"], mode), (None, {}))
+                if not acc:
+                    continue
+                n += all(ok for ok, _, _ in acc.values()) if k == "all" else (k in acc and acc[k][0])
+            row.append(str(n))
+        lines.append("| %s | %s |" % ("every criterion" if k == "all" else k, " | ".join(row)))
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--build-dir", default=str(SOURCE / "build"))
+    ap.add_argument("--out", default=str(SOURCE / "results" / "evaluate"))
+    ap.add_argument("--cases", type=int, default=24, help="number of pushes (default 24)")
+    ap.add_argument("--seed", type=int, default=2024, help="random seed of the draw (default 2024)")
+    ap.add_argument("--modes", default="ours,ci")
+    ap.add_argument("--port", type=int, default=7930, help="LCM UDP port (two are used)")
+    ap.add_argument("--list", action="store_true", help="print the drawn cases and exit")
+    ap.add_argument("--keep-logs", action="store_true")
+    args = ap.parse_args(argv)
+    if args.cases < 1:
+        ap.error("--cases must be at least 1")
+    modes = [m.strip() for m in args.modes.split(",") if m.strip()]
+    for m in modes:
+        if m not in ("ours", "ci"):
+            ap.error("unknown mode '%s' (ours, ci)" % m)
+    cases = draw_cases(args.cases, args.seed)
+    if args.list:
+        for c in cases:
+            print(json.dumps(c))
+        return 0
+    runner.setup_paths(args.build_dir)
+    from qmtools.experiments import metrics as metrics_mod
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    results, rows = {}, []
+    total = len(cases) * len(modes)
+    t_start = time.monotonic()
+    k = 0
+    failed_runs = 0
+    for c in cases:
+        scn = scenario_for(c)
+        for mode in modes:
+            k += 1
+            run_dir = out / "runs" / ("case%02d_%s" % (c["case"], mode))
+            r = runner.run(scn, mode, run_dir, args.port + (k % 2))
+            try:
+                S = metrics_mod.load_series(r["log"])
+                m = metrics_mod.compute(scn, S, mode)
+                acc = metrics_mod.acceptance(scn, m)
+            except Exception as e:  # noqa: BLE001 - a run without a usable log is reported, not hidden
+                failed_runs += 1
+                m, acc = None, {}
+                print("[evaluate] case %d %s: no metrics (%s: %s); see %s" % (c["case"], mode, type(e).__name__, e,
+                                                                              run_dir), file=sys.stderr)
+            results[(c["case"], mode)] = (m, acc)
+            rows.append({"case": c, "mode": mode, "returncode": r["returncode"], "metrics": m,
+                         "acceptance": {key: {"pass": bool(ok), "value": v, "bound": b}
+                                        for key, (ok, v, b) in acc.items()}})
+            if not args.keep_logs and m is not None:
+                shutil.rmtree(run_dir, ignore_errors=True)
+            elapsed = time.monotonic() - t_start
+            print("[evaluate] %2d/%d case %2d %-5s %4.0f N az %5.1f %-4s: %s (%.0f s, ~%.0f s left)" % (
+                k, total, c["case"], c["body"], c["force_N"], c["azimuth_deg"], mode, cell(m, acc), r["wall_s"],
+                elapsed / k * (total - k)), flush=True)
+    md = report(cases, results, modes, args.seed, time.monotonic() - t_start)
+    (out / "evaluate.json").write_text(json.dumps({"seed": args.seed, "cases": cases, "runs": rows}, indent=1,
+                                                  default=str) + "\n")
+    (out / "evaluate.md").write_text(md)
+    print(md)
+    print("[evaluate] results in %s" % out)
+    return 1 if failed_runs else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
