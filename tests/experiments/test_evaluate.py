@@ -22,7 +22,7 @@ def test_the_draw_is_fixed_by_its_seed_and_covers_both_bodies():
     assert a != evaluate.draw_cases(10, 2025)
     assert {c["body"] for c in a} == {"ee", "trunk"}
     for c in a:
-        assert 20 <= c["force_N"] <= 60 and 0.25 <= c["duration_s"] <= 2.0 and 2.5 <= c["start_s"] <= 4.0
+        assert 10 <= c["force_N"] <= 60 and 0.1 <= c["duration_s"] <= 2.0 and 2.5 <= c["start_s"] <= 4.0
         assert c["body"] == "ee" or c["elevation_deg"] == 0.0
 
 
@@ -46,7 +46,7 @@ def test_a_short_draw_runs_and_ours_meets_the_acceptance(tmp_path):
     assert [run["case"]["body"] for run in result["runs"]] == ["ee", "trunk"]
     for run in result["runs"]:
         m = run["metrics"]
-        # Along its own direction the push moves the robot (a trunk push of 31 N: 0.4 mm), far
+        # Along its own direction the push moves the robot (a trunk push of 23 N: 0.3 mm), far
         # more than the offset before it; judged along a wrong axis it would barely show.
         assert m["peak_deviation_m"] > 10 * max(m["pre_push_offset_m"] or 0.0, 1e-5), m["peak_deviation_m"]
         failed = [k for k, v in run["acceptance"].items() if not v["pass"]]

@@ -8,8 +8,9 @@ trunk_push_stance (standing, the simulator's state) with the push changed:
   body        end-effector or trunk, alternating
   direction   azimuth uniform in [0, 360) deg; on the end-effector also an elevation uniform in
               [-20, 20] deg (the trunk is pushed horizontally)
-  strength    uniform in [20, 60] N (the stance can resist about mu m g = 80 N at mu 0.3)
-  duration    uniform in [0.25, 2.0] s
+  strength    uniform in [10, 60] N, inside the stance's friction bound mu m g (80.6 N at the
+              scenarios' mu 0.3, printed with the table)
+  duration    uniform in [0.1, 2.0] s
   start       uniform in [2.5, 4.0] s; the run ends 5 s after the release
 
 and runs each in every mode. The response is judged along the push's own direction, against the
@@ -18,9 +19,9 @@ settled within 3 s). The acceptance is asserted for mode ours only where the sce
 here it is counted for both modes, and the exit code is 0 whenever every run ran.
 
 Writes <out>/evaluate.json (cases and every metric) and <out>/evaluate.md (one row per case, the
-pass counts per criterion and mode). Defaults: 24 cases, seed 2024, both modes, about 15 s of wall
-time per run on a 2-core machine (12 minutes). Not part of ctest (tests/experiments runs a short
-draw).
+pass counts per criterion and mode). Defaults: 20 cases, seed 2024, both modes, about 15 s of wall
+time per run on a 2-core machine (10 minutes on a quiet one). Not part of ctest (tests/experiments runs a short
+draw). `./qm sweep --random N --seed S` runs the same.
 """
 
 import argparse
@@ -36,6 +37,7 @@ from qmtools.experiments import runner
 
 SOURCE = runner.SOURCE
 BASE_SCENARIO = {"ee": "ee_push", "trunk": "trunk_push_stance"}
+TOTAL_MASS_KG = 27.37  # robots/scene.xml: trunk, legs and arm (the mass matrix's x entry, docs/algorithm.md)
 CRITERIA = ("no_fall", "arm_torques_within_limits", "overshoot_pct", "band_exits", "settling_time_s")
 
 
@@ -52,11 +54,18 @@ def draw_cases(n, seed):
             "body": body,
             "azimuth_deg": round(azimuth, 1),
             "elevation_deg": round(elevation, 1),
-            "force_N": round(rng.uniform(20.0, 60.0), 1),
-            "duration_s": round(rng.uniform(0.25, 2.0), 2),
+            "force_N": round(rng.uniform(10.0, 60.0), 1),
+            "duration_s": round(rng.uniform(0.1, 2.0), 2),
             "start_s": round(rng.uniform(2.5, 4.0), 2),
         })
     return cases
+
+
+def friction_bound():
+    """(mu m g, mu, m): the most horizontal force the stance can oppose in the base scenarios."""
+    _, scn = runner.load_scenario(BASE_SCENARIO["ee"])
+    mu = float(scn["scenario"]["controller_mu"])
+    return mu * TOTAL_MASS_KG * 9.81, mu, TOTAL_MASS_KG
 
 
 def direction_of(case):
@@ -96,8 +105,9 @@ def cell(m, acc):
 
 
 def report(cases, results, modes, seed, wall_s):
-    lines = ["Randomized pushes (`./qm evaluate --cases %d --seed %d`): %d runs in %.0f s wall." % (
-        len(cases), seed, len(cases) * len(modes), wall_s), "",
+    lines = ["Randomized pushes (`./qm evaluate --cases %d --seed %d`): %d runs in %.0f s wall. The stance's "
+             "friction bound mu m g: %.1f N (mu %g, m %.2f kg)." % (len(cases), seed, len(cases) * len(modes), wall_s,
+                                                                     *friction_bound()), "",
         "| # | body | force | azimuth / elevation | push | " + " | ".join("cI" if m == "ci" else m for m in modes) + " |",
         "|---|---|---|---|---|" + "---|" * len(modes)]
     for c in cases:
@@ -126,7 +136,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--build-dir", default=str(SOURCE / "build"))
     ap.add_argument("--out", default=str(SOURCE / "results" / "evaluate"))
-    ap.add_argument("--cases", type=int, default=24, help="number of pushes (default 24)")
+    ap.add_argument("--cases", type=int, default=20, help="number of pushes (default 20)")
     ap.add_argument("--seed", type=int, default=2024, help="random seed of the draw (default 2024)")
     ap.add_argument("--modes", default="ours,ci")
     ap.add_argument("--port", type=int, default=7930, help="LCM UDP port (two are used)")

@@ -72,7 +72,15 @@ def main(argv=None):
     ap.add_argument("--duration", type=float, default=None, help="simulated seconds per run (default: the scenario's)")
     ap.add_argument("--port", type=int, default=7890)
     ap.add_argument("--keep-logs", action="store_true")
+    ap.add_argument("--random", type=int, metavar="N", help="instead of the grid: N pushes drawn at random "
+                    "(qmtools.experiments.evaluate, `./qm evaluate`), with --seed")
+    ap.add_argument("--seed", type=int, default=2024, help="with --random: the draw's seed (default 2024)")
     args = ap.parse_args(argv)
+    if args.random is not None:
+        from qmtools.experiments import evaluate
+        return evaluate.main(["--cases", str(args.random), "--seed", str(args.seed), "--modes", args.modes,
+                              "--build-dir", args.build_dir, "--port", str(args.port)] +
+                             (["--keep-logs"] if args.keep_logs else []))
     runner.setup_paths(args.build_dir)
     from qmtools.experiments import metrics as metrics_mod
     forces = [float(x) for x in args.forces.split(",")]
