@@ -302,7 +302,28 @@ void HalNode::wait_realtime(int64_t deadline) {
   }
 }
 
+// What no controller may send, whatever its seq: a mode the HAL does not know (it used to act as
+// damping), or a negative gain (a joint PD that pushes away from its target).
+static const char* invalid_command(const qm::joint_command_t& m) {
+  if (m.mode != qm::joint_command_t::MODE_TORQUE && m.mode != qm::joint_command_t::MODE_DAMPING &&
+      m.mode != qm::joint_command_t::MODE_OFF) {
+    return "unknown mode";
+  }
+  for (int i = 0; i < kNumJoints; ++i) {
+    if (m.kp[i] < 0 || m.kd[i] < 0) return "negative kp or kd";
+  }
+  return nullptr;
+}
+
 void HalNode::on_command(const lcm::ReceiveBuffer*, const std::string&, const qm::joint_command_t* m) {
+  if (const char* invalid = invalid_command(*m)) {
+    heartbeat_.increment_counter(c_rejected_);
+    if (heartbeat_.counter(c_rejected_) <= 10) {
+      std::fprintf(stderr, "qm_hal: rejected JOINT_CMD seq %lld from '%s': %s (mode %d)\n", (long long)m->seq,
+                   m->source.c_str(), invalid, int(m->mode));
+    }
+    return;
+  }
   const CommandArbiter::Offer o = arbiter_.offer(m->seq, from_message(*m), seq_);
   if (o == CommandArbiter::Offer::kAccepted) {
     // In time: before the tick that applies it (the declared delay after its state).
@@ -326,6 +347,12 @@ void HalNode::on_command(const lcm::ReceiveBuffer*, const std::string&, const qm
 }
 
 void HalNode::on_disturbance(const lcm::ReceiveBuffer*, const std::string&, const qm::disturbance_t* m) {
+  if (m->frame != qm::disturbance_t::FRAME_WORLD && m->frame != qm::disturbance_t::FRAME_BODY) {
+    heartbeat_.increment_counter(c_dist_bad_);
+    std::fprintf(stderr, "qm_hal: rejected DISTURBANCE %d: unknown frame %d (FRAME_WORLD 0, FRAME_BODY 1)\n", m->id,
+                 int(m->frame));
+    return;
+  }
   const sim::Disturbance d = sim::from_message(*m);
   try {
     backend_->simulation()->add_disturbance(d);

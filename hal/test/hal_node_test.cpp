@@ -156,6 +156,29 @@ TEST(HalNode, RejectsNonFiniteCommandsAndCountsThem) {
   for (const JointCommand& w : log.writes) EXPECT_TRUE(std::isfinite(w.tau_ff[3]));
 }
 
+// A mode the HAL does not know acted as damping, and a negative gain pushes a joint away from
+// its target: both refused like a non-finite value, never written.
+TEST(HalNode, RejectsUnknownModesAndNegativeGains) {
+  testing::MemqBus bus("hal");
+  ControllerDouble controller(bus.lcm());
+  controller.edit = [](qm::joint_command_t& c) {
+    if (c.seq == 5) c.mode = 77;
+    if (c.seq == 9) c.kd[2] = -1000;
+  };
+  RecordingBackend::Log log;
+  HalConfig config = test_config(LoopMode::kLockstep);
+  config.lockstep_timeout_ms = 5;  // each rejected answer leaves its seq unanswered: one timeout
+  HalNode node(config, std::make_unique<RecordingBackend>(log), {0.02, ""}, bus.context());
+  EXPECT_EQ(node.run(), 0);
+  bus.drain();
+  EXPECT_EQ(node.heartbeat().timeouts(), 2);
+  EXPECT_EQ(node.heartbeat().counter("rejected_commands"), 2);
+  for (const JointCommand& w : log.writes) {
+    EXPECT_EQ(w.mode, CommandMode::kTorque);
+    EXPECT_GE(w.kd[2], 0);
+  }
+}
+
 TEST(HalNode, GivesUpWithCode3WhenNoControllerAnswers) {
   testing::MemqBus bus("hal");
   RecordingBackend::Log log;

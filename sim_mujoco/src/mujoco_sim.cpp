@@ -1,6 +1,7 @@
 #include "qm/sim/mujoco_sim.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <string>
 
@@ -277,6 +278,16 @@ void MujocoSim::add_disturbance(const Disturbance& d) {
   if (!finite3(d.force) || !finite3(d.torque) || !std::isfinite(d.start) || !std::isfinite(d.duration) ||
       d.duration < 0) {
     throw SimError("disturbance " + std::to_string(d.id) + ": non-finite wrench or bad timing");
+  }
+  // A push is a push: at most what would accelerate the whole robot at 100 g (27 kN for this one),
+  // and that force at 1 m as a torque. Beyond it MuJoCo's integration blows up within a step.
+  const double max_force = 100.0 * mj_getTotalmass(model_) * 9.81;
+  if (std::hypot(d.force[0], d.force[1], d.force[2]) > max_force ||
+      std::hypot(d.torque[0], d.torque[1], d.torque[2]) > max_force * 1.0) {
+    char what[160];
+    std::snprintf(what, sizeof(what), ": wrench beyond %.0f N / %.0f N m (100 g on the robot's %.2f kg)", max_force,
+                  max_force, mj_getTotalmass(model_));
+    throw SimError("disturbance " + std::to_string(d.id) + what);
   }
   for (ActiveDisturbance& a : disturbances_) {
     if (a.spec.id == d.id) {

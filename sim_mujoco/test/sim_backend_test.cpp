@@ -173,7 +173,22 @@ TEST(SimBackend, UnknownBodyOrSiteIsRejectedWithItsName) {
   d.site = "";
   d.force[1] = std::nan("");
   EXPECT_THROW(b.add_disturbance(d), sim::SimError);
+  // Beyond 100 g on the whole robot (27 kN here): refused, naming the bound; just below: taken.
+  d.force[1] = 1e12;
+  try {
+    b.add_disturbance(d);
+    FAIL() << "accepted 1e12 N";
+  } catch (const sim::SimError& e) {
+    EXPECT_NE(std::string(e.what()).find("100 g"), std::string::npos) << e.what();
+  }
+  d.force[1] = 0;
+  d.torque[0] = -1e6;
+  EXPECT_THROW(b.add_disturbance(d), sim::SimError);
   EXPECT_EQ(b.physics().num_disturbances(), 0u);
+  d.torque[0] = 0;
+  d.force[0] = 20000;
+  b.add_disturbance(d);
+  EXPECT_EQ(b.physics().num_disturbances(), 1u);
 }
 
 TEST(SimBackend, WristSensorReadsTheWrenchOnTheEndEffector) {

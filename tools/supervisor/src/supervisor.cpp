@@ -536,11 +536,13 @@ std::string Supervision::summary() const {
   return sum;
 }
 
-// A process that could not be stopped fails a run that had not failed yet.
+// A process that could not be stopped fails a run that had not failed yet, and so does a log
+// that could not be written: a run is its log.
 int Supervision::exit_code() {
   for (auto& p : procs_)
     if (p.child && !p.child->reaped())
       failure_ = failure_ ? failure_ : "process '" + p.spec->name + "' could not be stopped";
+  if (!failure_ && logger_stats_.write_failed) failure_ = "writing the log failed (disk full?): it is incomplete";
   if (failure_) {
     say("FAILED: " + *failure_);
     return kExitFailed;
@@ -552,6 +554,12 @@ int Supervision::exit_code() {
       say("DEGRADED: process '" + p.spec->name + "' ended in a safe or fallback mode: " + h.status_before_stop);
       return kExitDegraded;
     }
+  }
+  // The run went as planned, but its record has gaps: not a clean run.
+  if (logger_stats_.kernel_drops > 0) {
+    say("DEGRADED: the kernel dropped " + std::to_string(logger_stats_.kernel_drops) +
+        " UDP packets for the logger: the log has gaps");
+    return kExitDegraded;
   }
   return kExitOk;
 }
