@@ -18,3 +18,4 @@ qm_add_gtest(common_test SOURCES test/config_test.cpp test/window_stats_test.cpp
 add_library(qm_node_testing INTERFACE)
 target_include_directories(qm_node_testing INTERFACE testing)
 target_link_libraries(qm_node_testing INTERFACE qm_process)
+qm_add_gtest(decoding_subscriber_test SOURCES test/decoding_subscriber_test.cpp LIBS qm_node_testing)

@@ -25,6 +25,7 @@ AdmittanceNode::AdmittanceNode(const AdmittanceNodeOptions& options, const NodeC
       model_(options.model_path),
       heartbeat_(ctx.lcm, ctx.name),
       commands_(heartbeat_, "qm_admittance"),
+      subscriber_(heartbeat_, "qm_admittance"),
       nominal_(model::standing_state(load_nominal_pose(Config::load_layers(options.robot_paths)))) {
   c_held_ = heartbeat_.add_counter("held_ticks");
   c_saturated_ = heartbeat_.add_counter("saturated_ticks");
@@ -41,10 +42,10 @@ AdmittanceNode::AdmittanceNode(const AdmittanceNodeOptions& options, const NodeC
   command_.trunk.rpy = trunk_reference_.tail<3>();
   command_.ee_position = target_.position;
   command_.ee_orientation = target_.orientation;
-  ctx.lcm.subscribe(channel::kRobotState, &AdmittanceNode::on_state, this);
-  ctx.lcm.subscribe(channel::kBaseState, &AdmittanceNode::on_base, this);
-  ctx.lcm.subscribe(channel::kOperatorCommand, &AdmittanceNode::on_operator, this);
-  ctx.lcm.subscribe(channel::kWbcDebug, &AdmittanceNode::on_wbc, this);
+  subscriber_.subscribe(ctx.lcm, channel::kRobotState, &AdmittanceNode::on_state, this);
+  subscriber_.subscribe(ctx.lcm, channel::kBaseState, &AdmittanceNode::on_base, this);
+  subscriber_.subscribe(ctx.lcm, channel::kOperatorCommand, &AdmittanceNode::on_operator, this);
+  subscriber_.subscribe(ctx.lcm, channel::kWbcDebug, &AdmittanceNode::on_wbc, this);
 }
 
 int AdmittanceNode::run() {

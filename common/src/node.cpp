@@ -72,4 +72,13 @@ void spin(const NodeContext& ctx, HeartbeatPublisher& heartbeat, int poll_ms) {
   }
 }
 
+void DecodingSubscriber::count_bad(const std::string& channel, uint32_t bytes) {
+  heartbeat_.increment_counter(counter_);
+  if (heartbeat_.counter(counter_) <= 10) {
+    std::fprintf(stderr, "%s: dropped a %u-byte message on %s that does not decode as its type%s\n", process_.c_str(),
+                 unsigned(bytes), channel.c_str(),
+                 heartbeat_.counter(counter_) == 10 ? " (further ones only counted: undecodable_messages)" : "");
+  }
+}
+
 }  // namespace qm

@@ -14,7 +14,10 @@ void add_node_options(CLI::App& app, EstimatorNodeOptions& o) {
 }
 
 EstimatorNode::EstimatorNode(const EstimatorNodeOptions& options, const NodeContext& ctx)
-    : ctx_(ctx), heartbeat_(ctx.lcm, ctx.name), commands_(heartbeat_, "qm_estimator") {
+    : ctx_(ctx),
+      heartbeat_(ctx.lcm, ctx.name),
+      commands_(heartbeat_, "qm_estimator"),
+      subscriber_(heartbeat_, "qm_estimator") {
   // The configuration is checked in both modes, so that a bad file never waits for a switch.
   const EstimatorConfig config = load_estimator_config(Config::load_layers(options.config_paths));
   if (!options.truth) est_ = std::make_unique<BaseEstimator>(config);
@@ -24,10 +27,10 @@ EstimatorNode::EstimatorNode(const EstimatorNodeOptions& options, const NodeCont
   c_gait_ = heartbeat_.add_counter("stance_from_gait");
   c_missed_ = heartbeat_.add_counter("missed_states");
   if (est_) {
-    ctx.lcm.subscribe(channel::kRobotState, &EstimatorNode::on_state, this);
-    ctx.lcm.subscribe(channel::kOperatorCommand, &EstimatorNode::on_operator, this);
+    subscriber_.subscribe(ctx.lcm, channel::kRobotState, &EstimatorNode::on_state, this);
+    subscriber_.subscribe(ctx.lcm, channel::kOperatorCommand, &EstimatorNode::on_operator, this);
   } else {
-    ctx.lcm.subscribe(channel::kSimTruth, &EstimatorNode::on_truth, this);
+    subscriber_.subscribe(ctx.lcm, channel::kSimTruth, &EstimatorNode::on_truth, this);
   }
 }
 

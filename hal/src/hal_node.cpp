@@ -98,6 +98,7 @@ HalNode::HalNode(const HalConfig& config, std::unique_ptr<HardwareBackend> backe
       stats_path_(limits.stats_path),
       backend_(std::move(backend)),
       heartbeat_(ctx.lcm, ctx.name),
+      subscriber_(heartbeat_, "qm_hal"),
       arbiter_(std::max<int64_t>(1, std::llround(config.watchdog_stale_ms * 1e-3 / config.control_period))),
       duration_ticks_(limits.duration_s > 0 ? std::llround(limits.duration_s / config.control_period) : -1),
       latency_run_(1 << 17) {
@@ -111,8 +112,8 @@ HalNode::HalNode(const HalConfig& config, std::unique_ptr<HardwareBackend> backe
   c_falls_ = heartbeat_.add_counter("falls");
   for (auto& [counter_name, value] : backend_->counters())
     backend_counters_.push_back(heartbeat_.add_counter(counter_name));
-  ctx.lcm.subscribe(channel::kJointCommand, &HalNode::on_command, this);
-  if (backend_->simulation()) ctx.lcm.subscribe(channel::kDisturbance, &HalNode::on_disturbance, this);
+  subscriber_.subscribe(ctx.lcm, channel::kJointCommand, &HalNode::on_command, this);
+  if (backend_->simulation()) subscriber_.subscribe(ctx.lcm, channel::kDisturbance, &HalNode::on_disturbance, this);
 }
 
 int HalNode::run() {

@@ -101,6 +101,7 @@ WbcNode::WbcNode(const WbcNodeOptions& options, const NodeContext& ctx)
       wbc_(config_),
       heartbeat_(ctx.lcm, ctx.name),
       commands_(heartbeat_, "qm_wbc"),
+      subscriber_(heartbeat_, "qm_wbc"),
       planner_(make_planner(config_.locomotion, options, model_)) {
   c_fail_ = heartbeat_.add_counter("qp_failures");
   c_damp_ = heartbeat_.add_counter("damping_requests");
@@ -113,10 +114,10 @@ WbcNode::WbcNode(const WbcNodeOptions& options, const NodeContext& ctx)
   inputs_.ee_target.orientation = Eigen::Quaterniond(model_.ee_rotation());
   for (int i = 0; i < 6; ++i) inputs_.q0[i] = model_.admittance_position()[i];
   cmd_.source = ctx.name;
-  ctx.lcm.subscribe(channel::kRobotState, &WbcNode::on_state, this);
-  ctx.lcm.subscribe(channel::kBaseState, &WbcNode::on_base, this);
-  ctx.lcm.subscribe(channel::kProxy, &WbcNode::on_proxy, this);
-  ctx.lcm.subscribe(channel::kOperatorCommand, &WbcNode::on_operator, this);
+  subscriber_.subscribe(ctx.lcm, channel::kRobotState, &WbcNode::on_state, this);
+  subscriber_.subscribe(ctx.lcm, channel::kBaseState, &WbcNode::on_base, this);
+  subscriber_.subscribe(ctx.lcm, channel::kProxy, &WbcNode::on_proxy, this);
+  subscriber_.subscribe(ctx.lcm, channel::kOperatorCommand, &WbcNode::on_operator, this);
 }
 
 int WbcNode::run() {

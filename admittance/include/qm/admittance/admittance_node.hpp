@@ -71,7 +71,8 @@ class AdmittanceNode {
   AdmittanceConfig config_;
   model::RobotModel model_;
   HeartbeatPublisher heartbeat_;
-  gait::OperatorInbox commands_;  // after heartbeat_, which it counts in
+  gait::OperatorInbox commands_;   // after heartbeat_, which it counts in
+  DecodingSubscriber subscriber_;  // after heartbeat_ too
   model::GeneralizedState nominal_;
   BankState bank_;
   BankInputs last_valid_;

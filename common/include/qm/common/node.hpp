@@ -121,4 +121,51 @@ class SeqJoiner {
   int64_t last_joined_ = -1;
 };
 
+// Subscriptions that decode here rather than in lcm-gen's typed handler, which prints "error -1
+// decoding ..." per bad packet and counts nothing. A packet that does not decode is counted in
+// the heartbeat ("undecodable_messages") and named on stderr (the first 10), and never reaches
+// the handler. Each message is decoded into one object per subscription, reused.
+class DecodingSubscriber {
+ public:
+  explicit DecodingSubscriber(HeartbeatPublisher& heartbeat, std::string process)
+      : heartbeat_(heartbeat), process_(std::move(process)), counter_(heartbeat.add_counter("undecodable_messages")) {}
+
+  template <class Msg, class Node>
+  void subscribe(lcm::LCM& lcm, const std::string& channel,
+                 void (Node::*handler)(const lcm::ReceiveBuffer*, const std::string&, const Msg*), Node* node) {
+    auto s = std::make_unique<Typed<Msg, Node>>(*this, handler, node);
+    lcm.subscribe(channel, &Typed<Msg, Node>::on_raw, s.get());
+    subscriptions_.push_back(std::move(s));
+  }
+  int64_t undecodable() const { return heartbeat_.counter(counter_); }
+
+ private:
+  struct Base {
+    virtual ~Base() = default;
+  };
+  template <class Msg, class Node>
+  struct Typed : Base {
+    Typed(DecodingSubscriber& owner, void (Node::*handler)(const lcm::ReceiveBuffer*, const std::string&, const Msg*),
+          Node* node)
+        : owner(owner), handler(handler), node(node) {}
+    void on_raw(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
+      if (msg.decode(rbuf->data, 0, rbuf->data_size) < 0) {
+        owner.count_bad(channel, rbuf->data_size);
+        return;
+      }
+      (node->*handler)(rbuf, channel, &msg);
+    }
+    DecodingSubscriber& owner;
+    void (Node::*handler)(const lcm::ReceiveBuffer*, const std::string&, const Msg*);
+    Node* node;
+    Msg msg;
+  };
+  void count_bad(const std::string& channel, uint32_t bytes);
+
+  HeartbeatPublisher& heartbeat_;
+  std::string process_;
+  int counter_;
+  std::vector<std::unique_ptr<Base>> subscriptions_;
+};
+
 }  // namespace qm

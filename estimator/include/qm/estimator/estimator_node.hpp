@@ -56,7 +56,8 @@ class EstimatorNode {
   const NodeContext& ctx_;
   std::unique_ptr<BaseEstimator> est_;  // null in truth mode
   HeartbeatPublisher heartbeat_;
-  gait::OperatorInbox commands_;  // after heartbeat_, which it counts in
+  gait::OperatorInbox commands_;   // after heartbeat_, which it counts in
+  DecodingSubscriber subscriber_;  // after heartbeat_ too
   EstimatorInput in_;
   qm::base_state_t out_{};
   int64_t last_seq_ = -1;

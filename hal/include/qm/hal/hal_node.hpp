@@ -84,6 +84,7 @@ class HalNode {
   int64_t loop_start_ns_ = 0;
   std::unique_ptr<HardwareBackend> backend_;
   HeartbeatPublisher heartbeat_;
+  DecodingSubscriber subscriber_;  // after heartbeat_, which it counts in
   CommandArbiter arbiter_;
   JointCommand compensated_;  // the command with the friction compensation applied (no allocation)
   int64_t duration_ticks_;

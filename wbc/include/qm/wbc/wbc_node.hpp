@@ -86,7 +86,8 @@ class WbcNode {
   WbcConfig config_;
   WholeBodyController wbc_;
   HeartbeatPublisher heartbeat_;
-  gait::OperatorInbox commands_;  // after heartbeat_, which it counts in
+  gait::OperatorInbox commands_;   // after heartbeat_, which it counts in
+  DecodingSubscriber subscriber_;  // after heartbeat_ too
   Eigen::Isometry3d ft_in_ee_;
   WbcInputs inputs_;
   gait::LocomotionPlanner planner_;
