@@ -50,7 +50,11 @@ def measure(tmp_path, launch_name="sim_wbc_ours_lockstep", port=PORT):
         assert abs(ch[name]["rate_hz"] / hal_rate - 1) < 0.02, (name, ch[name]["rate_hz"], hal_rate)
     assert ch["JOINT_CMD"]["latency_p50_ms"] is not None and ch["JOINT_CMD"]["latency_p50_ms"] > 0
     assert "HEARTBEAT" in ch and all(h["state"] == "RUNNING" for h in hb.values())
-    assert cpu < 0.25, "spy used %.1f %% of one core" % (100 * cpu)
+    # The spy's cost is per message: in lockstep the stack's rate follows the controller's speed
+    # (the HAL ran ~500 Hz with the WBC of 2026-12-16, ~690 Hz after its faster solve), so the
+    # bound is CPU per HAL tick (six channels decoded), 0.5 ms: what 25 % of a core was at 500 Hz.
+    per_tick_ms = 1e3 * cpu / hal_rate
+    assert per_tick_ms < 0.5, "spy used %.1f %% of one core, %.3f ms per HAL tick" % (100 * cpu, per_tick_ms)
     return out
 
 

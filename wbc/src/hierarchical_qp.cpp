@@ -465,17 +465,7 @@ bool HierarchicalQp::last_solution_meets(LevelData& L, const Eigen::VectorXd& x)
   x_c = x + Zz;
   // Within the margin the lower levels were given (add_to_higher_inequalities): a last solution
   // on one of these bounds sits on it up to that margin, which is the solver's tolerance.
-  const Index m_in = L.C.rows();
-  VectorView Cx = ws.product_in.vector(m_in);
-  Cx.noalias() = L.C * x_c;
-  const bool own = ((Cx - L.d).array() <= options_.feasibility_margin * (1.0 + L.d.array().abs())).all();
-  bool higher = true;
-  if (own && L.C_acc.rows() > 0) {
-    VectorView Cx_acc = ws.product_acc.vector(L.C_acc.rows());
-    Cx_acc.noalias() = L.C_acc * x_c;
-    higher = ((Cx_acc - L.d_acc).array() <= 0).all();
-  }
-  if (own && higher) return true;
+  if (satisfies_inequalities(L, x_c, options_.feasibility_margin)) return true;
   L.z.setZero();
   return false;
 }
@@ -521,14 +511,16 @@ void HierarchicalQp::least_squares_step(LevelData& L) {
     apply_householder_on_the_left(L.z.tail(r - i), qr.matrixQR().col(i).tail(r - i - 1), qr.hCoeffs()(i));
 }
 
-bool HierarchicalQp::satisfies_inequalities(const LevelData& L, const VectorView& x_ls) {
+// This level's inequalities within own_margin (relative: own_margin (1 + |d|)), the higher ones
+// within the margin already in d_acc.
+bool HierarchicalQp::satisfies_inequalities(const LevelData& L, const VectorView& x_ls, double own_margin) {
   Workspace& ws = *ws_;
   const Index m_in = L.C.rows(), m_acc = L.C_acc.rows();
   bool feasible = true;
   if (m_in > 0) {
     VectorView Cx = ws.product_in.vector(m_in);
     Cx.noalias() = L.C * x_ls;
-    feasible = ((Cx - L.d).array() <= 0).all();
+    feasible = ((Cx - L.d).array() <= own_margin * (1.0 + L.d.array().abs())).all();
   }
   if (feasible && m_acc > 0) {
     VectorView Cx = ws.product_acc.vector(m_acc);

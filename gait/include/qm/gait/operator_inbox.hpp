@@ -22,8 +22,6 @@ class OperatorInbox {
   void apply_due(int64_t utime, F&& apply) {
     queue_.pop_due(utime, apply);
   }
-  int64_t rejected() const { return heartbeat_.counter(c_rejected_); }
-  int64_t clamped() const { return heartbeat_.counter(c_clamped_); }
 
  private:
   HeartbeatPublisher& heartbeat_;

@@ -92,7 +92,8 @@ class HierarchicalQp {
   bool step_in_null_space(std::size_t k, LevelData& level, Eigen::VectorXd& x, LevelReport& rep);
   void least_squares_step(LevelData& level);
   bool last_solution_meets(LevelData& level, const Eigen::VectorXd& x);
-  bool satisfies_inequalities(const LevelData& level, const Eigen::Map<Eigen::VectorXd, Eigen::AlignedMax>& x);
+  bool satisfies_inequalities(const LevelData& level, const Eigen::Map<Eigen::VectorXd, Eigen::AlignedMax>& x,
+                              double own_margin = 0.0);
   void add_to_higher_inequalities(LevelData& level, const Eigen::VectorXd& x, Progress& p);
   void shrink_null_space(const LevelData& level, Progress& p);
   void report_residuals(const std::vector<Level>& levels, const Eigen::VectorXd& x);
