@@ -38,7 +38,7 @@ def guest_run(tmp_path_factory):
         if p["name"] == "robot":
             p["args"] = p["args"] + ["--config", "${QM_SOURCE_DIR}/config/identification/virtual_robot_identify.toml"]
         if p["name"] == "hal":
-            p["args"] = p["args"] + ["--config", "/qm/hal_guest.toml", "--duration", str(SIM_SECONDS)]
+            p["args"] = p["args"] + ["--duration", str(SIM_SECONDS)]
         if p["name"] == "stand":
             continue
         procs.append(p)
@@ -46,8 +46,15 @@ def guest_run(tmp_path_factory):
                   "args": ["--model", "${QM_SOURCE_DIR}/robots/scene.xml",
                            "--scenario", "${QM_SOURCE_DIR}/config/scenarios/identify_sim.toml"]})
     launch["process"] = procs
-    # As tests/vcan: the emulated guest stalls at times; the HAL waits up to 2 s for an answer.
-    (work / "hal_guest.toml").write_text("[lockstep]\ntimeout_ms = 2000\n")
+    # As tests/vcan: the stack's wall-clock timeouts (the HAL's waits for the controller and for a
+    # bus's replies, the robot's partial-cycle grace, the supervisor's heartbeat timeout) are the
+    # shipped ones scaled to the guest's measured slowdown plus a stall allowance (guest.GuestTimeouts).
+    timeouts = guest.GuestTimeouts(work, launch["run"]["heartbeat_timeout_ms"])
+    for p in procs:
+        if p["name"] == "hal":
+            p["args"] = p["args"] + ["--config", "/qm/hal_guest.toml"]
+        if p["name"] == "robot":
+            p["args"] = p["args"] + ["--config", "/qm/robot_guest.toml"]
     write_launch(launch, work / "launch.toml")
     bins = [BUILD_DIR / "bin" / b for b in ("qm_supervisor", "qm_virtual_robot", "qm_hal", "qm_excite")]
     for b in bins:
@@ -55,34 +62,37 @@ def guest_run(tmp_path_factory):
     script = """
 set -x
 for i in 0 1 2 3 4 5; do ip link add dev vcan$i type vcan && ip link set vcan$i up || exit 10; done
+""" + timeouts.prelude + """
 export QM_SOURCE_DIR=/qm/src QM_BUILD_DIR=/qm/build
 /qm/build/bin/qm_supervisor /qm/launch.toml --log /out/run.lcmlog --lcm-url 'udpm://239.255.76.67:7667?ttl=0' \
-  > /out/supervisor.out 2> /out/supervisor.err
+  --heartbeat-timeout-ms $HEARTBEAT_TIMEOUT_MS > /out/supervisor.out 2> /out/supervisor.err
 echo $? > /out/supervisor.rc
-"""
+""" + timeouts.epilogue
     ramfs_bins = [(str(b), "/qm/build/bin/" + os.path.basename(str(b))) for b in bins]
     console, out, wall = guest.boot(
         work, script,
         trees=[(SOURCE_DIR / "config", "/qm/src/config"), (SOURCE_DIR / "robots", "/qm/src/robots")],
-        files=[(work / "launch.toml", "/qm/launch.toml"), (work / "hal_guest.toml", "/qm/hal_guest.toml")],
+        files=[(work / "launch.toml", "/qm/launch.toml")] + timeouts.files,
         extra_binaries=ramfs_bins, timeout=1500)
     return {"console": console, "out": out, "wall": wall, "work": work}
 
 
 def test_drive_pd_gains_over_vcan(guest_run):
     out = guest_run["out"]
-    diag = out.get("supervisor.err", b"").decode(errors="replace")[-3000:] + guest_run["console"][-2000:]
+    note = guest.timing_note(out)  # the guest's slowdown, timeouts and longest stall
+    diag = out.get("supervisor.err", b"").decode(errors="replace")[-3000:] + guest_run["console"][-2000:] + "\n" + note
     assert out.get("supervisor.rc", b"").strip() == b"0", "the supervised run failed:\n" + diag
     log = guest_run["work"] / "run.lcmlog"
     log.write_bytes(out["run.lcmlog"])
-    print("guest wall time %.0f s for %.1f s of robot time" % (guest_run["wall"], SIM_SECONDS))
+    print("guest wall time %.0f s for %.1f s of robot time; %s" % (guest_run["wall"], SIM_SECONDS, note))
     r = subprocess.run([str(BUILD_DIR / "bin" / "qm_fit"), str(log), "--drive-pd"], capture_output=True, text=True,
                        timeout=600)
     print(r.stdout)
     # The figures, kept where a passing run can be read (ctest does not show its output).
     (BUILD_DIR / "Testing").mkdir(exist_ok=True)
     (BUILD_DIR / "Testing" / "identification_vcan_drive_pd.txt").write_text(
-        "guest wall time %.0f s for %.1f s of robot time\n%s%s" % (guest_run["wall"], SIM_SECONDS, r.stdout, r.stderr))
+        "guest wall time %.0f s for %.1f s of robot time; %s\n%s%s" % (guest_run["wall"], SIM_SECONDS, note, r.stdout,
+                                                                       r.stderr))
     assert r.returncode == 0, r.stderr
     fitted = {}
     for line in r.stdout.splitlines():

@@ -7,16 +7,22 @@ The guest runs a shell script as init and writes its results as a tar archive on
 disk, which the host reads back after the guest powered off.
 
 `guest_unavailable()` says why qemu cannot run here at all (the only reason a test may skip).
+
+Timeouts in the guest (`GuestTimeouts`): the stack's wall-clock timeouts are stated for native
+speed; in the emulated guest each one is the shipped value scaled by the slowdown the guest
+measures at boot, plus an allowance for stalls of the whole guest (tests/vcan/README.md).
 """
 
 import glob
 import gzip
 import io
 import os
+import re
 import shutil
 import subprocess
 import tarfile
 import time
+import tomllib
 from pathlib import Path
 
 from qmtools.paths import SOURCE_DIR
@@ -217,3 +223,112 @@ poweroff -f
     except tarfile.TarError as e:
         raise AssertionError("the guest wrote no results (%s); console:\n%s" % (e, text[-4000:]))
     return text, out, wall
+
+
+# --- Timeouts in the guest ------------------------------------------------------------------------
+# A wall-clock timeout inside the guest (the HAL waiting for the controller or for a bus's replies,
+# the virtual robot's partial-cycle grace, the supervisor's heartbeat timeout) means "lost" only if
+# no wait without a loss can last that long there. Two things stretch a wait in the guest:
+#  * TCG runs the guest's code S times slower than the host runs it. This multiplies the waits.
+#    S is measured by the guest at boot, before the stack starts: it times CALIBRATION_SLICES runs
+#    of a fixed busybox shell loop (/proc/uptime) and divides the slowest by the same loop's
+#    fastest of 7 runs on the host with the same busybox binary.
+#  * The host stops the whole guest at times (other builds on the shared cores, the hypervisor);
+#    seen: past 2 s under load average 5-7. A stall adds its length to the wait it falls into,
+#    whatever S is: STALL_ALLOWANCE_MS is added to every timeout.
+# So a timeout whose shipped (native) value is N ms is N * S + STALL_ALLOWANCE_MS in the guest. The
+# guest also records its stalls while the stack runs (a shell loop that sleeps 0.1 s and logs
+# /proc/uptime), so each run reports its longest stall next to the allowance.
+STALL_ALLOWANCE_MS = 5000
+CALIBRATION_SLICES = 5
+CALIBRATION_LOOP = "i=0; while [ $i -lt 10000 ]; do i=$((i+1)); done"
+STALL_METER_PERIOD_S = 0.1
+_TOKEN = re.compile(r"@guest_ms:(\d+)@")
+
+
+def native_calibration_us(runs=7):
+    """Wall time [us] of CALIBRATION_LOOP run by the guest's busybox on the host: the fastest of `runs`."""
+    busybox = _busybox()
+    best = None
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        subprocess.run([busybox, "sh", "-c", CALIBRATION_LOOP], check=True)
+        dt = time.perf_counter() - t0
+        best = dt if best is None else min(best, dt)
+    return max(1, int(best * 1e6))
+
+
+def guest_ms(native_ms):
+    """The token a template carries for a timeout of `native_ms` on native hardware."""
+    return "@guest_ms:%d@" % native_ms
+
+
+class GuestTimeouts:
+    """Overlays of the shipped CAN layout, HAL and robot configuration with their wall-clock timeouts
+    scaled for the guest (the rule above), written in the guest at boot from templates.
+
+    `files` go to boot(files=...); `prelude` (shell) measures S, writes /qm/can_guest.toml,
+    /qm/hal_guest.toml and /qm/robot_guest.toml, sets $HEARTBEAT_TIMEOUT_MS and starts the stall
+    meter; `epilogue` stops it. The HAL takes --config /qm/hal_guest.toml, the robot --config
+    /qm/robot_guest.toml, the supervisor --heartbeat-timeout-ms $HEARTBEAT_TIMEOUT_MS."""
+
+    LAYOUT_KEYS = ("lockstep_reply_timeout_ms", "lockstep_grace_ms", "bringup_timeout_ms")
+
+    def __init__(self, work, heartbeat_timeout_ms, source_dir=SOURCE_DIR):
+        work = Path(work)
+        layout = (source_dir / "config" / "can_vcan.toml").read_text()
+        for key in self.LAYOUT_KEYS:
+            layout, n = re.subn(r"^(%s\s*=\s*)(\d+)" % key, lambda m: m.group(1) + guest_ms(int(m.group(2))), layout,
+                                flags=re.M)
+            assert n == 1, "config/can_vcan.toml: %d lines set %s" % (n, key)
+        hal_timeout = tomllib.loads((source_dir / "config" / "hal_can.toml").read_text())["lockstep"]["timeout_ms"]
+        templates = {
+            "can_guest.toml": layout,
+            "hal_guest.toml": '[lockstep]\ntimeout_ms = %s\n[can]\nlayout = "can_guest.toml"\n' % guest_ms(hal_timeout),
+            "robot_guest.toml": '[robot]\nlayout = "can_guest.toml"\n',
+        }
+        self.files = []
+        natives = {heartbeat_timeout_ms}
+        for name, text in templates.items():
+            (work / (name + ".in")).write_text(text)
+            self.files.append((work / (name + ".in"), "/qm/%s.in" % name))
+            natives |= {int(v) for v in _TOKEN.findall(text)}
+        native_us = native_calibration_us()
+        seds = " ".join("-e \"s/%s/$(( %d * SLOWDOWN_X100 / 100 + %d ))/g\"" % (guest_ms(n), n, STALL_ALLOWANCE_MS)
+                        for n in sorted(natives))
+        self.prelude = """
+set +x  # (no trace of the loops below)
+# the guest's slowdown S (x100): the slowest of %(slices)d calibration slices against the host's %(native)d us
+worst=0
+for k in $(seq %(slices)d); do
+  read u0 _ < /proc/uptime
+  %(loop)s
+  read u1 _ < /proc/uptime
+  d=$(( ${u1%%.*}${u1#*.} - ${u0%%.*}${u0#*.} ))
+  [ $d -gt $worst ] && worst=$d
+done
+SLOWDOWN_X100=$(( worst * 1000000 / %(native)d ))
+for f in %(names)s; do sed %(seds)s /qm/$f.in > /qm/$f || exit 11; done
+HEARTBEAT_TIMEOUT_MS=$(( %(hb)d * SLOWDOWN_X100 / 100 + %(allow)d ))
+echo "slowdown_x100 $SLOWDOWN_X100 slowest_slice_cs $worst native_us %(native)d heartbeat_timeout_ms $HEARTBEAT_TIMEOUT_MS" > /out/timeouts
+cat /qm/hal_guest.toml >> /out/timeouts; grep -E '%(keys)s' /qm/can_guest.toml >> /out/timeouts
+mkfifo /tmp/stall_meter
+( exec 3<>/tmp/stall_meter; while true; do read -t %(period)s -u 3 x; read u _ < /proc/uptime; echo $u; done ) > /out/uptime.log &
+STALL_METER=$!
+set -x
+""" % {"slices": CALIBRATION_SLICES, "native": native_us, "loop": CALIBRATION_LOOP, "names": " ".join(templates),
+       "seds": seds, "hb": heartbeat_timeout_ms, "allow": STALL_ALLOWANCE_MS, "keys": "|".join(self.LAYOUT_KEYS),
+       "period": STALL_METER_PERIOD_S}
+        self.epilogue = "kill $STALL_METER\n"
+
+
+def timing_note(out):
+    """What the guest measured (S, the timeouts it used, its longest stall while the stack ran)."""
+    text = out.get("timeouts", b"").decode(errors="replace")
+    m = re.match(r"slowdown_x100 (\d+)", text)
+    ups = [float(x) for x in out.get("uptime.log", b"").decode(errors="replace").split()
+           if re.fullmatch(r"[\d.]+", x)]
+    stall = max((b - a for a, b in zip(ups, ups[1:])), default=0.0) - STALL_METER_PERIOD_S
+    return "guest slowdown S %.1f, longest stall %.2f s (allowance %.1f s); %s" % (
+        int(m.group(1)) / 100 if m else float("nan"), max(stall, 0.0), STALL_ALLOWANCE_MS / 1000,
+        " ".join(text.split()))

@@ -11,6 +11,7 @@ into .deps/guest-kernel by ./qm setup: tests/vcan/README.md)."""
 import json
 import math
 import os
+import re
 import shutil
 import tomllib
 
@@ -18,6 +19,7 @@ import pytest
 
 import guest  # tests/vcan/guest.py, importable as pytest prepends the test file's folder
 from qmtools import candecode
+from qmtools.lcmlog import Decoder, LogReader
 from qmtools.stack import BUILD_DIR, SOURCE_DIR, Log, write_launch
 
 SIM_SECONDS = 2.5
@@ -25,6 +27,12 @@ KILL_AT = 1.5
 KILLED = ("vcan0", 3)  # RF_KFE: motor 3 on leg_rf
 NOMINAL = tomllib.loads((SOURCE_DIR / "config" / "robot.toml").read_text())["nominal"]
 INJECTED = {("vcan0", 0x000, bytes.fromhex("0102")), ("vcan4", 0x1F3, bytes.fromhex("0011223344556677"))}
+
+
+def log_events(path, channel):
+    """(receive stamp [s], decoded message) of every `channel` event of the LCM log at `path`."""
+    decoder = Decoder()
+    return [(ev.timestamp * 1e-6, decoder.decode(ev.data)) for ev in LogReader(path) if ev.channel == channel]
 
 
 def counter(hb, name):
@@ -42,23 +50,16 @@ def guest_run(tmp_path_factory):
              "hal": ["--duration", str(SIM_SECONDS), "--stats", "/out/hal_stats.json"]}
     for p in launch["process"]:
         p["args"] = p["args"] + extra.get(p["name"], [])
-    # The guest runs under software emulation on a shared host, which stalls for tens of ms at
-    # times (one 100 ms lockstep timeout in 2026-12-16's suite) and past 200 ms at others (two of
-    # four runs on 2026-12-17: one CAN exchange's replies came after the HAL's 200 ms reply
-    # timeout, so its next command went out first, "CCRR"). There the HAL waits up to 2 s for
-    # the stand controller and 1 s for the replies of an exchange, so that a timeout means a lost
-    # frame, not a slow machine. The killed motor then costs 1 s per missed reply until it is
-    # declared dead (missed_replies_fault = 3), so the supervisor's heartbeat timeout is 4 s. The
-    # guest's CAN layout is the shipped one with that one value changed.
-    layout = (SOURCE_DIR / "config" / "can_vcan.toml").read_text()
-    assert "lockstep_reply_timeout_ms = 200 " in layout
-    (work / "can_guest.toml").write_text(layout.replace("lockstep_reply_timeout_ms = 200 ",
-                                                        "lockstep_reply_timeout_ms = 1000 "))
-    (work / "hal_guest.toml").write_text('[lockstep]\ntimeout_ms = 2000\n[can]\nlayout = "can_guest.toml"\n')
-    launch["run"]["heartbeat_timeout_ms"] = 4000
+    # The guest runs under software emulation on a shared host: the wall-clock timeouts of the
+    # stack are the shipped ones scaled to the guest's measured slowdown plus a stall allowance
+    # (guest.GuestTimeouts, tests/vcan/README.md), in the HAL (the controller's answer, a bus's
+    # replies), the robot (partial-cycle grace) and the supervisor (heartbeats).
+    timeouts = guest.GuestTimeouts(work, launch["run"]["heartbeat_timeout_ms"])
     for p in launch["process"]:
         if p["name"] == "hal":
             p["args"] = p["args"] + ["--config", "/qm/hal_guest.toml"]
+        if p["name"] == "robot":
+            p["args"] = p["args"] + ["--config", "/qm/robot_guest.toml"]
     write_launch(launch, work / "launch.toml")
     bins = [BUILD_DIR / "bin" / b for b in ("qm_supervisor", "qm_virtual_robot", "qm_hal", "qm_stand")]
     for b in bins:
@@ -68,6 +69,7 @@ def guest_run(tmp_path_factory):
     script = """
 set -x
 for i in 0 1 2 3 4 5; do ip link add dev vcan$i type vcan && ip link set vcan$i up || exit 10; done
+""" + timeouts.prelude + """
 candump -L -r 8388608 any > /out/candump.log 2> /out/candump.err &
 CANDUMP=$!
 sleep 0.3
@@ -76,9 +78,10 @@ INJECT=$!
 export QM_SOURCE_DIR=/qm/src QM_BUILD_DIR=/qm/build
 date +%s.%N > /out/t_start
 /qm/build/bin/qm_supervisor /qm/launch.toml --log /out/run.lcmlog --lcm-url 'udpm://239.255.76.67:7667?ttl=0' \
-  > /out/supervisor.out 2> /out/supervisor.err
+  --heartbeat-timeout-ms $HEARTBEAT_TIMEOUT_MS > /out/supervisor.out 2> /out/supervisor.err
 echo $? > /out/supervisor.rc
 date +%s.%N > /out/t_end
+""" + timeouts.epilogue + """
 kill $INJECT
 sleep 0.5
 kill $CANDUMP
@@ -92,8 +95,7 @@ ls -la /out
         work, script,
         binaries=[candump, cansend],
         trees=[(SOURCE_DIR / "config", "/qm/src/config"), (SOURCE_DIR / "robots", "/qm/src/robots")],
-        files=[(work / "launch.toml", "/qm/launch.toml"), (work / "hal_guest.toml", "/qm/hal_guest.toml"),
-               (work / "can_guest.toml", "/qm/can_guest.toml")],
+        files=[(work / "launch.toml", "/qm/launch.toml")] + timeouts.files,
         extra_binaries=ramfs_bins, timeout=900)
     return {"console": console, "out": out, "wall": wall, "work": work}
 
@@ -107,8 +109,9 @@ def _files(run):
 
 def test_stack_over_vcan_in_a_qemu_guest(guest_run, capsys):
     out = _files(guest_run)
+    note = guest.timing_note(out)  # the guest's slowdown, timeouts and longest stall
     diag = "\n".join("--- %s\n%s" % (k, out[k].decode(errors="replace")[-3000:])
-                     for k in ("script.log", "supervisor.err") if k in out)
+                     for k in ("script.log", "supervisor.err") if k in out) + "\n--- " + note + "\n"
     assert out.get("script.rc", b"").strip() == b"0", "guest script failed:\n" + diag + guest_run["console"][-2000:]
     # The killed motor latches the HAL's damping: the run ends on schedule, degraded (exit 3), named.
     assert out.get("supervisor.rc", b"").strip() == b"3", "the supervised run failed:\n" + diag
@@ -145,7 +148,7 @@ def test_stack_over_vcan_in_a_qemu_guest(guest_run, capsys):
     assert named, "no HAL heartbeat names the dead motor: %s" % sorted({h.status for h in hal_hb})
     last = hal_hb[-1]
     assert counter(last, "dead_devices") == 1
-    assert last.timeouts == 0, "lockstep timeouts: %d" % last.timeouts
+    assert last.timeouts == 0, "lockstep timeouts: %d (%s)" % (last.timeouts, note)
 
     # --- candump: every frame decodes, every command got its reply ------------------------------
     layout = candecode.Layout(SOURCE_DIR / "config" / "can_vcan.toml")
@@ -160,22 +163,42 @@ def test_stack_over_vcan_in_a_qemu_guest(guest_run, capsys):
     assert 2 <= malformed <= len(injected), "HAL counted %d malformed of %d injected" % (malformed, len(injected))
 
     # per device, a command is answered before the next command to it (lockstep exchange)
-    seqs = {}
+    seqs, times = {}, {}
+
+    def add(dev, letter, f):
+        seqs.setdefault(dev, []).append(letter)
+        times.setdefault(dev, []).append(f.time)
+
     for f in frames:
         d = candecode.decode(f, layout)
         if d.kind == "motor_cmd":
-            seqs.setdefault((f.iface, f.can_id), []).append("C")
+            add((f.iface, f.can_id), "C", f)
         elif d.kind == "motor_special":  # bring-up: enter motor mode (resent until answered), zero
-            seqs.setdefault((f.iface, f.can_id), []).append("S")
+            add((f.iface, f.can_id), "S", f)
         elif d.kind == "motor_reply":
-            seqs.setdefault((f.iface, f.data[0]), []).append("R")
+            add((f.iface, f.data[0]), "R", f)
         elif d.kind == "arm_torque":
-            seqs.setdefault(("arm", f.can_id - 0x100), []).append("C")
+            add(("arm", f.can_id - 0x100), "C", f)
         elif d.kind == "arm_feedback":
-            seqs.setdefault(("arm", f.can_id - 0x180), []).append("R")
+            add(("arm", f.can_id - 0x180), "R", f)
     assert len(seqs) == 18, sorted(seqs)
+
+    # When the kill happened, on the guest's clock: the robot applies it inside its step
+    # `kill_step` (its stderr names the step) and publishes that step's SIM_TRUTH right after it,
+    # so the logger's receive stamp of that message is a time the kill happened before. candump
+    # stamps a frame when it is sent, on the same clock (CLOCK_REALTIME in the guest).
+    supervisor_err = out["supervisor.err"].decode(errors="replace")
+    m = re.search(r"device RF_KFE killed at ([0-9.]+) s \(step (\d+)\)", supervisor_err)
+    assert m, "the robot did not report the kill:\n" + diag
+    kill_step = int(m.group(2))
+    assert kill_step == kill_seq, "the robot killed RF_KFE at step %d, not %d" % (kill_step, kill_seq)
+    stamps = [t for t, msg in log_events(log_path, "SIM_TRUTH") if msg.seq == kill_step]
+    assert len(stamps) == 1, "SIM_TRUTH of the kill step %d logged %d times" % (kill_step, len(stamps))
+    t_kill = stamps[0]
+
     commands = 0
     for dev, s in seqs.items():
+        t = times[dev]
         answered_in_bringup = 0
         if dev[0] != "arm":
             # Bring-up resends 'enter motor mode' every 200 ms until the motor answers (it may come up
@@ -183,26 +206,30 @@ def test_stack_over_vcan_in_a_qemu_guest(guest_run, capsys):
             # The lockstep rule below holds from the first torque command on.
             first = s.index("C") if "C" in s else len(s)
             # After it, a special ('exit motor mode' at shutdown) is one exchange like a command.
-            bringup, s = s[:first], ["C" if x == "S" else x for x in s[first:]]
+            bringup, s, t = s[:first], ["C" if x == "S" else x for x in s[first:]], t[first:]
             assert bringup[:1] == ["S"] and "R" in bringup and set(bringup) <= {"S", "R"}, (
                 "%s: bring-up %s is not specials answered before the first command" % (dev, "".join(bringup)))
             answered_in_bringup = bringup.count("R")
-        if dev == KILLED:
-            n_answered = answered_in_bringup  # as before: the bring-up exchanges count too
-            i = 0
-            while i + 1 < len(s) and s[i] == "C" and s[i + 1] == "R":
-                n_answered += 1
-                i += 2
-            assert "R" not in s[i:], "%s answered after it was killed" % (dev,)
-            assert n_answered >= kill_seq - 1, "killed motor went silent early: %d answered" % n_answered
-            continue
         text = "".join(s)
-        if dev[0] == "arm":
+        if dev == KILLED:
+            # Up to the kill, the lockstep rule of every other motor; the commands of the kill step
+            # and after it go unanswered (the HAL resends until it declares the motor dead, then
+            # 'exit motor mode' at shutdown), and the motor sends nothing after the kill.
+            late = [(i, x - t_kill) for i, (c, x) in enumerate(zip(s, t)) if c == "R" and x > t_kill]
+            assert not late, "%s answered %d times after it was killed at step %d, the first %.3f s after it" % (
+                dev, len(late), kill_step, late[0][1])
+            text = "".join(c for c, x in zip(s, t) if x <= t_kill).rstrip("C")
+        elif dev[0] == "arm":
             # an actuator also sends one feedback when enabled, before any torque command
             text = text.lstrip("R").replace("RR", "R")
         body = text[:-1] if text.endswith("C") else text  # the last command may meet a stopped robot
-        assert body == "CR" * (len(body) // 2), "%s: a command without its reply near index %d" % (
-            dev, next(i for i in range(0, len(body), 2) if body[i:i + 2] != "CR"))
+        assert body == "CR" * (len(body) // 2), "%s: a command without its reply near index %d%s (%s)" % (
+            dev, next(i for i in range(0, len(body), 2) if body[i:i + 2] != "CR"),
+            " (before the kill)" if dev == KILLED else "", note)
+        if dev == KILLED:
+            n_answered = answered_in_bringup + len(body) // 2  # as before: the bring-up exchanges count too
+            assert n_answered >= kill_seq - 1, "killed motor went silent early: %d answered" % n_answered
+            continue
         commands += len(body) // 2
     assert commands >= 17 * ticks
 
@@ -229,3 +256,4 @@ def _print_figures(guest_run, frames, commands, stats, rtf, rtt):
     print("vcan guest: exchange round trip [us] p50/p99: " + ", ".join(
         "%s %.0f/%.0f" % (b, v["p50"], v["p99"]) for b, v in rtt.items()))
     print("vcan guest: state-to-command latency [us] p50 %.0f p99 %.0f" % (stats["latency_us"]["p50"], stats["latency_us"]["p99"]))
+    print("vcan guest: " + guest.timing_note(guest_run["out"]))
