@@ -1,10 +1,15 @@
-# qm_add_gtest(<name> SOURCES ... LIBS ...): one gtest binary, its cases registered with ctest.
+# qm_add_gtest(<name> SOURCES ... LIBS ...): one gtest binary, its cases registered with ctest
+# under the label "unit", and a dependency of the target qm_unit_tests (what `./qm sanitize` builds).
 function(qm_add_gtest name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE QM_SOURCE_DIR="${QM_SOURCE_DIR}")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS unit)
+  if(NOT TARGET qm_unit_tests)
+    add_custom_target(qm_unit_tests)
+  endif()
+  add_dependencies(qm_unit_tests ${name})
 endfunction()
 
 # qm_add_pytest(<name> <file> [LABELS ...]): a pytest file run by the project's Python with the

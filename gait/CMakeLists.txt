@@ -15,7 +15,7 @@ qm_add_gtest(locomotion_planner_test SOURCES test/locomotion_planner_test.cpp LI
 # applies commands at their utime (the message type only; no LCM transport).
 add_library(qm_gait_command src/operator_command.cpp)
 target_link_libraries(qm_gait_command PUBLIC qm_gait qm_lcmtypes)
-qm_add_gtest(operator_command_test SOURCES test/operator_command_test.cpp LIBS qm_gait_command)
+qm_add_gtest(operator_command_test SOURCES test/operator_command_test.cpp LIBS qm_gait_command mujoco::mujoco)
 
 # qm_gait_inbox: OPERATOR_CMD received the same way by every node (checked, counted in the
 # heartbeat, queued); the only part of gait/ that knows about processes.

@@ -1,5 +1,5 @@
 # Integration tests across processes (unit tests sit beside their code).
-foreach(dir supervisor integration estimator admittance wbc vcan experiments identification)
+foreach(dir supervisor integration estimator admittance wbc vcan experiments identification fuzz)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

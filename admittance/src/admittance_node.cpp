@@ -26,6 +26,7 @@ AdmittanceNode::AdmittanceNode(const AdmittanceNodeOptions& options, const NodeC
       heartbeat_(ctx.lcm, ctx.name),
       commands_(heartbeat_, "qm_admittance"),
       subscriber_(heartbeat_, "qm_admittance"),
+      seq_gate_(heartbeat_, "qm_admittance"),
       nominal_(model::standing_state(load_nominal_pose(Config::load_layers(options.robot_paths)))) {
   c_held_ = heartbeat_.add_counter("held_ticks");
   c_saturated_ = heartbeat_.add_counter("saturated_ticks");
@@ -66,13 +67,14 @@ int AdmittanceNode::finish() {
 }
 
 void AdmittanceNode::on_state(const lcm::ReceiveBuffer*, const std::string&, const qm::robot_state_t* m) {
-  if (!joiner_.offer<kState>(*m)) return;  // the HAL repeats state 0 until it is answered
+  // The HAL repeats state 0 until it is answered: offer refuses a seq joined already.
+  if (!seq_gate_.admits(m->seq, joiner_.last_joined(), "ROBOT_STATE") || !joiner_.offer<kState>(*m)) return;
   t_in_ = ctx_.clock.now_ns();
   try_step(m->seq);
 }
 
 void AdmittanceNode::on_base(const lcm::ReceiveBuffer*, const std::string&, const qm::base_state_t* m) {
-  if (joiner_.offer<kBase>(*m)) try_step(m->seq);
+  if (seq_gate_.admits(m->seq, joiner_.last_joined(), "BASE_STATE") && joiner_.offer<kBase>(*m)) try_step(m->seq);
 }
 
 void AdmittanceNode::on_operator(const lcm::ReceiveBuffer*, const std::string&, const qm::operator_command_t* m) {

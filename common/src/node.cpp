@@ -81,4 +81,33 @@ void DecodingSubscriber::count_bad(const std::string& channel, uint32_t bytes) {
   }
 }
 
+SeqGate::SeqGate(HeartbeatPublisher& heartbeat, std::string process)
+    : heartbeat_(heartbeat), process_(std::move(process)), counter_(heartbeat.add_counter("seq_jumps")) {}
+
+SeqGate::Verdict SeqGate::check(int64_t seq, int64_t last_taken, const char* channel) {
+  if (seq <= last_taken) return Verdict::kOld;
+  if (last_taken < 0 || seq - last_taken <= kMaxJump) {
+    run_ = 0;
+    candidate_ = -1;
+    return Verdict::kTake;
+  }
+  // The same seq on another channel of a joined set leaves the run as it is.
+  if (seq != candidate_) run_ = seq == candidate_ + 1 ? run_ + 1 : 1;
+  candidate_ = seq;
+  if (run_ >= kResyncAfter) {
+    std::fprintf(stderr, "%s: %s continues at seq %lld, %lld after seq %lld: following it\n", process_.c_str(), channel,
+                 (long long)seq, (long long)(seq - last_taken), (long long)last_taken);
+    run_ = 0;
+    candidate_ = -1;
+    return Verdict::kTake;
+  }
+  heartbeat_.increment_counter(counter_);
+  if (heartbeat_.counter(counter_) <= 10) {
+    std::fprintf(stderr, "%s: refused %s seq %lld: %lld ahead of seq %lld (at most %lld)%s\n", process_.c_str(),
+                 channel, (long long)seq, (long long)(seq - last_taken), (long long)last_taken, (long long)kMaxJump,
+                 heartbeat_.counter(counter_) == 10 ? " (further ones only counted: seq_jumps)" : "");
+  }
+  return Verdict::kJump;
+}
+
 }  // namespace qm

@@ -43,5 +43,31 @@ TEST(DecodingSubscriber, CountsWhatDoesNotDecodeAndHandsOnTheRest) {
   EXPECT_EQ(subscriber.undecodable(), 1);
 }
 
+// One packet far ahead (a stale, foreign or corrupt sender) is refused and counted; the real
+// sequence goes on being taken; a sequence that really continues far ahead is followed after
+// kResyncAfter consecutive seqs (the same seq on several channels counts once).
+TEST(SeqGate, RefusesAJumpAndFollowsASequenceThatContinuesThere) {
+  testing::MemqBus bus("test");
+  HeartbeatPublisher heartbeat(bus.lcm(), "gate");
+  SeqGate gate(heartbeat, "gate");
+  using V = SeqGate::Verdict;
+  EXPECT_EQ(gate.check(7, -1, "X"), V::kTake);  // nothing taken yet: any seq starts
+  EXPECT_EQ(gate.check(10, 9, "X"), V::kTake);
+  EXPECT_EQ(gate.check(9, 9, "X"), V::kOld);
+  EXPECT_EQ(gate.check(9 + SeqGate::kMaxJump, 9, "X"), V::kTake);  // lost packets, however many
+  EXPECT_EQ(gate.check(1'000'010, 10, "X"), V::kJump);
+  EXPECT_EQ(gate.check(11, 10, "X"), V::kTake);
+  EXPECT_EQ(gate.refused(), 1);
+  EXPECT_EQ(heartbeat.counter("seq_jumps"), 1);
+  // A sender whose sequence goes on at 5000: 5000, 5000 (another channel), 5001, then 5002 taken.
+  EXPECT_EQ(gate.check(5000, 11, "X"), V::kJump);
+  EXPECT_EQ(gate.check(5000, 11, "Y"), V::kJump);
+  EXPECT_EQ(gate.check(5001, 11, "X"), V::kJump);
+  EXPECT_EQ(gate.check(5002, 11, "X"), V::kTake);
+  EXPECT_EQ(gate.refused(), 4);
+  // Isolated far packets never add up to a run.
+  for (int64_t seq : {900'000, 800'000, 900'000, 700'000}) EXPECT_EQ(gate.check(seq, 5002, "X"), V::kJump);
+}
+
 }  // namespace
 }  // namespace qm

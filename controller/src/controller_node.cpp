@@ -46,7 +46,9 @@ ControllerNode::ControllerNode(const ControllerNodeOptions& options, const NodeC
   inside_.subscribe(channel::kHeartbeat, &ControllerNode::on_node_heartbeat, this);
   estimator_ = std::make_unique<estimator::EstimatorNode>(options.estimator, estimator_ctx_);
   admittance_ = std::make_unique<admittance::AdmittanceNode>(options.admittance, admittance_ctx_);
-  wbc_ = std::make_unique<wbc::WbcNode>(options.wbc, wbc_ctx_);
+  wbc::WbcNodeOptions wbc_options = options.wbc;
+  wbc_options.command_source = ctx.name;  // what the HAL sees: this process commands the robot
+  wbc_ = std::make_unique<wbc::WbcNode>(wbc_options, wbc_ctx_);
   for (const NodeContext* c : {&estimator_ctx_, &admittance_ctx_, &wbc_ctx_})
     nodes_.push_back(NodeState{c->name, qm::heartbeat_t::STATE_STARTING, ""});
   outgoing_.resize(16);

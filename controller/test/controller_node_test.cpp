@@ -88,7 +88,7 @@ TEST_F(ControllerNodeTest, AnswersLikeTheSeparateNodesBitForBit) {
     const auto& b = reference.messages()[k];
     EXPECT_EQ(a.seq, k);
     EXPECT_EQ(a.mode, qm::joint_command_t::MODE_TORQUE);
-    EXPECT_EQ(a.source, "wbc");
+    EXPECT_EQ(a.source, "controller");  // the process's name, which the launch gives the HAL
     EXPECT_EQ(std::memcmp(a.tau_ff, b.tau_ff, sizeof a.tau_ff), 0) << "tick " << k;
   }
   EXPECT_NE(commands.messages()[kTicks - 1].tau_ff[0], commands.messages()[kTicks - 2].tau_ff[0])

@@ -17,7 +17,8 @@ EstimatorNode::EstimatorNode(const EstimatorNodeOptions& options, const NodeCont
     : ctx_(ctx),
       heartbeat_(ctx.lcm, ctx.name),
       commands_(heartbeat_, "qm_estimator"),
-      subscriber_(heartbeat_, "qm_estimator") {
+      subscriber_(heartbeat_, "qm_estimator"),
+      seq_gate_(heartbeat_, "qm_estimator") {
   // The configuration is checked in both modes, so that a bad file never waits for a switch.
   const EstimatorConfig config = load_estimator_config(Config::load_layers(options.config_paths));
   if (!options.truth) est_ = std::make_unique<BaseEstimator>(config);
@@ -80,8 +81,8 @@ void EstimatorNode::apply_gait(int64_t utime) {
 
 void EstimatorNode::on_state(const lcm::ReceiveBuffer*, const std::string&, const qm::robot_state_t* s) {
   // Exactly one answer per seq: the HAL repeats state 0 until its controller answers.
-  if (s->seq <= last_seq_) return;
-  if (s->seq > last_seq_ + 1) {
+  if (!seq_gate_.admits(s->seq, last_seq_, "ROBOT_STATE")) return;
+  if (s->seq > last_seq_ + 1 && s->seq - last_seq_ <= SeqGate::kMaxJump) {
     heartbeat_.increment_counter(c_missed_, s->seq - last_seq_ - 1);  // lost before reaching us
   }
   last_seq_ = s->seq;
@@ -149,7 +150,7 @@ void EstimatorNode::publish_estimate(const qm::robot_state_t& s) {
 }
 
 void EstimatorNode::on_truth(const lcm::ReceiveBuffer*, const std::string&, const qm::sim_truth_t* t) {
-  if (t->seq <= last_seq_) return;
+  if (!seq_gate_.admits(t->seq, last_seq_, "SIM_TRUTH")) return;
   last_seq_ = t->seq;
   const int64_t t_in = ctx_.clock.now_ns();
   trace::record(trace::Event::kEstimatorIn, t->seq);

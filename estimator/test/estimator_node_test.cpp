@@ -34,6 +34,21 @@ TEST(EstimatorNode, AnswersEachSeqOnceAndCountsTheLostOnes) {
   EXPECT_EQ(node.heartbeat().counter("missed_states"), 2);  // 3 and 4 never reached it in order
 }
 
+// Issue 13: one ROBOT_STATE at seq + 10^6 made every real state after it look old and froze the
+// stack. It is refused and counted, the real sequence is answered on, and none of it counts as lost.
+TEST(EstimatorNode, RefusesAStateWhoseSeqJumpsAndGoesOnWithTheRealSequence) {
+  testing::MemqBus bus("estimator");
+  testing::Recorder<qm::base_state_t> bases(bus.lcm(), channel::kBaseState);
+  EstimatorNode node(shipped(false), bus.context());
+  const NominalPose pose = testing::shipped_nominal_pose();
+  for (int64_t seq : {0, 1, 2, 1'000'002, 3, 4}) bus.publish(channel::kRobotState, testing::standing_state(pose, seq));
+  bus.drain();
+  ASSERT_EQ(bases.size(), 5u);
+  EXPECT_EQ(bases.last().seq, 4);
+  EXPECT_EQ(node.heartbeat().counter("seq_jumps"), 1);
+  EXPECT_EQ(node.heartbeat().counter("missed_states"), 0);
+}
+
 TEST(EstimatorNode, TruthModeForwardsSimTruth) {
   testing::MemqBus bus("estimator");
   testing::Recorder<qm::base_state_t> bases(bus.lcm(), channel::kBaseState);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 namespace qm::gait {
 
@@ -10,6 +11,18 @@ bool all_finite(const double* x, int n) {
   for (int i = 0; i < n; ++i)
     if (!std::isfinite(x[i])) return false;
   return true;
+}
+
+Eigen::Matrix3d rotation_zyx(const Eigen::Vector3d& rpy) {
+  return (Eigen::AngleAxisd(rpy.z(), Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(rpy.y(), Eigen::Vector3d::UnitY()) *
+          Eigen::AngleAxisd(rpy.x(), Eigen::Vector3d::UnitX()))
+      .toRotationMatrix();
+}
+
+// The end-effector target in the trunk reference's frame at the command's utime.
+Eigen::Vector3d ee_in_trunk(const OperatorCommand& c) {
+  if (c.ee_in_trunk_reference) return c.ee_position;
+  return rotation_zyx(c.trunk.rpy).transpose() * (c.ee_position - c.trunk.position);
 }
 }  // namespace
 
@@ -23,7 +36,10 @@ CommandCheck from_message(const qm::operator_command_t& m, OperatorCommand& out)
   }
   const Eigen::Quaterniond q(m.ee_target_orientation_wxyz[0], m.ee_target_orientation_wxyz[1],
                              m.ee_target_orientation_wxyz[2], m.ee_target_orientation_wxyz[3]);
-  if (!(q.norm() > 0.5)) {
+  // A unit quaternion, to the sender's rounding: a norm far from 1 is no orientation anyone meant,
+  // and one of huge components overflowed the norm and normalized to zero (found by
+  // tests/fuzz/lcm_messages).
+  if (!(q.norm() > 0.5 && q.norm() < 2.0)) {
     check.refused = "the end-effector orientation is not a usable quaternion";
     return check;
   }
@@ -67,7 +83,28 @@ CommandCheck from_message(const qm::operator_command_t& m, OperatorCommand& out)
   out.ee_position = Eigen::Vector3d(m.ee_target_position[0], m.ee_target_position[1], m.ee_target_position[2]);
   out.ee_orientation = q.normalized();
   out.ee_in_trunk_reference = m.ee_frame == qm::operator_command_t::EE_FRAME_TRUNK_REFERENCE;
+  const Eigen::Vector3d shoulder(kLimits.shoulder_in_trunk[0], kLimits.shoulder_in_trunk[1],
+                                 kLimits.shoulder_in_trunk[2]);
+  if (!((ee_in_trunk(out) - shoulder).norm() <= kLimits.max_ee_reach)) {
+    check.refused = "the end-effector target is beyond the arm's reach (0.928 m from its shoulder)";
+    check.clamped = nullptr;
+  }
   return check;
+}
+
+std::string trunk_step_refusal(const TrunkCommand& in_force, const OperatorCommand& next) {
+  const TrunkReference r = trunk_reference(in_force, next.utime);
+  const double step = (next.trunk.position.head<2>() - r.position.head<2>()).norm();
+  const double yaw_step = std::remainder(next.trunk.rpy.z() - r.rpy.z(), 2 * M_PI);
+  char why[160] = "";
+  if (!(step <= kLimits.max_trunk_step)) {
+    std::snprintf(why, sizeof why, "the trunk target is %.3g m from the trunk reference (at most %.4g m per command)",
+                  step, kLimits.max_trunk_step);
+  } else if (!(std::abs(yaw_step) <= kLimits.max_yaw_step)) {
+    std::snprintf(why, sizeof why, "the trunk target turns the reference by %.3g rad (at most %.2g rad per command)",
+                  yaw_step, kLimits.max_yaw_step);
+  }
+  return why;
 }
 
 WorldTarget end_effector_target(const OperatorCommand& c, const TrunkReference& r) {

@@ -29,4 +29,16 @@ void OperatorInbox::receive(const qm::operator_command_t& m) {
   }
 }
 
+bool OperatorInbox::takes(const OperatorCommand& c) {
+  const std::string why = trunk_step_refusal(in_force_, c);
+  if (!why.empty()) {
+    heartbeat_.increment_counter(c_rejected_);
+    std::fprintf(stderr, "%s: refused the OPERATOR_CMD due at %.3f s: %s\n", process_.c_str(), c.utime * 1e-6,
+                 why.c_str());
+    return false;
+  }
+  in_force_ = c.trunk;
+  return true;
+}
+
 }  // namespace qm::gait

@@ -6,6 +6,9 @@ namespace qm::hal {
 
 CommandArbiter::Offer CommandArbiter::offer(int64_t seq, const JointCommand& command, int64_t current_seq) {
   if (seq > current_seq) return Offer::kFromTheFuture;
+  // No state has a negative seq; before the first command one would also have indexed the slots
+  // below the array (seq % kSlots < 0) and overwritten the arbiter itself.
+  if (seq < 0) return Offer::kNegativeSeq;
   if (have_command_ && seq <= last_seq_) return Offer::kDuplicate;
   if (!is_finite(command)) return Offer::kNotFinite;
   Slot& slot = recent_[std::size_t(seq % kSlots)];

@@ -26,6 +26,8 @@ int main(int argc, char** argv) {
   app.add_option("--scene", o.scene, "sim: MJCF scene, overrides the config");
   app.add_option("--disturbances", o.disturbances,
                  "sim: scenario file whose [[disturbance]] tables are applied at their simulated start time");
+  app.add_option("--controller", limits.controller,
+                 "take JOINT_CMD only from this source (the controller's process name); default: any, with a warning");
   app.add_option("--stats", limits.stats_path,
                  "write run-wide loop figures (ticks, overruns, latency) as JSON here at exit");
   CLI11_PARSE(app, argc, argv);

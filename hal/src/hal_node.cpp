@@ -96,6 +96,7 @@ HalNode::HalNode(const HalConfig& config, std::unique_ptr<HardwareBackend> backe
     : ctx_(ctx),
       config_(config),
       stats_path_(limits.stats_path),
+      controller_(limits.controller),
       backend_(std::move(backend)),
       heartbeat_(ctx.lcm, ctx.name),
       subscriber_(heartbeat_, "qm_hal"),
@@ -105,6 +106,7 @@ HalNode::HalNode(const HalConfig& config, std::unique_ptr<HardwareBackend> backe
   c_missed_ = heartbeat_.add_counter("missed_ticks");
   c_clamped_ = heartbeat_.add_counter("clamped_ticks");
   c_rejected_ = heartbeat_.add_counter("rejected_commands");
+  c_foreign_ = heartbeat_.add_counter("foreign_commands");
   c_watchdog_ = heartbeat_.add_counter("watchdog_trips");
   c_dist_ok_ = heartbeat_.add_counter("disturbances");
   c_dist_bad_ = heartbeat_.add_counter("rejected_disturbances");
@@ -117,6 +119,9 @@ HalNode::HalNode(const HalConfig& config, std::unique_ptr<HardwareBackend> backe
 }
 
 int HalNode::run() {
+  if (controller_.empty()) {
+    std::fprintf(stderr, "qm_hal: no --controller named: JOINT_CMD is taken from any source\n");
+  }
   backend_->activate();
   seq_ = 0;
   publish_state(0);
@@ -317,6 +322,15 @@ static const char* invalid_command(const qm::joint_command_t& m) {
 }
 
 void HalNode::on_command(const lcm::ReceiveBuffer*, const std::string&, const qm::joint_command_t* m) {
+  if (!controller_.empty() && m->source != controller_) {
+    heartbeat_.increment_counter(c_foreign_);
+    if (heartbeat_.counter(c_foreign_) <= 10) {
+      std::fprintf(stderr, "qm_hal: refused JOINT_CMD seq %lld from '%s': only '%s' commands this robot%s\n",
+                   (long long)m->seq, m->source.c_str(), controller_.c_str(),
+                   heartbeat_.counter(c_foreign_) == 10 ? " (further ones only counted: foreign_commands)" : "");
+    }
+    return;
+  }
   if (const char* invalid = invalid_command(*m)) {
     heartbeat_.increment_counter(c_rejected_);
     if (heartbeat_.counter(c_rejected_) <= 10) {
@@ -338,9 +352,10 @@ void HalNode::on_command(const lcm::ReceiveBuffer*, const std::string&, const qm
     return;
   }
   heartbeat_.increment_counter(c_rejected_);
-  const char* why = o == CommandArbiter::Offer::kNotFinite   ? "non-finite values"
-                    : o == CommandArbiter::Offer::kDuplicate ? "seq already answered"
-                                                             : "seq from the future";
+  const char* why = o == CommandArbiter::Offer::kNotFinite     ? "non-finite values"
+                    : o == CommandArbiter::Offer::kDuplicate   ? "seq already answered"
+                    : o == CommandArbiter::Offer::kNegativeSeq ? "negative seq"
+                                                               : "seq from the future";
   if (heartbeat_.counter(c_rejected_) <= 10) {
     std::fprintf(stderr, "qm_hal: rejected JOINT_CMD seq %lld from '%s': %s\n", (long long)m->seq, m->source.c_str(),
                  why);

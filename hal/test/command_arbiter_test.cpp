@@ -42,6 +42,18 @@ TEST(CommandArbiter, RejectsDuplicatesFutureAndNonFiniteCommands) {
   EXPECT_EQ(a.select(6).command->tau_ff[0], 1.0);
 }
 
+// Before the first command, a negative seq passed every check and was stored at recent_[seq % 8],
+// a negative index: it overwrote the arbiter's own fields.
+TEST(CommandArbiter, RefusesANegativeSeqBeforeAndAfterTheFirstCommand) {
+  CommandArbiter a(20);
+  EXPECT_EQ(a.offer(-5, torque_command(1.0), 0), CommandArbiter::Offer::kNegativeSeq);
+  EXPECT_FALSE(a.have_command());
+  EXPECT_EQ(a.last_seq(), -1);
+  EXPECT_EQ(a.offer(0, torque_command(2.0), 0), CommandArbiter::Offer::kAccepted);
+  EXPECT_EQ(a.offer(-1, torque_command(3.0), 0), CommandArbiter::Offer::kNegativeSeq);
+  EXPECT_EQ(a.select(0).command->tau_ff[0], 2.0);
+}
+
 TEST(CommandArbiter, WatchdogTripsOnceAfterTheStaleLimitAndLatches) {
   CommandArbiter a(3);
   ASSERT_EQ(a.offer(10, torque_command(1.0), 10), CommandArbiter::Offer::kAccepted);

@@ -91,7 +91,8 @@ TEST(HalNode, LockstepAppliesTheCommandAnsweringEachStateInOrder) {
   testing::MemqBus bus("hal");
   ControllerDouble controller(bus.lcm());
   RecordingBackend::Log log;
-  HalNode node(test_config(LoopMode::kLockstep), std::make_unique<RecordingBackend>(log), {0.05, ""}, bus.context());
+  HalNode node(test_config(LoopMode::kLockstep), std::make_unique<RecordingBackend>(log), {0.05, "", ""},
+               bus.context());
   EXPECT_EQ(node.run(), 0);
   bus.drain();  // the last state, published after the last write
   EXPECT_TRUE(log.activated);
@@ -113,7 +114,7 @@ TEST(HalNode, RealtimeWatchdogLatchesDampingWhenCommandsStop) {
   controller.answer = [](int64_t seq) { return seq < 30; };
   testing::Recorder<qm::heartbeat_t> heartbeats(bus.lcm(), channel::kHeartbeat);
   RecordingBackend::Log log;
-  HalNode node(test_config(LoopMode::kRealtime), std::make_unique<RecordingBackend>(log), {0.2, ""}, bus.context());
+  HalNode node(test_config(LoopMode::kRealtime), std::make_unique<RecordingBackend>(log), {0.2, "", ""}, bus.context());
   EXPECT_EQ(node.run(), 0);
   bus.drain();  // the last heartbeat, published at stop
   EXPECT_TRUE(node.watchdog_tripped());
@@ -148,7 +149,7 @@ TEST(HalNode, RejectsNonFiniteCommandsAndCountsThem) {
   RecordingBackend::Log log;
   HalConfig config = test_config(LoopMode::kLockstep);
   config.lockstep_timeout_ms = 5;  // the rejected answer leaves seq 5 unanswered: one timeout
-  HalNode node(config, std::make_unique<RecordingBackend>(log), {0.02, ""}, bus.context());
+  HalNode node(config, std::make_unique<RecordingBackend>(log), {0.02, "", ""}, bus.context());
   EXPECT_EQ(node.run(), 0);
   bus.drain();
   EXPECT_EQ(node.heartbeat().timeouts(), 1);
@@ -168,7 +169,7 @@ TEST(HalNode, RejectsUnknownModesAndNegativeGains) {
   RecordingBackend::Log log;
   HalConfig config = test_config(LoopMode::kLockstep);
   config.lockstep_timeout_ms = 5;  // each rejected answer leaves its seq unanswered: one timeout
-  HalNode node(config, std::make_unique<RecordingBackend>(log), {0.02, ""}, bus.context());
+  HalNode node(config, std::make_unique<RecordingBackend>(log), {0.02, "", ""}, bus.context());
   EXPECT_EQ(node.run(), 0);
   bus.drain();
   EXPECT_EQ(node.heartbeat().timeouts(), 2);
@@ -179,10 +180,34 @@ TEST(HalNode, RejectsUnknownModesAndNegativeGains) {
   }
 }
 
+// Issue 13: a second sender's command for the current seq came first and was applied, and the
+// controller's real answer was refused as "seq already answered". With the controller named,
+// only its commands are taken; the others are counted and never written.
+TEST(HalNode, TakesCommandsOnlyFromTheControllerTheLaunchNames) {
+  testing::MemqBus bus("hal");
+  ControllerDouble intruder(bus.lcm());  // subscribed first: its answer arrives first
+  intruder.edit = [](qm::joint_command_t& c) {
+    c.source = "intruder";
+    c.tau_ff[0] = 1e9;
+  };
+  ControllerDouble controller(bus.lcm());
+  RecordingBackend::Log log;
+  HalRunLimits limits{0.02, "", ""};
+  limits.controller = "double";
+  HalNode node(test_config(LoopMode::kLockstep), std::make_unique<RecordingBackend>(log), limits, bus.context());
+  EXPECT_EQ(node.run(), 0);
+  bus.drain();
+  ASSERT_EQ(log.writes.size(), 20u);
+  for (std::size_t k = 0; k < log.writes.size(); ++k) EXPECT_EQ(log.writes[k].tau_ff[0], double(k));
+  EXPECT_GE(node.heartbeat().counter("foreign_commands"), 20);
+  EXPECT_EQ(node.heartbeat().counter("rejected_commands"), 0);
+  EXPECT_EQ(node.heartbeat().timeouts(), 0);
+}
+
 TEST(HalNode, GivesUpWithCode3WhenNoControllerAnswers) {
   testing::MemqBus bus("hal");
   RecordingBackend::Log log;
-  HalNode node(test_config(LoopMode::kLockstep), std::make_unique<RecordingBackend>(log), {1.0, ""}, bus.context());
+  HalNode node(test_config(LoopMode::kLockstep), std::make_unique<RecordingBackend>(log), {1.0, "", ""}, bus.context());
   EXPECT_EQ(node.run(), 3);
   EXPECT_TRUE(log.writes.empty());
   EXPECT_TRUE(log.deactivated);
@@ -193,7 +218,7 @@ TEST(HalNode, StopsWithCode4WhenTheBackendCannotWrite) {
   ControllerDouble controller(bus.lcm());
   RecordingBackend::Log log;
   log.fail_write_at = 7;
-  HalNode node(test_config(LoopMode::kLockstep), std::make_unique<RecordingBackend>(log), {1.0, ""}, bus.context());
+  HalNode node(test_config(LoopMode::kLockstep), std::make_unique<RecordingBackend>(log), {1.0, "", ""}, bus.context());
   EXPECT_EQ(node.run(), 4);
   EXPECT_EQ(log.writes.size(), 7u);
   EXPECT_TRUE(log.deactivated);
@@ -207,7 +232,7 @@ TEST(HalNode, TheStopFlagEndsTheRun) {
     return true;
   };
   RecordingBackend::Log log;
-  HalNode node(test_config(LoopMode::kLockstep), std::make_unique<RecordingBackend>(log), {0, ""}, bus.context());
+  HalNode node(test_config(LoopMode::kLockstep), std::make_unique<RecordingBackend>(log), {0, "", ""}, bus.context());
   EXPECT_EQ(node.run(), 0);
   EXPECT_LE(log.writes.size(), 13u);
   EXPECT_TRUE(log.deactivated);
@@ -219,7 +244,7 @@ TEST(HalNode, WithAOneTickDelayEachTickAppliesTheAnswerToTheStateBefore) {
   RecordingBackend::Log log;
   HalConfig config = test_config(LoopMode::kLockstep);
   config.command_delay_ticks = 1;
-  HalNode node(config, std::make_unique<RecordingBackend>(log), {0.05, ""}, bus.context());
+  HalNode node(config, std::make_unique<RecordingBackend>(log), {0.05, "", ""}, bus.context());
   EXPECT_EQ(node.run(), 0);
   ASSERT_EQ(log.writes.size(), 50u);
   EXPECT_EQ(log.writes[0].tau_ff[0], 0.0) << "the first tick has only the answer to state 0";
@@ -237,7 +262,7 @@ TEST(HalNode, ATickWithoutItsAnswerIsCountedAsMissedAndHoldsTheLastCommand) {
   RecordingBackend::Log log;
   HalConfig config = test_config(LoopMode::kLockstep);
   config.lockstep_timeout_ms = 2;
-  HalNode node(config, std::make_unique<RecordingBackend>(log), {0.03, ""}, bus.context());
+  HalNode node(config, std::make_unique<RecordingBackend>(log), {0.03, "", ""}, bus.context());
   EXPECT_EQ(node.run(), 0);
   EXPECT_EQ(node.heartbeat().counter("missed_ticks"), 2);
   EXPECT_EQ(node.heartbeat().timeouts(), 2);
@@ -255,7 +280,8 @@ TEST(HalNode, DampingAskedForByTheControllerIsNamedInTheHeartbeat) {
   };
   testing::Recorder<qm::heartbeat_t> heartbeats(bus.lcm(), channel::kHeartbeat);
   RecordingBackend::Log log;
-  HalNode node(test_config(LoopMode::kLockstep), std::make_unique<RecordingBackend>(log), {0.04, ""}, bus.context());
+  HalNode node(test_config(LoopMode::kLockstep), std::make_unique<RecordingBackend>(log), {0.04, "", ""},
+               bus.context());
   EXPECT_EQ(node.run(), 0);
   bus.drain();
   EXPECT_EQ(node.hal_state(), HalState::kDamping);

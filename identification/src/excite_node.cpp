@@ -32,12 +32,14 @@ ExciteNode::ExciteNode(const ExciteNodeOptions& options, const NodeContext& ctx)
     : ctx_(ctx),
       model_(options.model_path),
       trajectory_(std::make_unique<ExcitationTrajectory>(load_excitation_for(options, model_))),
-      heartbeat_(ctx.lcm, ctx.name) {
+      heartbeat_(ctx.lcm, ctx.name),
+      seq_gate_(heartbeat_, "qm_excite"),
+      subscriber_(heartbeat_, "qm_excite") {
   cmd_.source = ctx.name;
   cmd_.mode = qm::joint_command_t::MODE_TORQUE;
   // The trunk is held still in the identification scene: the model's base at rest, upright.
   state_.base_position = Eigen::Vector3d(0, 0, 1.0);
-  ctx.lcm.subscribe(channel::kRobotState, &ExciteNode::on_state, this);
+  subscriber_.subscribe(ctx.lcm, channel::kRobotState, &ExciteNode::on_state, this);
   std::fprintf(stderr, "qm_excite: trajectory of %.1f s (Fourier %.1f s, then sweeps)\n", trajectory_->duration(),
                trajectory_->fourier_duration());
 }
@@ -52,7 +54,7 @@ int ExciteNode::run() {
 
 void ExciteNode::on_state(const lcm::ReceiveBuffer*, const std::string&, const qm::robot_state_t* s) {
   // Each state is answered exactly once: the HAL repeats state 0 until it hears from us.
-  if (s->seq <= last_seq_) return;
+  if (!seq_gate_.admits(s->seq, last_seq_, "ROBOT_STATE")) return;
   last_seq_ = s->seq;
   const int64_t t_in = ctx_.clock.now_ns();
   const double t = s->utime * 1e-6;

@@ -11,6 +11,7 @@
 #include <qm/robot_state_t.hpp>
 
 #include "qm/common/channels.hpp"
+#include "qm/common/lcm_decode.hpp"
 
 namespace qm::ident {
 
@@ -123,7 +124,7 @@ LogData read_log(const std::string& path) {
     ++out.events;
     if (ev->channel == channel::kRobotState) {
       qm::robot_state_t m;
-      if (m.decode(ev->data, 0, ev->datalen) < 0) {
+      if (!try_decode(m, ev->data, ev->datalen)) {
         ++out.undecodable;
         continue;
       }
@@ -140,7 +141,7 @@ LogData read_log(const std::string& path) {
       states.emplace(s.seq, s);  // the first of a repeated seq is kept
     } else if (ev->channel == channel::kJointCommand) {
       qm::joint_command_t m;
-      if (m.decode(ev->data, 0, ev->datalen) < 0) {
+      if (!try_decode(m, ev->data, ev->datalen)) {
         ++out.undecodable;
         continue;
       }

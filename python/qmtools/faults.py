@@ -261,6 +261,7 @@ class Ctx:
         self.notes = []
         self.flood_count = 0
         self.taken = None
+        self.injected_seqs = set()  # ROBOT_STATE seqs this tool published itself (not the HAL's)
         self.t_fault = None  # set by an injection whose bad input goes out after some preparation
         self.k_fault = None
 
@@ -284,12 +285,14 @@ def stall(process, seconds):
     return inject
 
 
-def answer_ahead(mutate, ticks=20):
+def answer_ahead(mutate, ticks=20, source="wbc"):
     """Answers `ticks` states with a JOINT_CMD of this tool's (a holding command changed by
     `mutate`) before the controller can: qm_wbc is stopped (SIGSTOP) until the HAL waits for the
     answer to the latest state k, this tool's answer to k is published, and qm_wbc continues
     once state k+1 came (the HAL took this tool's command) or 50 ms passed (it did not; well
-    inside the HAL's 100 ms lockstep timeout). Counts how often the HAL took it."""
+    inside the HAL's 100 ms lockstep timeout). Counts how often the HAL took it. `source`: the
+    name it sends under; by default the launch's controller's, so that the HAL's checks of the
+    content are what is tried, not the check of the sender."""
     def inject(ctx):
         import qm
         pid = ctx.run.pid("wbc")
@@ -310,7 +313,7 @@ def answer_ahead(mutate, ticks=20):
                 m.q_des = list(st.q)
                 m.kp = [50.0] * 18
                 m.kd = [2.0] * 18
-                m.source = SOURCE
+                m.source = source
                 mutate(m)
                 ctx.bus.publish("JOINT_CMD", m)
                 try:
@@ -324,6 +327,31 @@ def answer_ahead(mutate, ticks=20):
                          "the stack to run on")
         ctx.notes.append("the HAL took %d of %d commands sent ahead of the WBC's answer" % (taken, ticks))
         ctx.taken = taken
+    return inject
+
+
+def bad_string_length(count=10):
+    def inject(ctx):
+        import qm
+        m = qm.joint_command_t()
+        m.source = "wbc"
+        raw = bytearray(m.encode())
+        at = len(raw) - len(m.source) - 1 - 4  # the int32 length before the string and its NUL
+        raw[at:at + 4] = struct.pack(">i", -2 ** 31)
+        for _ in range(count):
+            ctx.bus.publish("JOINT_CMD", bytes(raw))
+        ctx.notes.append("%d packets" % count)
+    return inject
+
+
+def seq_jump(jump=10 ** 6):
+    def inject(ctx):
+        st = ctx.bus.decoded("ROBOT_STATE")
+        st.seq += jump
+        ctx.injected_seqs.add(st.seq)
+        ctx.mark()
+        ctx.bus.publish("ROBOT_STATE", st)
+        ctx.notes.append("seq %d after %d" % (st.seq, st.seq - jump))
     return inject
 
 
@@ -463,18 +491,17 @@ def judge_garbage():
     return judge
 
 
-def judge_command_refused():
-    """A joint command from another source than the launch's controller, sent ahead of its
-    answer: ok when the HAL took none of them and counted them."""
+def judge_command_refused(counter="rejected_commands"):
+    """A bad joint command sent ahead of the controller's answer: ok when the HAL took none of
+    them and counted them in `counter`."""
     def judge(r):
         taken = r.get("taken")
         if r["lost"]:
             return "defect", "records lost"
         if taken:
-            return "defect", "the HAL applied %d of them (from '%s', not the launch's controller); ended %s, exit %d" % (
-                taken, SOURCE, r["state"], r["exit"])
-        if not any(c.startswith("hal: rejected_commands") for c in r["changes"]):
-            return "defect", "not counted"
+            return "defect", "the HAL applied %d of them; ended %s, exit %d" % (taken, r["state"], r["exit"])
+        if not any(c.startswith("hal: " + counter) for c in r["changes"]):
+            return "defect", "not counted in %s" % counter
         if r["state"] != "running" or r["exit"] != 0:
             return "defect", "refused, but the run ended %s (exit %d)" % (r["state"], r["exit"])
         return "ok", ""
@@ -574,6 +601,13 @@ def _faults():
               inject=answer_ahead(absurd), judge=judge_command_refused()),
         Fault("joint_cmd_mode77", "JOINT_CMD mode = 77, 20 times, each before qm_wbc",
               inject=answer_ahead(mode77), judge=judge_command_refused()),
+        Fault("joint_cmd_foreign", "JOINT_CMD holding the pose (finite, sane gains) from source '%s', not the "
+              "launch's controller, 20 times, each before qm_wbc" % SOURCE,
+              inject=answer_ahead(lambda m: None, source=SOURCE), judge=judge_command_refused("foreign_commands")),
+        Fault("joint_cmd_string_length", "JOINT_CMD whose source string's length field is -2^31 (lcm-gen's "
+              "decoder read 2 GB past the packet), 10 times", inject=bad_string_length(), judge=judge_garbage()),
+        Fault("robot_state_seq_jump", "one valid ROBOT_STATE, the latest one's copy with seq + 10^6",
+              inject=seq_jump(), judge=judge_rejected(r"seq_jumps", "seq_jumps")),
         Fault("operator_cmd_nan", "OPERATOR_CMD base_target_position x = NaN",
               inject=operator(base_x(nan)), judge=op_refused),
         Fault("operator_cmd_base_far", "OPERATOR_CMD base_target_position x = 1e6 m",
@@ -770,7 +804,7 @@ def run_row(fault, build, port, work):
     # A run that went on: ROBOT_STATE and SIM_TRUTH (the HAL's, one per tick) over the whole run.
     lost_after = {}
     if k_fault is not None and rc in (0, 3) and not fault.supervisor_killed:
-        last_seq = max((s for s in _seqs(events, "ROBOT_STATE")), default=-1)
+        last_seq = max((s for s in _seqs(events, "ROBOT_STATE") if s not in ctx.injected_seqs), default=-1)
         for c in ("ROBOT_STATE", "SIM_TRUTH"):
             have = _seqs(events, c)
             n = sum(1 for q in range(k_fault + 1, last_seq + 1) if q not in have)

@@ -140,6 +140,11 @@ class LogReader:
                 if start != pos:
                     if start < pos:  # cannot happen with a sane reader; let qm's parser judge
                         break
+                    # EventLog's tell() can run past the event it returned (seen before a
+                    # partial event at the end of the file, found by qmtools.fuzz_log): the gap
+                    # ends where this event's header really is.
+                    start = self._header_before(path, pos, start, ev, len(channel.encode("utf-8")))
+                    end = start + size + len(data)
                     self._skipped(pos, start - pos)
                 pos = end
                 self.events_read += 1
@@ -152,6 +157,16 @@ class LogReader:
             with open(path, "rb") as f:
                 f.seek(pos)
                 yield from self._iterate(f, pos)
+
+    @staticmethod
+    def _header_before(path: str, lo: int, hi: int, ev, channel_bytes: int) -> int:
+        """The offset in [lo, hi] of the last copy of `ev`'s header (hi if there is none)."""
+        header = _HEADER.pack(SYNC_WORD, ev.eventnum, ev.timestamp, channel_bytes, len(ev.data))
+        with open(path, "rb") as f:
+            f.seek(lo)
+            raw = f.read(hi - lo + len(header))
+        at = raw.rfind(header)
+        return lo + at if at >= 0 else hi
 
     def _iterate(self, f: BinaryIO, start_offset: int) -> Iterator[Event]:
         buf = bytearray()

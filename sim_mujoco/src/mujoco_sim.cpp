@@ -1,5 +1,6 @@
 #include "qm/sim/mujoco_sim.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -294,6 +295,14 @@ void MujocoSim::add_disturbance(const Disturbance& d) {
       a = {d, body, site};
       return;
     }
+  }
+  const double now = data_->time;
+  disturbances_.erase(std::remove_if(disturbances_.begin(), disturbances_.end(),
+                                     [&](const ActiveDisturbance& a) { return a.spec.start + a.spec.duration <= now; }),
+                      disturbances_.end());
+  if (disturbances_.size() >= kMaxDisturbances) {
+    throw SimError("disturbance " + std::to_string(d.id) + ": " + std::to_string(kMaxDisturbances) +
+                   " disturbances are pending already");
   }
   disturbances_.push_back({d, body, site});
 }

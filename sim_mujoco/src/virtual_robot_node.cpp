@@ -42,11 +42,12 @@ VirtualRobotNode::VirtualRobotNode(const VirtualRobotConfig& config, VirtualBuse
       lockstep_(config.lockstep),
       robot_(config, std::move(buses)),
       heartbeat_(ctx.lcm, ctx.name),
+      subscriber_(heartbeat_, "qm_virtual_robot"),
       duration_steps_(duration_s > 0 ? std::llround(duration_s / 0.001) : -1) {
   c_dist_ok_ = heartbeat_.add_counter("disturbances");
   c_dist_bad_ = heartbeat_.add_counter("rejected_disturbances");
   for (auto& [n, v] : robot_.counters()) counters_.push_back(heartbeat_.add_counter(n));
-  ctx.lcm.subscribe(channel::kDisturbance, &VirtualRobotNode::on_disturbance, this);
+  subscriber_.subscribe(ctx.lcm, channel::kDisturbance, &VirtualRobotNode::on_disturbance, this);
 }
 
 int VirtualRobotNode::run() {

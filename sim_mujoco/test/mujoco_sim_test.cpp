@@ -73,5 +73,30 @@ TEST(MujocoSim, ResetClearsTimeAndDisturbances) {
   EXPECT_EQ(sim.num_disturbances(), 0u);
 }
 
+// A sender of new ids used to grow the list (visited every step) without bound: ended ones are
+// dropped when another comes, and no more than kMaxDisturbances may be pending.
+TEST(MujocoSim, PendingDisturbancesStayBounded) {
+  MujocoSim sim(nominal_config());
+  Disturbance d;
+  d.body = "base";
+  d.duration = 0.0005;  // ends within the first step
+  for (int id = 0; id < 10; ++id) {
+    d.id = id;
+    sim.add_disturbance(d);
+  }
+  sim.step();
+  d.start = 100;  // from now on, pending for a long time
+  d.duration = 1;
+  for (int id = 10; id < 10 + int(MujocoSim::kMaxDisturbances); ++id) {
+    d.id = id;
+    sim.add_disturbance(d);
+  }
+  EXPECT_EQ(sim.num_disturbances(), MujocoSim::kMaxDisturbances);  // the 10 ended ones are gone
+  d.id = 1000;
+  EXPECT_THROW(sim.add_disturbance(d), SimError);
+  d.id = 10;  // the same id replaces, whatever the count
+  EXPECT_NO_THROW(sim.add_disturbance(d));
+}
+
 }  // namespace
 }  // namespace qm::sim

@@ -11,10 +11,12 @@ StandNode::StandNode(const StandNodeOptions& options, const NodeContext& ctx)
     : ctx_(ctx),
       controller_(
           load_stand_config(Config::load_layers(options.config_paths), Config::load_layers(options.robot_paths))),
-      heartbeat_(ctx.lcm, ctx.name) {
+      heartbeat_(ctx.lcm, ctx.name),
+      seq_gate_(heartbeat_, "qm_stand"),
+      subscriber_(heartbeat_, "qm_stand") {
   c_bad_state_ = heartbeat_.add_counter("non_finite_states");
   cmd_.source = ctx.name;
-  ctx.lcm.subscribe(channel::kRobotState, &StandNode::on_state, this);
+  subscriber_.subscribe(ctx.lcm, channel::kRobotState, &StandNode::on_state, this);
 }
 
 int StandNode::run() {
@@ -27,7 +29,7 @@ int StandNode::run() {
 
 void StandNode::on_state(const lcm::ReceiveBuffer*, const std::string&, const qm::robot_state_t* s) {
   // Each state is answered exactly once: the HAL repeats state 0 until it hears from us.
-  if (s->seq <= last_seq_) return;
+  if (!seq_gate_.admits(s->seq, last_seq_, "ROBOT_STATE")) return;
   last_seq_ = s->seq;
   const int64_t t_in = ctx_.clock.now_ns();
   trace::record(trace::Event::kStandIn, s->seq);

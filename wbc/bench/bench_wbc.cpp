@@ -14,6 +14,7 @@
 #include <CLI/CLI.hpp>
 #include <lcm/lcm-cpp.hpp>
 
+#include "qm/common/lcm_decode.hpp"
 #include "qm/common/allocation_counter.hpp"
 #include "qm/common/robot_config.hpp"
 #include "qm/wbc/message_inputs.hpp"
@@ -47,17 +48,17 @@ int main(int argc, char** argv) {
   while (const lcm::LogEvent* ev = log.readNextEvent()) {
     if (ev->channel == "ROBOT_STATE") {
       qm::robot_state_t m;
-      if (m.decode(ev->data, 0, ev->datalen) < 0) continue;
+      if (!qm::try_decode(m, ev->data, ev->datalen)) continue;
       Tick& t = ticks[m.seq];
       if (!(t.have & 1)) t.state = m, t.have |= 1;
     } else if (ev->channel == "BASE_STATE") {
       qm::base_state_t m;
-      if (m.decode(ev->data, 0, ev->datalen) < 0) continue;
+      if (!qm::try_decode(m, ev->data, ev->datalen)) continue;
       Tick& t = ticks[m.seq];
       if (!(t.have & 2)) t.base = m, t.have |= 2;
     } else if (ev->channel == "PROXY") {
       qm::proxy_state_t m;
-      if (m.decode(ev->data, 0, ev->datalen) < 0) continue;
+      if (!qm::try_decode(m, ev->data, ev->datalen)) continue;
       Tick& t = ticks[m.seq];
       if (!(t.have & 4)) t.proxy = m, t.have |= 4;
     }

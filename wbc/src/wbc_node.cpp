@@ -102,6 +102,7 @@ WbcNode::WbcNode(const WbcNodeOptions& options, const NodeContext& ctx)
       heartbeat_(ctx.lcm, ctx.name),
       commands_(heartbeat_, "qm_wbc"),
       subscriber_(heartbeat_, "qm_wbc"),
+      seq_gate_(heartbeat_, "qm_wbc"),
       planner_(make_planner(config_.locomotion, options, model_)) {
   c_fail_ = heartbeat_.add_counter("qp_failures");
   c_damp_ = heartbeat_.add_counter("damping_requests");
@@ -113,7 +114,7 @@ WbcNode::WbcNode(const WbcNodeOptions& options, const NodeContext& ctx)
   inputs_.ee_target.position = model_.ee_position();
   inputs_.ee_target.orientation = Eigen::Quaterniond(model_.ee_rotation());
   for (int i = 0; i < 6; ++i) inputs_.q0[i] = model_.admittance_position()[i];
-  cmd_.source = ctx.name;
+  cmd_.source = options.command_source.empty() ? ctx.name : options.command_source;
   subscriber_.subscribe(ctx.lcm, channel::kRobotState, &WbcNode::on_state, this);
   subscriber_.subscribe(ctx.lcm, channel::kBaseState, &WbcNode::on_base, this);
   subscriber_.subscribe(ctx.lcm, channel::kProxy, &WbcNode::on_proxy, this);
@@ -140,13 +141,13 @@ int WbcNode::finish() {
 }
 
 void WbcNode::on_state(const lcm::ReceiveBuffer*, const std::string&, const qm::robot_state_t* m) {
-  if (joiner_.offer<kState>(*m)) try_step(m->seq);
+  if (seq_gate_.admits(m->seq, joiner_.last_joined(), "ROBOT_STATE") && joiner_.offer<kState>(*m)) try_step(m->seq);
 }
 void WbcNode::on_base(const lcm::ReceiveBuffer*, const std::string&, const qm::base_state_t* m) {
-  if (joiner_.offer<kBase>(*m)) try_step(m->seq);
+  if (seq_gate_.admits(m->seq, joiner_.last_joined(), "BASE_STATE") && joiner_.offer<kBase>(*m)) try_step(m->seq);
 }
 void WbcNode::on_proxy(const lcm::ReceiveBuffer*, const std::string&, const qm::proxy_state_t* m) {
-  if (joiner_.offer<kProxy>(*m)) try_step(m->seq);
+  if (seq_gate_.admits(m->seq, joiner_.last_joined(), "PROXY") && joiner_.offer<kProxy>(*m)) try_step(m->seq);
 }
 
 void WbcNode::on_operator(const lcm::ReceiveBuffer*, const std::string&, const qm::operator_command_t* m) {

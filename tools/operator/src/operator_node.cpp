@@ -41,7 +41,8 @@ OperatorNode::OperatorNode(const OperatorNodeOptions& options, const NodeContext
     : ctx_(ctx),
       options_(options),
       nominal_(nominal_pose(options.robot_paths, options.model_path)),
-      heartbeat_(ctx.lcm, ctx.name) {
+      heartbeat_(ctx.lcm, ctx.name),
+      subscriber_(heartbeat_, "qm_operator") {
   c_sent_ = heartbeat_.add_counter("sent_commands");
   if (!options.schedule_path.empty()) {
     commands_ = build_commands(load_schedule(Config::load(options.schedule_path)), nominal_);
@@ -52,7 +53,7 @@ OperatorNode::OperatorNode(const OperatorNodeOptions& options, const NodeContext
   } else {
     build_commands({options.single}, nominal_);  // checked now; its time comes with the first state
   }
-  ctx.lcm.subscribe(channel::kRobotState, &OperatorNode::on_state, this);
+  subscriber_.subscribe(ctx.lcm, channel::kRobotState, &OperatorNode::on_state, this);
 }
 
 int OperatorNode::run() {

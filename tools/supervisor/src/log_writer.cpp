@@ -18,6 +18,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "qm/common/lcm_decode.hpp"
+
 namespace qm::supervisor {
 
 int udpm_port(const std::string& url) {
@@ -252,8 +254,9 @@ void LcmLogger::on_message(const void* rbuf_v, const char* channel, void* self_v
   const auto* rbuf = static_cast<const lcm_recv_buf_t*>(rbuf_v);
   self->writer_.write(channel, rbuf->data, rbuf->data_size, rbuf->recv_utime);
   if (self->on_heartbeat_ && std::strcmp(channel, "HEARTBEAT") == 0) {
+    // try_decode: out of this C callback, lcm-gen's exception would end the supervisor.
     qm::heartbeat_t hb;
-    if (hb.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) >= 0) self->on_heartbeat_(hb, rbuf->recv_utime);
+    if (qm::try_decode(hb, rbuf->data, static_cast<int>(rbuf->data_size))) self->on_heartbeat_(hb, rbuf->recv_utime);
   }
 }
 

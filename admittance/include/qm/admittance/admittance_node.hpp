@@ -73,6 +73,7 @@ class AdmittanceNode {
   HeartbeatPublisher heartbeat_;
   gait::OperatorInbox commands_;   // after heartbeat_, which it counts in
   DecodingSubscriber subscriber_;  // after heartbeat_ too
+  SeqGate seq_gate_;               // likewise
   model::GeneralizedState nominal_;
   BankState bank_;
   BankInputs last_valid_;

@@ -6,6 +6,7 @@
 //   - StandardFlags: --name, --rt-priority, --cpu and the LCM receive buffer, parsed the same way everywhere;
 //   - run_node_main: signals, priority, LCM, and "<process>: <error>" with exit code 2;
 //   - spin: the event loop of a node that only reacts to messages;
+//   - SeqGate: refuses a seq that jumps far ahead of its sender's sequence;
 //   - SeqJoiner: holds messages of several channels until all of one seq are in.
 #include <array>
 #include <atomic>
@@ -21,6 +22,7 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include "qm/common/config.hpp"
+#include "qm/common/lcm_decode.hpp"
 #include "qm/common/process.hpp"
 
 namespace qm {
@@ -74,6 +76,36 @@ int run_node_main(const std::string& process, const StandardFlags& flags, const 
 
 // Handles LCM until the stop flag is set, publishing heartbeats (for nodes driven by messages).
 void spin(const NodeContext& ctx, HeartbeatPublisher& heartbeat, int poll_ms = 20);
+
+// Whether a message's seq continues its sender's sequence: newer than the last one taken, and at
+// most kMaxJump ahead of it. Lost packets make small gaps; a bigger jump is no run's sequence (the
+// HAL's watchdog ends any run whose controller misses tens of ticks in a row) but a stale, foreign
+// or corrupt sender, and taking it would make every real state after it look old (issue 13: one
+// ROBOT_STATE at seq + 10^6 froze the whole stack). A sequence that really continues further on
+// is followed once kResyncAfter consecutive seqs arrived there. Refusals are counted in the
+// heartbeat ("seq_jumps") and named on stderr (the first 10).
+class SeqGate {
+ public:
+  static constexpr int64_t kMaxJump = 1000;  // 1 s at 1 kHz
+  static constexpr int kResyncAfter = 3;
+  enum class Verdict { kTake, kOld, kJump };
+
+  SeqGate(HeartbeatPublisher& heartbeat, std::string process);
+  // `last_taken` is the newest seq the node took (-1: none yet, any seq starts the sequence).
+  // The channel only names the refusal.
+  Verdict check(int64_t seq, int64_t last_taken, const char* channel);
+  bool admits(int64_t seq, int64_t last_taken, const char* channel) {
+    return check(seq, last_taken, channel) == Verdict::kTake;
+  }
+  int64_t refused() const { return heartbeat_.counter(counter_); }
+
+ private:
+  HeartbeatPublisher& heartbeat_;
+  std::string process_;
+  int counter_;
+  int64_t candidate_ = -1;  // the newest refused seq, and how many consecutive seqs led to it
+  int run_ = 0;
+};
 
 // Holds the latest messages of several channels by seq (a ring of kSlots per channel) until all
 // required ones of one seq are in; each seq is joined at most once, and nothing at or below the
@@ -149,7 +181,7 @@ class DecodingSubscriber {
           Node* node)
         : owner(owner), handler(handler), node(node) {}
     void on_raw(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
-      if (msg.decode(rbuf->data, 0, rbuf->data_size) < 0) {
+      if (!try_decode(msg, rbuf->data, int(rbuf->data_size))) {
         owner.count_bad(channel, rbuf->data_size);
         return;
       }

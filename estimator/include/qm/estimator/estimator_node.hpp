@@ -58,6 +58,7 @@ class EstimatorNode {
   HeartbeatPublisher heartbeat_;
   gait::OperatorInbox commands_;   // after heartbeat_, which it counts in
   DecodingSubscriber subscriber_;  // after heartbeat_ too
+  SeqGate seq_gate_;               // likewise
   EstimatorInput in_;
   qm::base_state_t out_{};
   int64_t last_seq_ = -1;

@@ -13,7 +13,7 @@ enum class HalState : int8_t { kRunning = 0, kDamping = 1, kOff = 2 };  // = rob
 
 class CommandArbiter {
  public:
-  enum class Offer { kAccepted, kNotFinite, kDuplicate, kFromTheFuture };
+  enum class Offer { kAccepted, kNotFinite, kDuplicate, kFromTheFuture, kNegativeSeq };
 
   // A command older than `watchdog_ticks` ticks trips the watchdog: damping until restart.
   explicit CommandArbiter(int64_t watchdog_ticks) : watchdog_ticks_(watchdog_ticks) {

@@ -47,6 +47,11 @@ HalRun make_backend(const HalNodeOptions& options);
 struct HalRunLimits {
   double duration_s = 0;   // stop after this much robot time [s]; 0: until stopped
   std::string stats_path;  // write run-wide loop figures as JSON here at exit; "": none
+  // The one source (joint_command_t.source, the controller's process name) whose JOINT_CMDs are
+  // taken; the others are refused and counted ("foreign_commands"). "": any source, with a
+  // warning at start. The launch files name it. A name is not an authentication: LCM has none,
+  // so this guards against a second controller or a tool left running, not against an attacker.
+  std::string controller;
 };
 
 class HalNode {
@@ -81,6 +86,7 @@ class HalNode {
   const NodeContext& ctx_;
   HalConfig config_;
   std::string stats_path_;
+  std::string controller_;  // HalRunLimits::controller
   int64_t loop_start_ns_ = 0;
   std::unique_ptr<HardwareBackend> backend_;
   HeartbeatPublisher heartbeat_;
@@ -101,7 +107,7 @@ class HalNode {
   double start_height_ = 0;
   bool fallen_ = false;
   int c_falls_;
-  int c_missed_, c_clamped_, c_rejected_, c_watchdog_, c_dist_ok_, c_dist_bad_, c_faults_;
+  int c_missed_, c_clamped_, c_rejected_, c_foreign_, c_watchdog_, c_dist_ok_, c_dist_bad_, c_faults_;
   std::vector<int> backend_counters_;
   std::string fault_;
 };

@@ -36,6 +36,8 @@ class ExciteNode {
   model::RobotModel model_;
   std::unique_ptr<ExcitationTrajectory> trajectory_;
   HeartbeatPublisher heartbeat_;
+  SeqGate seq_gate_;               // after heartbeat_, which it counts in
+  DecodingSubscriber subscriber_;  // likewise
   model::GeneralizedState state_;
   qm::joint_command_t cmd_{};
   int64_t last_seq_ = -1;

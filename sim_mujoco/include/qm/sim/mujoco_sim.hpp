@@ -104,8 +104,11 @@ class MujocoSim {
   // simulation to the model's initial state (its own safeguard: the run is no longer valid).
   int64_t divergence_resets() const;
 
-  // Adds (or, same id, replaces) a disturbance. Throws SimError for an unknown body or site,
-  // or non-finite numbers; the simulation is unchanged then.
+  // Adds (or, same id, replaces) a disturbance; the ones that have ended are dropped first.
+  // Throws SimError for an unknown body or site, non-finite numbers, a wrench beyond 100 g, or
+  // more than kMaxDisturbances pending (every step visits each, so a sender of new ids must
+  // not grow the list, and the step's cost, without bound); the simulation is unchanged then.
+  static constexpr std::size_t kMaxDisturbances = 64;
   void add_disturbance(const Disturbance& d);
   std::size_t num_disturbances() const { return disturbances_.size(); }
 

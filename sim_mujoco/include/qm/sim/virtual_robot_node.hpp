@@ -43,6 +43,7 @@ class VirtualRobotNode {
   bool lockstep_;
   VirtualRobot robot_;
   HeartbeatPublisher heartbeat_;
+  DecodingSubscriber subscriber_;  // after heartbeat_, which it counts in
   int64_t duration_steps_;
   std::vector<int> counters_;
   qm::sim_truth_t truth_msg_{};

@@ -31,6 +31,8 @@ class StandNode {
   const NodeContext& ctx_;
   StandController controller_;
   HeartbeatPublisher heartbeat_;
+  SeqGate seq_gate_;               // after heartbeat_, which it counts in
+  DecodingSubscriber subscriber_;  // likewise
   qm::joint_command_t cmd_{};
   int64_t last_seq_ = -1;
   int c_bad_state_;

@@ -37,6 +37,9 @@ struct WbcNodeOptions {
   // Fault injection for tests: the solutions of inject_count ticks from seq inject_from are failed.
   int64_t inject_from = INT64_MAX;
   int64_t inject_count = 0;
+  // JOINT_CMD.source, the name the HAL takes commands from ("": the node's own name). The
+  // composed controller sets its process name, under which the launch names it to the HAL.
+  std::string command_source;
 };
 
 // qm_wbc's options (--config, --admittance, --robot, --model, --mode, --inject-qp-failures), for
@@ -88,6 +91,7 @@ class WbcNode {
   HeartbeatPublisher heartbeat_;
   gait::OperatorInbox commands_;   // after heartbeat_, which it counts in
   DecodingSubscriber subscriber_;  // after heartbeat_ too
+  SeqGate seq_gate_;               // likewise
   Eigen::Isometry3d ft_in_ee_;
   WbcInputs inputs_;
   gait::LocomotionPlanner planner_;

@@ -42,6 +42,7 @@ class OperatorNode {
   OperatorNodeOptions options_;
   NominalPose3 nominal_;
   HeartbeatPublisher heartbeat_;
+  DecodingSubscriber subscriber_;  // after heartbeat_, which it counts in
   std::vector<qm::operator_command_t> commands_;
   int next_ = 0;
   int c_sent_;
