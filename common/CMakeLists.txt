@@ -1,6 +1,6 @@
 # qm_common: config, joint order, statistics (no LCM). qm_process: LCM process plumbing and what
 # every node shares (qm/common/node.hpp).
-add_library(qm_common src/config.cpp src/robot_config.cpp src/fitted_params.cpp)
+add_library(qm_common src/config.cpp src/robot_config.cpp src/fitted_params.cpp src/log_reader.cpp)
 target_include_directories(qm_common PUBLIC include)
 target_link_libraries(qm_common PUBLIC tomlplusplus::tomlplusplus)
 

@@ -12,6 +12,7 @@
 
 #include "qm/common/channels.hpp"
 #include "qm/common/lcm_decode.hpp"
+#include "qm/common/log_reader.hpp"
 
 namespace qm::ident {
 
@@ -116,11 +117,11 @@ LogData read_log(const std::string& path) {
   LogData out;
   out.path = path;
   out.sha256 = sha256_file(path);
-  lcm::LogFile log(path, "r");
+  LogReader log(path);  // not lcm::LogFile, which crashes on some corrupt logs (log_reader.hpp)
   if (!log.good()) throw InputError(path + ": not readable as an LCM log");
   std::map<int64_t, StateSample> states;
   std::map<int64_t, JointCommandSample> commands;
-  while (const lcm::LogEvent* ev = log.readNextEvent()) {
+  while (const LogEventView* ev = log.next()) {
     ++out.events;
     if (ev->channel == channel::kRobotState) {
       qm::robot_state_t m;

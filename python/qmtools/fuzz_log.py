@@ -10,7 +10,9 @@ from a file object):
 - every event returned is in the file byte for byte (header, channel, data) at the offset
   where the reader says the previous one ended plus the bytes it says it skipped;
 - a log read without a warning is covered exactly by its events (nothing lost silently);
-- both readers return the same events and the same truncation and skipped-byte counts.
+- with --with-lcm-reader, both readers return the same events and the same truncation and
+  skipped-byte counts. Off by default: lcm.EventLog dies with SIGSEGV on some inputs (the first
+  long run found one, kept in the corpus), so qm's tools read with qm's parser.
 A failing input is saved (failure-log_reader-<hash>) and the run exits 1.
 """
 
@@ -104,13 +106,13 @@ def _read(reader):
     return events
 
 
-def check(data: bytes, path: str, decoder) -> None:
+def check(data: bytes, path: str, decoder, with_lcm: bool = False) -> None:
     """The properties of the module docstring, on one log's bytes (also written at `path`)."""
     # qm's parser reads in chunks: a small one, different per input, puts chunk boundaries
     # inside headers and sync words.
     chunk = 13 + len(data) % 97
     readers = [lcmlog.LogReader(io.BytesIO(data), chunk_size=chunk, backend="python")]
-    if lcmlog._lcm_eventlog() is not None:
+    if with_lcm and lcmlog._lcm_eventlog() is not None:
         readers.append(lcmlog.LogReader(path, backend="lcm"))
     results = []
     for r in readers:
@@ -151,6 +153,8 @@ def main(argv=None) -> int:
     ap.add_argument("--failure-dir", default=".")
     ap.add_argument("--write-seeds", metavar="DIR", help="write the built-in seeds here and exit")
     ap.add_argument("--reproduce", nargs="+", metavar="FILE", help="run only these inputs")
+    ap.add_argument("--with-lcm-reader", action="store_true",
+                    help="also read each input with lcm.EventLog and compare (it crashes on some inputs)")
     a = ap.parse_args(argv)
     if a.write_seeds:
         os.makedirs(a.write_seeds, exist_ok=True)
@@ -197,7 +201,7 @@ def main(argv=None) -> int:
                 current = bytes(buf)
             with open(path, "wb") as f:
                 f.write(current)
-            check(current, path, decoder)
+            check(current, path, decoder, a.with_lcm_reader)
             done = i + 1 - len(corpus)
             if a.runs >= 100000 and done > 0 and done % (a.runs // 10) == 0:
                 print("%s: %d/%d runs, %.0f/s" % (TARGET, done, a.runs, done / (time.monotonic() - t0)),

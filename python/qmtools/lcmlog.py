@@ -25,7 +25,10 @@ Two readers, one interface:
 * "python": qm's own parser (struct over a buffer): for file objects, for the rest of a log
   after EventLog stopped early, and when the lcm wheel is not installed.
 
-The default, backend="auto", is "lcm" for paths when `import lcm` works, else "python".
+The default, backend="auto", is "python". lcm.EventLog (lcm 1.5 wheel) dies with SIGSEGV on
+some corrupt logs (a 319-byte one found by qmtools.fuzz_log, tests/fuzz/corpus/log_reader/
+crash-lcm-eventlog-segv.lcmlog): a crash takes the whole tool down, while qm's parser reports
+and resyncs, at about the same speed. "lcm" stays available for comparisons.
 EventLog prints "Log event has invalid channel length" to stderr where it stops at a bad header.
 
 Speed, a 46 MB log of `./qm experiment ee_push` (60787 events), best of 5 on a loaded 2-core
@@ -71,8 +74,8 @@ def _lcm_eventlog():
 class LogReader:
     """Iterates the events of an LCM log file (a path or a binary file object).
 
-    backend: "auto" (lcm.EventLog for paths if the lcm wheel is installed, else "python"),
-    "lcm" or "python"; chunk_size: read size of qm's parser."""
+    backend: "auto" (= "python", qm's parser), "lcm" (lcm.EventLog: paths only; it crashes on
+    some corrupt logs) or "python"; chunk_size: read size of qm's parser."""
 
     def __init__(self, source: Union[str, "os.PathLike", BinaryIO], chunk_size: int = 1 << 20,
                  backend: str = "auto"):
@@ -80,7 +83,7 @@ class LogReader:
             raise ValueError("backend must be 'auto', 'lcm' or 'python', not %r" % (backend,))
         is_file = hasattr(source, "read")
         if backend == "auto":
-            backend = "lcm" if not is_file and _lcm_eventlog() is not None else "python"
+            backend = "python"  # lcm.EventLog crashes on some corrupt logs: see the module docstring
         elif backend == "lcm":
             if is_file:
                 raise ValueError("backend 'lcm' reads paths only, not file objects")

@@ -30,3 +30,12 @@ add_test(NAME fuzz_log_reader
          COMMAND ${QM_PYTHON} -m qmtools.fuzz_log --runs 3000 --corpus ${CMAKE_CURRENT_SOURCE_DIR}/corpus/log_reader
                  --failure-dir ${CMAKE_BINARY_DIR}/Testing/fuzz)
 set_tests_properties(fuzz_log_reader PROPERTIES ENVIRONMENT "PYTHONPATH=${QM_PYTHONPATH}" TIMEOUT 300 LABELS fuzz)
+
+# The C++ tools' log reader (qm::LogReader), on the same corpus as the Python one's.
+add_executable(fuzz_log_file fuzz_log_file.cpp)
+target_link_libraries(fuzz_log_file PRIVATE qm_fuzz_driver qm_common)
+add_test(NAME fuzz_log_file
+         COMMAND fuzz_log_file --runs 20000 --corpus ${CMAKE_CURRENT_SOURCE_DIR}/corpus/log_reader
+                 --failure-dir ${CMAKE_BINARY_DIR}/Testing/fuzz)
+set_tests_properties(fuzz_log_file PROPERTIES TIMEOUT 300 LABELS "fuzz;unit")
+add_dependencies(qm_unit_tests fuzz_log_file)

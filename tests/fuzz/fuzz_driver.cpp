@@ -56,8 +56,7 @@ void on_fatal_signal(int sig) {
   ignored = ::write(g_err_fd, g_crash_path, std::strlen(g_crash_path));
   ignored = ::write(g_err_fd, "\n", 1);
   (void)ignored;
-  ::signal(sig, SIG_DFL);
-  ::raise(sig);
+  ::raise(sig);  // SA_RESETHAND: the default action now
 }
 
 std::string read_file(const std::filesystem::path& p) {
@@ -220,7 +219,18 @@ int main(int argc, char** argv) {
     std::filesystem::create_directories(g_failure_dir, ec);
   }
   std::snprintf(g_crash_path, sizeof g_crash_path, "%s/crash-%s", failure_dir.c_str(), g_target.c_str());
-  for (int sig : {SIGSEGV, SIGABRT, SIGFPE, SIGBUS, SIGILL}) ::signal(sig, on_fatal_signal);
+  // On an alternate stack, so that a stack overflow still saves its input.
+  static std::vector<char> alt_stack(1 << 16);
+  stack_t ss{};
+  ss.ss_sp = alt_stack.data();
+  ss.ss_size = alt_stack.size();
+  ::sigaltstack(&ss, nullptr);
+  for (int sig : {SIGSEGV, SIGABRT, SIGFPE, SIGBUS, SIGILL}) {
+    struct sigaction sa {};
+    sa.sa_handler = on_fatal_signal;
+    sa.sa_flags = SA_ONSTACK | SA_RESETHAND;
+    ::sigaction(sig, &sa, nullptr);
+  }
   if (LLVMFuzzerInitialize) LLVMFuzzerInitialize(&argc, &argv);
 
   try {

@@ -38,7 +38,10 @@ def guest_run(tmp_path_factory):
         if p["name"] == "robot":
             p["args"] = p["args"] + ["--config", "${QM_SOURCE_DIR}/config/identification/virtual_robot_identify.toml"]
         if p["name"] == "hal":
-            p["args"] = p["args"] + ["--duration", str(SIM_SECONDS)]
+            # qm_excite replaces qm_stand as the controller the HAL takes commands from.
+            args = list(p["args"])
+            args[args.index("--controller") + 1] = "excite"
+            p["args"] = args + ["--duration", str(SIM_SECONDS)]
         if p["name"] == "stand":
             continue
         procs.append(p)

@@ -53,9 +53,10 @@ def logger_log(tmp_path_factory):
 
 def test_reads_lcm_logger_output(logger_log):
     reader = LogReader(logger_log)
-    assert reader.backend == "lcm", "the lcm wheel (tools/setup/python-requirements.txt) reads paths"
+    # qm's parser by default: lcm.EventLog crashes on some corrupt logs (qmtools.lcmlog).
+    assert reader.backend == "python"
     events = list(reader)
-    assert events == list(LogReader(logger_log, backend="python"))
+    assert events == list(LogReader(logger_log, backend="lcm")), "the two readers agree on a good log"
     assert not reader.truncated and reader.warning is None and reader.skipped_bytes == 0
     assert [e.event_number for e in events] == list(range(len(events)))
     backwards = [(a.event_number, a.channel, a.timestamp, b.channel, b.timestamp)

@@ -22,6 +22,7 @@
 #include <CLI/CLI.hpp>
 #include <lcm/lcm-cpp.hpp>
 
+#include "qm/common/log_reader.hpp"
 #include "qm/admittance/admittance_node.hpp"
 #include "qm/common/channels.hpp"
 #include "qm/estimator/estimator_node.hpp"
@@ -80,11 +81,11 @@ int stage_of(const std::string& channel) {
 // in either order (seen in lockstep logs: a BASE_STATE logged after the PROXY computed from it).
 // A message without a seq (OPERATOR_CMD) keeps its place after the event logged before it.
 // log_order: as logged.
-std::vector<Input> read_inputs(lcm::LogFile& in, const std::set<std::string>& inputs, bool log_order) {
+std::vector<Input> read_inputs(qm::LogReader& in, const std::set<std::string>& inputs, bool log_order) {
   std::vector<Input> out;
   int64_t seq = -1;
   int stage = -1;
-  while (const lcm::LogEvent* ev = in.readNextEvent()) {
+  while (const qm::LogEventView* ev = in.next()) {
     const int s = stage_of(ev->channel);
     if (s >= 0 && ev->datalen >= 16) {
       const auto* d = static_cast<const uint8_t*>(ev->data);
@@ -159,7 +160,7 @@ int main(int argc, char** argv) {
   }
   const std::set<std::string> inputs(p.inputs.begin(), p.inputs.end());
 
-  lcm::LogFile in(log_path, "r");
+  qm::LogReader in(log_path);  // not lcm::LogFile, which crashes on some corrupt logs
   if (!in.good()) {
     std::fprintf(stderr, "qm_redrive: cannot read %s\n", log_path.c_str());
     return 2;

@@ -15,6 +15,7 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include "qm/common/lcm_decode.hpp"
+#include "qm/common/log_reader.hpp"
 #include "qm/common/allocation_counter.hpp"
 #include "qm/common/robot_config.hpp"
 #include "qm/wbc/message_inputs.hpp"
@@ -40,12 +41,12 @@ int main(int argc, char** argv) {
     int have = 0;
   };
   std::map<int64_t, Tick> ticks;
-  lcm::LogFile log(log_path, "r");
+  qm::LogReader log(log_path);  // not lcm::LogFile, which crashes on some corrupt logs
   if (!log.good()) {
     std::fprintf(stderr, "qm_bench_wbc: cannot read %s\n", log_path.c_str());
     return 2;
   }
-  while (const lcm::LogEvent* ev = log.readNextEvent()) {
+  while (const qm::LogEventView* ev = log.next()) {
     if (ev->channel == "ROBOT_STATE") {
       qm::robot_state_t m;
       if (!qm::try_decode(m, ev->data, ev->datalen)) continue;
