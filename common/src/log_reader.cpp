@@ -85,8 +85,9 @@ const LogEventView* LogReader::next() {
 std::string LogReader::warning() const {
   std::string w;
   if (skipped_ > 0) w = std::to_string(skipped_) + " corrupt bytes skipped";
-  if (truncated_) w += (w.empty() ? "" : "; ") + std::string("truncated: an incomplete event at byte ") +
-                       std::to_string(truncated_at_);
+  if (truncated_)
+    w += (w.empty() ? "" : "; ") + std::string("truncated: an incomplete event at byte ") +
+         std::to_string(truncated_at_);
   return w;
 }
 

@@ -26,8 +26,8 @@ struct LogEventView {
 
 class LogReader {
  public:
-  static constexpr int32_t kMaxChannel = 4096;     // LCM's channels are at most 63 bytes
-  static constexpr int32_t kMaxData = 1 << 28;     // 256 MiB, LCM's message limit
+  static constexpr int32_t kMaxChannel = 4096;  // LCM's channels are at most 63 bytes
+  static constexpr int32_t kMaxData = 1 << 28;  // 256 MiB, LCM's message limit
   explicit LogReader(const std::string& path);
   ~LogReader();
   LogReader(const LogReader&) = delete;
