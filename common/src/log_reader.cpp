@@ -54,13 +54,14 @@ const LogEventView* LogReader::next() {
         truncated_at_ = offset_ - int64_t(have);
         return nullptr;
       }
+      const int64_t header_at = offset_ - int64_t(sizeof h);
       ev_.eventnum = int64_t(be(h + 4, 8));
       ev_.timestamp = int64_t(be(h + 12, 8));
       ev_.channel.resize(std::size_t(clen));
       data_.resize(std::size_t(dlen));
       if (!read_exact(ev_.channel.data(), std::size_t(clen)) || !read_exact(data_.data(), std::size_t(dlen))) {
         truncated_ = true;
-        truncated_at_ = offset_ - int64_t(have);  // approximate: where this header began
+        truncated_at_ = header_at;
         return nullptr;
       }
       ev_.data = data_.data();

@@ -159,6 +159,10 @@ LogData read_log(const std::string& path) {
       commands.emplace(c.seq, c);
     }
   }
+  // A corrupt or cut log is read as far as it goes; what was skipped is said (the seq checks
+  // below then name the gaps it left).
+  if (!log.warning().empty()) std::fprintf(stderr, "qm_fit: %s: %s\n", path.c_str(), log.warning().c_str());
+
   if (out.events == 0) throw InputError(path + ": not an LCM log, or empty (no event could be read)");
   if (states.empty()) {
     throw InputError(path + ": no ROBOT_STATE message (" + std::to_string(out.events) +

@@ -187,6 +187,7 @@ int main(int argc, char** argv) {
       est_node = std::make_unique<qm::estimator::EstimatorNode>(est, ctx);
     }
     const std::vector<Input> events = read_inputs(in, inputs, log_order);
+    if (!in.warning().empty()) std::fprintf(stderr, "qm_redrive: %s: %s\n", log_path.c_str(), in.warning().c_str());
     long fed = 0;
     for (const Input& ev : events) {
       recorder.set_time(ev.timestamp);
