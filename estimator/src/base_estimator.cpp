@@ -18,6 +18,14 @@ double positive(const Config& c, const std::string& key, bool allow_zero = false
   return v;
 }
 
+// An optional figure >= 0: absent, the struct's default (0 for the estimator's optional parts:
+// off), so that a config written before a part existed keeps its meaning.
+double optional_figure(const Config& c, const std::string& key, double fallback) {
+  double v = c.get_double(key, fallback);
+  if (!(v >= 0)) c.fail(key, "must be >= 0, got " + std::to_string(v));
+  return v;
+}
+
 }  // namespace
 
 EstimatorConfig load_estimator_config(const Config& c) {
@@ -30,15 +38,26 @@ EstimatorConfig load_estimator_config(const Config& c) {
   if (n.process_swing_foot_noise_density < n.process_stance_foot_noise_density) {
     c.fail("process.swing_foot_noise_density", "must be >= process.stance_foot_noise_density");
   }
+  n.process_tilt_error_noise_density =
+      optional_figure(c, "process.tilt_error_noise_density", n.process_tilt_error_noise_density);
+  n.process_yaw_error_noise_density =
+      optional_figure(c, "process.yaw_error_noise_density", n.process_yaw_error_noise_density);
+  n.process_accel_bias_noise_density =
+      optional_figure(c, "process.accel_bias_noise_density", n.process_accel_bias_noise_density);
   n.measurement_kinematic_position_stddev = positive(c, "measurement.kinematic_position_stddev");
   n.measurement_kinematic_velocity_stddev = positive(c, "measurement.kinematic_velocity_stddev", true);
   n.measurement_foot_height_stddev = positive(c, "measurement.foot_height_stddev", true);
   n.measurement_foot_height = c.get_double("measurement.foot_height");
+  n.measurement_foot_compliance = optional_figure(c, "measurement.foot_compliance", n.measurement_foot_compliance);
+  e.foot_rolling_radius = optional_figure(c, "measurement.foot_rolling_radius", e.foot_rolling_radius);
   auto xy = c.get_doubles("initial.base_xy", 2);
   e.initial_base_xy = Eigen::Vector2d(xy[0], xy[1]);
   e.initial_position_stddev = positive(c, "initial.position_stddev");
   e.initial_velocity_stddev = positive(c, "initial.velocity_stddev");
   e.initial_foot_stddev = positive(c, "initial.foot_stddev");
+  e.initial_imu_error.tilt = optional_figure(c, "initial.tilt_error_stddev", e.initial_imu_error.tilt);
+  e.initial_imu_error.yaw = optional_figure(c, "initial.yaw_error_stddev", e.initial_imu_error.yaw);
+  e.initial_imu_error.accel_bias = optional_figure(c, "initial.accel_bias_stddev", e.initial_imu_error.accel_bias);
   e.initial_kinematic_velocity_time = positive(c, "initial.kinematic_velocity_time", true);
   e.initial_kinematic_velocity_stddev = positive(c, "initial.kinematic_velocity_stddev");
   e.imu_max_acceleration = positive(c, "imu.max_acceleration");
@@ -200,7 +219,7 @@ void BaseEstimator::initialize(int64_t utime) {
   double z = 0;
   for (int f = 0; f < kNumFeet; ++f) {
     r[f] = model_.foot_position(f);
-    z += config_.noise.measurement_foot_height - r[f].z();
+    z += kf_.foot_height(est_.foot_force[f].z()) - r[f].z();
   }
   const Eigen::Vector3d p0(config_.initial_base_xy.x(), config_.initial_base_xy.y(), z / kNumFeet);
   // The initial velocity is the one the feet imply (all feet on the ground at start): the
@@ -210,7 +229,7 @@ void BaseEstimator::initialize(int64_t utime) {
   for (int f = 0; f < kNumFeet; ++f) v0 -= model_.foot_jacobian(f) * model_.velocity();
   v0 /= kNumFeet;
   kf_.initialize(p0, r, config_.initial_position_stddev, config_.initial_velocity_stddev, config_.initial_foot_stddev,
-                 v0);
+                 v0, config_.initial_imu_error);
   v_kin_prev_ = v0;
   have_v_kin_prev_ = true;
   init_utime_ = utime;
@@ -224,21 +243,53 @@ void BaseEstimator::filter(int64_t utime, bool joints_ok, const std::array<bool,
   const double dt = step_dt(utime, rep);
   int n_stance = 0;
   const Eigen::Vector3d v_kin = stance_velocity(joints_ok, stance, n_stance);
-  const Eigen::Matrix3d R = imu_q_.toRotationMatrix();
-  Eigen::Vector3d a = R * imu_f_ + Eigen::Vector3d(0, 0, -9.81);
-  if (rep.time_gap && n_stance > 0 && have_v_kin_prev_ && dt > 0) a = (v_kin - v_kin_prev_) / dt;
-  kf_.predict(dt, a, stance);
+  ImuSample imu;
+  imu.rotation = imu_q_.toRotationMatrix();
+  imu.specific_force_world = imu.rotation * imu_f_;
+  std::array<Eigen::Vector3d, kNumFeet> rolling{};
+  for (int f = 0; f < kNumFeet; ++f) {
+    rolling[f] = joints_ok && stance[f] ? rolling_velocity(f, imu.rotation) : Eigen::Vector3d::Zero();
+  }
+  if (rep.time_gap && n_stance > 0 && have_v_kin_prev_ && dt > 0) {
+    // Not from the IMU: its errors do not enter.
+    kf_.predict(dt, (v_kin - v_kin_prev_) / dt, stance, nullptr, &rolling);
+  } else {
+    kf_.predict(dt, imu.specific_force_world + Eigen::Vector3d(0, 0, -9.81), stance, &imu, &rolling);
+  }
   if (rep.time_gap) kf_.inflate_velocity(config_.timing_gap_velocity_stddev * config_.timing_gap_velocity_stddev);
   const bool settling = (utime - init_utime_) * 1e-6 < config_.initial_kinematic_velocity_time;
+  // The legs correct the IMU's errors (theta, b) only while all four feet stand: with two (trot)
+  // a touchdown's placement error and the feet's slip turn into heading error (measured: 2.9 deg
+  // after trot_turn with an exact IMU) and accelerometer offset (the pushed trot fell), larger
+  // than the IMU's own. In between they are held.
+  kf_.set_imu_errors_observed(stance[0] && stance[1] && stance[2] && stance[3]);
   if (joints_ok) {
     for (int f = 0; f < kNumFeet; ++f) {
       if (!stance[f]) continue;
       const Eigen::Vector3d v_foot = model_.foot_jacobian(f) * model_.velocity();
-      kf_.update_foot(f, model_.foot_position(f), -v_foot, settling ? config_.initial_kinematic_velocity_stddev : 0.0);
+      kf_.update_foot(f, model_.foot_position(f), rolling[f] - v_foot,
+                      settling ? config_.initial_kinematic_velocity_stddev : 0.0);
     }
+    std::array<double, kNumFeet> height{};
+    for (int f = 0; f < kNumFeet; ++f) height[f] = kf_.foot_height(est_.foot_force[f].z());
+    kf_.update_ground_height(stance, height);
   }
   have_v_kin_prev_ = n_stance > 0;
   v_kin_prev_ = v_kin;
+}
+
+// The velocity of a stance foot's centre as the sphere rolls without slipping (world):
+// w_shank x (0, 0, rho). The shank's rate: the trunk's, the hip ab/adduction's about the trunk x
+// axis and the hip and knee flexion's about their common axis, the trunk y axis turned by the
+// ab/adduction (the legs of robots/aliengo_kinova.xml).
+Eigen::Vector3d BaseEstimator::rolling_velocity(int foot, const Eigen::Matrix3d& R) const {
+  if (!(config_.foot_rolling_radius > 0)) return Eigen::Vector3d::Zero();
+  const int j = 3 * foot;
+  const double abad = kin_state_.q[j];
+  const Eigen::Vector3d w_shank =
+      imu_w_ + kin_state_.qd[j] * Eigen::Vector3d::UnitX() +
+      (kin_state_.qd[j + 1] + kin_state_.qd[j + 2]) * Eigen::Vector3d(0, std::cos(abad), std::sin(abad));
+  return (R * w_shank).cross(Eigen::Vector3d(0, 0, config_.foot_rolling_radius));
 }
 
 // The time since the last step [s], clamped to [0, max_dt]; a gap (or time going back) is
@@ -275,7 +326,12 @@ void BaseEstimator::write_estimate(const std::array<bool, kNumFeet>& stance) {
   est_.valid = true;
   est_.position = kf_.position();
   est_.linear_velocity = kf_.velocity();
-  est_.orientation = imu_q_;
+  // The IMU's orientation corrected by the filter's estimate of its error: Exp(theta) R.
+  const Eigen::Vector3d theta = kf_.orientation_error();
+  const double angle = theta.norm();
+  const Eigen::Quaterniond correction =
+      angle > 0 ? Eigen::Quaterniond(Eigen::AngleAxisd(angle, theta / angle)) : Eigen::Quaterniond::Identity();
+  est_.orientation = (correction * imu_q_).normalized();
   est_.angular_velocity = imu_w_;
   for (int f = 0; f < kNumFeet; ++f) {
     est_.foot_position[f] = kf_.foot(f);

@@ -1,10 +1,26 @@
 #include "qm/estimator/kalman_filter.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include <Eigen/Cholesky>
 
 namespace qm::estimator {
+
+namespace {
+
+// [u]x: the matrix of u x (.).
+Eigen::Matrix3d skew(const Eigen::Vector3d& u) {
+  Eigen::Matrix3d m;
+  m << 0, -u.z(), u.y(), u.z(), 0, -u.x(), -u.y(), u.x(), 0;
+  return m;
+}
+
+// The columns of the state the prediction's F couples into p and v: v, theta, b.
+constexpr int kCoupled = 9;
+constexpr std::array<int, kCoupled> kCoupledColumns = {3, 4, 5, 18, 19, 20, 21, 22, 23};
+
+}  // namespace
 
 void LegKinematicsKF::reset() {
   x_.setZero();
@@ -13,7 +29,7 @@ void LegKinematicsKF::reset() {
 
 void LegKinematicsKF::initialize(const Eigen::Vector3d& p, const std::array<Eigen::Vector3d, 4>& r,
                                  double position_stddev, double velocity_stddev, double foot_stddev,
-                                 const Eigen::Vector3d& v) {
+                                 const Eigen::Vector3d& v, const ImuErrorStddev& imu) {
   x_.setZero();
   x_.segment<3>(0) = p;
   x_.segment<3>(3) = v;
@@ -33,17 +49,44 @@ void LegKinematicsKF::initialize(const Eigen::Vector3d& p, const std::array<Eige
       P_.block<3, 3>(k, 6 + 3 * j).diagonal().setConstant(position_stddev * position_stddev);
     }
   }
+  P_(kThetaIndex + 0, kThetaIndex + 0) = imu.tilt * imu.tilt;
+  P_(kThetaIndex + 1, kThetaIndex + 1) = imu.tilt * imu.tilt;
+  P_(kThetaIndex + 2, kThetaIndex + 2) = imu.yaw * imu.yaw;
+  P_.block<3, 3>(kAccelBiasIndex, kAccelBiasIndex).diagonal().setConstant(imu.accel_bias * imu.accel_bias);
 }
 
-void LegKinematicsKF::predict(double dt, const Eigen::Vector3d& a, const std::array<bool, 4>& stance) {
+void LegKinematicsKF::predict(double dt, const Eigen::Vector3d& a_measured, const std::array<bool, 4>& stance,
+                              const ImuSample* imu, const std::array<Eigen::Vector3d, 4>* foot_velocity) {
   if (!(dt > 0)) return;
-  // x+ = F x + B a, F = [I T I 0; 0 I 0; 0 0 I].
+  // x+ = F x + B a with F = I + E: E has rows only for p and v, and columns only for v, theta, b:
+  //   p: T dv + T^2/2 da,   v: T da,   da = d(a)/d(theta, b) = [-[R f]x, -R] (zero without imu).
+  Eigen::Matrix<double, 3, 6> da = Eigen::Matrix<double, 3, 6>::Zero();
+  Eigen::Vector3d a = a_measured;
+  if (imu != nullptr) {
+    da.leftCols<3>() = -skew(imu->specific_force_world);
+    da.rightCols<3>() = -imu->rotation;
+    a += da * x_.segment<6>(kThetaIndex);
+  }
   x_.segment<3>(0) += dt * x_.segment<3>(3) + 0.5 * dt * dt * a;
   x_.segment<3>(3) += dt * a;
-  // P+ = F P F^T + Q, written on blocks (F is identity but for the p-v coupling).
-  // Rows: p' = p + T v. First P F^T (columns), then F (P F^T) (rows).
-  P_.block<3, kStateDim>(0, 0) += dt * P_.block<3, kStateDim>(3, 0);
-  P_.block<kStateDim, 3>(0, 0) += dt * P_.block<kStateDim, 3>(0, 3);
+  if (foot_velocity != nullptr) {
+    for (int i = 0; i < 4; ++i) x_.segment<3>(6 + 3 * i) += dt * (*foot_velocity)[i];
+  }
+  // E restricted to its nonzero columns kCoupledColumns (v, theta, b), 6 x 9.
+  Eigen::Matrix<double, 6, kCoupled> E = Eigen::Matrix<double, 6, kCoupled>::Zero();
+  E.block<3, 3>(0, 0).diagonal().setConstant(dt);
+  E.block<3, 6>(0, 3) = 0.5 * dt * dt * da;
+  E.block<3, 6>(3, 3) = dt * da;
+  // P+ = (I + E) P (I + E)^T + Q = P + M + M^T + E P E^T, M = E P (nonzero in rows p, v only).
+  Eigen::Matrix<double, kCoupled, kStateDim> P_rows;
+  for (int c = 0; c < kCoupled; ++c) P_rows.row(c) = P_.row(kCoupledColumns[c]);
+  const Eigen::Matrix<double, 6, kStateDim> M = E * P_rows;
+  Eigen::Matrix<double, 6, kCoupled> M_cols;
+  for (int c = 0; c < kCoupled; ++c) M_cols.col(c) = M.col(kCoupledColumns[c]);
+  const Eigen::Matrix<double, 6, 6> EPE = M_cols * E.transpose();
+  P_.topRows<6>() += M;
+  P_.leftCols<6>() += M.transpose();
+  P_.topLeftCorner<6, 6>() += EPE;
   // Q: white acceleration of density q_a: [T^3/3 T^2/2; T^2/2 T] q_a^2 per axis.
   const double qa = noise_.process_accel_noise_density * noise_.process_accel_noise_density;
   P_.block<3, 3>(0, 0).diagonal().array() += qa * dt * dt * dt / 3.0;
@@ -54,6 +97,12 @@ void LegKinematicsKF::predict(double dt, const Eigen::Vector3d& a, const std::ar
     const double q = stance[i] ? noise_.process_stance_foot_noise_density : noise_.process_swing_foot_noise_density;
     P_.block<3, 3>(6 + 3 * i, 6 + 3 * i).diagonal().array() += q * q * dt;
   }
+  const double qt = noise_.process_tilt_error_noise_density, qy = noise_.process_yaw_error_noise_density;
+  const double qb = noise_.process_accel_bias_noise_density;
+  P_(kThetaIndex + 0, kThetaIndex + 0) += qt * qt * dt;
+  P_(kThetaIndex + 1, kThetaIndex + 1) += qt * qt * dt;
+  P_(kThetaIndex + 2, kThetaIndex + 2) += qy * qy * dt;
+  P_.block<3, 3>(kAccelBiasIndex, kAccelBiasIndex).diagonal().array() += qb * qb * dt;
   P_ = 0.5 * (P_ + P_.transpose());
 }
 
@@ -61,47 +110,82 @@ void LegKinematicsKF::inflate_velocity(double var) {
   if (var > 0) P_.block<3, 3>(3, 3).diagonal().array() += var;
 }
 
+namespace {
+
+// One sequential Kalman update of (x, P) with the rows H, z, noise variances rdiag, in Joseph
+// form: (I - K H) P (I - K H)^T + K R K^T, expanded to P - K HP - (K HP)^T + K S K^T (valid for
+// any K, so it stays right when K is not the optimal gain), which keeps P symmetric positive
+// definite and costs rows x n^2, not n^3. With imu_errors_updated false, theta and b are
+// "consider" states (Schmidt): their uncertainty enters S, but their rows of K are zero, so the
+// update leaves them as they are. False (and nothing changed) if the innovation covariance is
+// not positive definite.
+template <int Rows>
+bool sequential_update(StateVector& x, StateMatrix& P, const Eigen::Matrix<double, Rows, kStateDim>& H,
+                       const Eigen::Matrix<double, Rows, 1>& z, const Eigen::Matrix<double, Rows, 1>& rdiag,
+                       bool imu_errors_updated) {
+  const Eigen::Matrix<double, Rows, 1> innovation = z - H * x;
+  const Eigen::Matrix<double, Rows, kStateDim> HP = H * P;
+  Eigen::Matrix<double, Rows, Rows> S = HP * H.transpose();
+  S.diagonal() += rdiag;
+  Eigen::LLT<Eigen::Matrix<double, Rows, Rows>> llt(S);
+  if (llt.info() != Eigen::Success) return false;
+  // K = P H^T S^-1 = (S^-1 H P)^T.
+  Eigen::Matrix<double, kStateDim, Rows> K = llt.solve(HP).transpose();
+  if (!K.allFinite()) return false;
+  if (!imu_errors_updated) K.template bottomRows<kStateDim - kThetaIndex>().setZero();
+  x += K * innovation;
+  const StateMatrix KHP = K * HP;
+  P += K * S * K.transpose() - KHP - KHP.transpose();
+  P = 0.5 * (P + P.transpose());
+  return true;
+}
+
+}  // namespace
+
 bool LegKinematicsKF::update_foot(int foot, const Eigen::Vector3d& r, const Eigen::Vector3d& vf,
                                   double velocity_stddev) {
   if (foot < 0 || foot > 3 || !r.allFinite() || !vf.allFinite()) return false;
-  constexpr int kMaxRows = 7;
-  const bool height = noise_.measurement_foot_height_stddev > 0;
+  constexpr int kRows = 6;
   const int k = 6 + 3 * foot;
-  Eigen::Matrix<double, kMaxRows, kStateDim> H = Eigen::Matrix<double, kMaxRows, kStateDim>::Zero();
-  Eigen::Matrix<double, kMaxRows, 1> z = Eigen::Matrix<double, kMaxRows, 1>::Zero();
-  Eigen::Matrix<double, kMaxRows, 1> rdiag = Eigen::Matrix<double, kMaxRows, 1>::Ones();
+  Eigen::Matrix<double, kRows, kStateDim> H = Eigen::Matrix<double, kRows, kStateDim>::Zero();
+  Eigen::Matrix<double, kRows, 1> z = Eigen::Matrix<double, kRows, 1>::Zero();
+  Eigen::Matrix<double, kRows, 1> rdiag = Eigen::Matrix<double, kRows, 1>::Ones();
   H.block<3, 3>(0, 0) = -Eigen::Matrix3d::Identity();
   H.block<3, 3>(0, k) = Eigen::Matrix3d::Identity();
+  H.block<3, 3>(0, kThetaIndex) = skew(r);
   z.segment<3>(0) = r;
   rdiag.segment<3>(0).setConstant(noise_.measurement_kinematic_position_stddev *
                                   noise_.measurement_kinematic_position_stddev);
   const double sv = velocity_stddev > 0 ? velocity_stddev : noise_.measurement_kinematic_velocity_stddev;
   if (sv > 0) {
     H.block<3, 3>(3, 3) = Eigen::Matrix3d::Identity();
+    H.block<3, 3>(3, kThetaIndex) = skew(vf);
     z.segment<3>(3) = vf;
     rdiag.segment<3>(3).setConstant(sv * sv);
   }
-  if (height) {
-    H(6, k + 2) = 1.0;
-    z[6] = noise_.measurement_foot_height;
-    rdiag[6] = noise_.measurement_foot_height_stddev * noise_.measurement_foot_height_stddev;
-  }
   // A disabled measurement keeps a zero row of H with noise 1: a decoupled dummy that changes nothing.
-  const Eigen::Matrix<double, kMaxRows, 1> innovation = z - H * x_;
-  const Eigen::Matrix<double, kMaxRows, kStateDim> HP = H * P_;
-  Eigen::Matrix<double, kMaxRows, kMaxRows> S = HP * H.transpose();
-  S.diagonal() += rdiag;
-  Eigen::LLT<Eigen::Matrix<double, kMaxRows, kMaxRows>> llt(S);
-  if (llt.info() != Eigen::Success) return false;
-  // K = P H^T S^-1 = (S^-1 H P)^T.
-  const Eigen::Matrix<double, kStateDim, kMaxRows> K = llt.solve(HP).transpose();
-  if (!K.allFinite()) return false;
-  x_ += K * innovation;
-  // Joseph form: P = (I - K H) P (I - K H)^T + K R K^T.
-  StateMatrix IKH = StateMatrix::Identity() - K * H;
-  P_ = IKH * P_ * IKH.transpose() + K * rdiag.asDiagonal() * K.transpose();
-  P_ = 0.5 * (P_ + P_.transpose());
-  return true;
+  return sequential_update<kRows>(x_, P_, H, z, rdiag, imu_errors_observed_);
+}
+
+double LegKinematicsKF::foot_height(double normal_force) const {
+  return noise_.measurement_foot_height - noise_.measurement_foot_compliance * std::max(normal_force, 0.0);
+}
+
+bool LegKinematicsKF::update_ground_height(const std::array<bool, 4>& stance, const std::array<double, 4>& height) {
+  if (!(noise_.measurement_foot_height_stddev > 0)) return false;
+  const double sd = noise_.measurement_foot_height_stddev;
+  Eigen::Matrix<double, 4, kStateDim> H = Eigen::Matrix<double, 4, kStateDim>::Zero();
+  Eigen::Matrix<double, 4, 1> z = Eigen::Matrix<double, 4, 1>::Zero();
+  Eigen::Matrix<double, 4, 1> rdiag = Eigen::Matrix<double, 4, 1>::Ones();
+  bool any = false;
+  for (int i = 0; i < 4; ++i) {
+    if (!stance[i] || !std::isfinite(height[i])) continue;  // a zero row with noise 1: a decoupled dummy
+    H(i, 6 + 3 * i + 2) = 1.0;
+    z[i] = height[i];
+    rdiag[i] = sd * sd;
+    any = true;
+  }
+  return any && sequential_update<4>(x_, P_, H, z, rdiag, imu_errors_observed_);
 }
 
 }  // namespace qm::estimator

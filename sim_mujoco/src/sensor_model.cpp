@@ -9,7 +9,8 @@ namespace qm::sim {
 
 namespace {
 
-using Quat = std::array<double, 4>;  // w, x, y, z
+using Quat = std::array<double, 4>;        // w, x, y, z
+constexpr double kStandardGravity = 9.81;  // [m/s^2], as the estimator and the controllers use it
 
 Quat multiply(const Quat& a, const Quat& b) {
   return {a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3], a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
@@ -33,9 +34,10 @@ bool SensorProfile::ideal() const {
     return true;
   };
   return gyro_noise_density == 0 && gyro_bias_sigma == 0 && accel_noise_density == 0 && accel_bias_sigma == 0 &&
-         tilt_error_sigma == 0 && yaw_drift_sigma == 0 && zero(encoder_resolution) && zero(velocity_noise_sigma) &&
-         zero(torque_noise_sigma) && zero(torque_offset_sigma) && ft_force_noise_sigma == 0 &&
-         ft_force_offset_sigma == 0 && ft_torque_noise_sigma == 0 && ft_torque_offset_sigma == 0 && delay_ticks == 0;
+         attitude_time_constant == 0 && yaw_drift_sigma == 0 && zero(encoder_resolution) &&
+         zero(velocity_noise_sigma) && zero(torque_noise_sigma) && zero(torque_offset_sigma) &&
+         ft_force_noise_sigma == 0 && ft_force_offset_sigma == 0 && ft_torque_noise_sigma == 0 &&
+         ft_torque_offset_sigma == 0 && delay_ticks == 0;
 }
 
 SensorProfile load_sensor_profile(const Config& c) {
@@ -60,11 +62,7 @@ SensorProfile load_sensor_profile(const Config& c) {
   figure("gyro_bias_sigma", p.gyro_bias_sigma);
   figure("accel_noise_density", p.accel_noise_density);
   figure("accel_bias_sigma", p.accel_bias_sigma);
-  figure("tilt_error_sigma", p.tilt_error_sigma);
-  figure("tilt_error_time_constant", p.tilt_error_time_constant);
-  if (!(p.tilt_error_time_constant > 0))
-    throw ConfigError(c.origin_of("sensors.tilt_error_time_constant") +
-                      ": sensors.tilt_error_time_constant must be > 0");
+  figure("attitude_time_constant", p.attitude_time_constant);
   figure("yaw_drift_sigma", p.yaw_drift_sigma);
   per_joint_figure("encoder_resolution", p.encoder_resolution);
   per_joint_figure("velocity_noise_sigma", p.velocity_noise_sigma);
@@ -87,7 +85,8 @@ SensorModel::SensorModel(const SensorProfile& profile, double control_period)
     : profile_(profile),
       period_(control_period),
       white_scale_(std::sqrt(1.0 / (2.0 * control_period))),
-      tilt_decay_(std::exp(-control_period / profile.tilt_error_time_constant)) {
+      attitude_gain_(
+          profile.attitude_time_constant > 0 ? 1.0 - std::exp(-control_period / profile.attitude_time_constant) : 0.0) {
   reset();
 }
 
@@ -101,11 +100,34 @@ void SensorModel::reset() {
     ft_torque_offset_[a] = gaussian(profile_.ft_torque_offset_sigma);
   }
   for (int i = 0; i < kNumJoints; ++i) torque_offset_[i] = gaussian(profile_.torque_offset_sigma[i]);
-  // The tilt error starts from its stationary distribution: a filter that has run for a while.
-  for (double& e : tilt_error_) e = gaussian(profile_.tilt_error_sigma);
+  tilt_error_ = {0.0, 0.0};
+  tilt_started_ = false;
   yaw_drift_rate_ = gaussian(profile_.yaw_drift_sigma);
   delay_line_.assign(std::size_t(profile_.delay_ticks) + 1, SensorSample{});
   next_ = filled_ = 0;
+}
+
+// The tilt the attitude filter would settle on: the one that makes the accelerometer's reading f
+// (trunk frame, rotated by the true orientation q) point up; followed with the filter's lag. At
+// the first sample the filter is taken to have run at rest (the robot may still be landing on its
+// feet): it starts from the tilt its offset alone gives, that of the reading R^T g_up + b_a.
+void SensorModel::level_on_accelerometer(const SensorSample& s) {
+  const Quat& q = s.imu_orientation_wxyz;
+  const Quat q_inv{q[0], -q[1], -q[2], -q[3]};
+  auto rotate = [](const Quat& r, const Quat& v, const Quat& r_inv) { return multiply(multiply(r, v), r_inv); };
+  Quat f{0.0, s.imu_linear_acceleration[0], s.imu_linear_acceleration[1], s.imu_linear_acceleration[2]};
+  if (!tilt_started_) {
+    f = rotate(q_inv, Quat{0.0, 0.0, 0.0, kStandardGravity}, q);  // R^T g_up
+    for (int a = 0; a < 3; ++a) f[1 + a] += accel_bias_[a];
+  }
+  const Quat u = rotate(q, f, q_inv);  // R f
+  const double norm = std::sqrt(u[1] * u[1] + u[2] * u[2] + u[3] * u[3]);
+  if (!(norm > 1.0)) return;  // near free fall the reading says nothing of the vertical: hold
+  const std::array<double, 2> target{u[2] / norm, -u[1] / norm};
+  for (int a = 0; a < 2; ++a) {
+    tilt_error_[a] = tilt_started_ ? tilt_error_[a] + attitude_gain_ * (target[a] - tilt_error_[a]) : target[a];
+  }
+  tilt_started_ = true;
 }
 
 void SensorModel::apply(SensorSample& s) {
@@ -115,9 +137,8 @@ void SensorModel::apply(SensorSample& s) {
     s.imu_angular_velocity[a] += gyro_bias_[a] + gaussian(gyro_sigma);
     s.imu_linear_acceleration[a] += accel_bias_[a] + gaussian(accel_sigma);
   }
-  const double drive = profile_.tilt_error_sigma * std::sqrt(1.0 - tilt_decay_ * tilt_decay_);
-  for (double& e : tilt_error_) e = tilt_decay_ * e + gaussian(drive);
-  if (profile_.tilt_error_sigma > 0 || profile_.yaw_drift_sigma > 0) {
+  if (profile_.attitude_time_constant > 0) level_on_accelerometer(s);
+  if (profile_.attitude_time_constant > 0 || profile_.yaw_drift_sigma > 0) {
     const Quat err = from_rotation_vector({tilt_error_[0], tilt_error_[1], yaw_drift_rate_ * s.time});
     Quat q = multiply(err, s.imu_orientation_wxyz);
     const double n = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);

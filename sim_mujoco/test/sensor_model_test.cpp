@@ -3,6 +3,7 @@
 // file's errors named.
 #include "qm/sim/sensor_model.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -104,29 +105,62 @@ TEST(SensorModel, EncodersAreQuantised) {
   }
 }
 
-TEST(SensorModel, TheHeadingDriftsAndTheTiltErrorStaysNearItsSigma) {
+TEST(SensorModel, TheHeadingDriftsAndTheTiltLevelsOnTheAccelerometer) {
   SensorProfile p;
   p.yaw_drift_sigma = 0.01;  // rad/s
-  p.tilt_error_sigma = 0.01;
-  p.tilt_error_time_constant = 0.5;
+  p.attitude_time_constant = 0.5;
   SensorModel m(p, kT);
-  std::vector<double> tilt;
   double yaw_at_10s = 0, yaw_at_20s = 0;
+  auto roll_pitch = [](const SensorSample& s) {
+    const auto& q = s.imu_orientation_wxyz;
+    return std::array<double, 2>{std::atan2(2 * (q[0] * q[1] + q[2] * q[3]), 1 - 2 * (q[1] * q[1] + q[2] * q[2])),
+                                 std::asin(std::clamp(2 * (q[0] * q[2] - q[3] * q[1]), -1.0, 1.0))};
+  };
+  std::array<double, 2> at_rest{}, pulled{};
   for (int k = 0; k <= 20000; ++k) {
     SensorSample s = still_sample();
     s.time = k * kT;
+    // From 15 s on the trunk accelerates forward at 0.5 m/s^2 (the reading leans forward).
+    if (k >= 15000) s.imu_linear_acceleration[0] += 0.5;
     m.apply(s);
     const auto& q = s.imu_orientation_wxyz;
     const double yaw = std::atan2(2 * (q[0] * q[3] + q[1] * q[2]), 1 - 2 * (q[2] * q[2] + q[3] * q[3]));
-    const double roll = std::atan2(2 * (q[0] * q[1] + q[2] * q[3]), 1 - 2 * (q[1] * q[1] + q[2] * q[2]));
-    tilt.push_back(roll);
     if (k == 10000) yaw_at_10s = yaw;
-    if (k == 20000) yaw_at_20s = yaw;
+    if (k == 14999) at_rest = roll_pitch(s);
+    if (k == 20000) yaw_at_20s = yaw, pulled = roll_pitch(s);
   }
   EXPECT_NE(yaw_at_10s, 0.0);
   EXPECT_NEAR(yaw_at_20s, 2.0 * yaw_at_10s, 0.05 * std::abs(yaw_at_10s) + 1e-3);  // a constant rate
-  const Stats st = stats(tilt);
-  EXPECT_NEAR(st.sigma, 0.01, 0.003);  // 40 time constants: a rough but real check of the level
+  // An exact accelerometer at rest: the filter reports the true tilt.
+  EXPECT_NEAR(at_rest[0], 0.0, 1e-9);
+  EXPECT_NEAR(at_rest[1], 0.0, 1e-9);
+  // After 5 s = 10 time constants of a forward acceleration the filter takes the leaning reading
+  // for the vertical: its tilt is off by a / g (about the world's y axis; the heading has turned
+  // 0.2 rad by then, so the Euler angles share it).
+  EXPECT_NEAR(std::hypot(pulled[0], pulled[1]), 0.5 / 9.81, 0.002);
+  EXPECT_GT(std::abs(pulled[1]), 4 * std::abs(pulled[0]));
+}
+
+TEST(SensorModel, AtRestTheTiltErrorIsTheAccelerometerOffsetOverG) {
+  SensorProfile p;
+  p.accel_bias_sigma = 0.1;
+  p.attitude_time_constant = 10.0;
+  SensorModel m(p, kT);
+  SensorSample s;
+  for (int k = 0; k < 100; ++k) {
+    s = still_sample();
+    s.time = k * kT;
+    m.apply(s);
+  }
+  // The reported orientation turns the biased reading vertical: R_reported f = (0, 0, |f|).
+  const auto& q = s.imu_orientation_wxyz;
+  const auto& f = s.imu_linear_acceleration;
+  const double w = q[0], x = q[1], y = q[2], z = q[3];
+  const double fx = (1 - 2 * (y * y + z * z)) * f[0] + 2 * (x * y - w * z) * f[1] + 2 * (x * z + w * y) * f[2];
+  const double fy = 2 * (x * y + w * z) * f[0] + (1 - 2 * (x * x + z * z)) * f[1] + 2 * (y * z - w * x) * f[2];
+  EXPECT_NEAR(fx, 0.0, 1e-6);
+  EXPECT_NEAR(fy, 0.0, 1e-6);
+  EXPECT_GT(std::hypot(f[0], f[1]), 1e-3);  // the offset was drawn: the test is not vacuous
 }
 
 TEST(SensorModel, ADelayedSampleIsTheOneOfDelayTicksBeforeWithTodaysTime) {
@@ -170,7 +204,7 @@ TEST(SensorModel, BadFiguresAreNamed) {
       },
       ConfigError);
   EXPECT_THROW(load("[sensors]\ndelay_ticks = 1000\n"), ConfigError);
-  EXPECT_THROW(load("[sensors]\ntilt_error_time_constant = 0.0\n"), ConfigError);
+  EXPECT_THROW(load("[sensors]\nattitude_time_constant = -1.0\n"), ConfigError);
   EXPECT_THROW(load("[sensors]\nencoder_resolution = [1.0, 2.0]\n"), ConfigError);
   // A misspelled key is refused by the HAL config's loader, which reads the whole file.
   const std::string typo = (std::filesystem::temp_directory_path() / "qm_sensor_model_typo.toml").string();

@@ -45,6 +45,7 @@ ROWS = [
     ("overshoot after release", "overshoot_pct", 1, " %"),
     ("±2 % band (of peak)", "band_m", 1e3, " mm"),
     ("rest jitter σ before the push (the band is ≥ 5σ)", "rest_jitter_m", 1e3, " mm"),
+    ("estimator's drift bound (the band is ≥ it)", "estimator_drift_bound_m", 1e3, " mm"),
     ("band exits after release", "band_exits", None, ""),
     ("band crossings after release", "band_crossings", None, ""),
     ("2 % settling time after release", "settling_time_s", 1, " s"),
@@ -64,13 +65,18 @@ ROWS = [
     ("first arm torque over its limit at", "first_arm_over_limit_s", 1, " s"),
     ("simulation diverged (MuJoCo reset) at", "diverged_at_s", 1, " s"),
     ("QP failure ticks", "qp_failure_ticks", None, ""),
+    ("estimator position error (vs SIM_TRUTH) at the end", "estimator_position_error_final_m", 1e3, " mm"),
+    ("estimator position error, max", "estimator_position_error_max_m", 1e3, " mm"),
+    ("estimator velocity error, RMS", "estimator_velocity_rms_mps", 1e3, " mm/s"),
+    ("estimator orientation error, max", "estimator_orientation_error_max_deg", 1, " °"),
+    ("estimator heading error at the end", "estimator_yaw_error_final_deg", 1, " °"),
 ]
 # Rows about a push (shown only for scenarios with a [[disturbance]]); the foot slip of a standing
 # robot too: a walking one's is per stance phase (qmtools.experiments.locomotion).
 PUSH_KEYS = {"peak_deviation_m", "max_error_after_release_m", "pre_push_offset_m", "overshoot_pct", "band_m",
              "band_exits", "band_crossings", "settling_time_s", "final_error_m", "max_proxy_separation_trunk_x_m",
              "max_stance_fx_N", "friction_bound_at_peak_N", "at_friction_bound_s", "max_ground_fx_over_fz",
-             "max_foot_slip_m", "slipped"}
+             "max_foot_slip_m", "slipped", "estimator_drift_bound_m"}
 
 
 def acceptance(scn, M):
@@ -98,6 +104,8 @@ def table(name, scn, metrics, acc):
             continue
         if key == "rest_jitter_m" and not scn["scenario"].get("sensors"):
             continue  # ideal sensors: no jitter, the start pose is the rest pose (metrics.py)
+        if key.startswith("estimator_") and all(metrics[m].get(key) is None for m in modes):
+            continue  # on the simulator's state
         vals = []
         for m in modes:
             v = metrics[m].get(key)

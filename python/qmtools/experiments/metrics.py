@@ -12,6 +12,14 @@ Time series are indexed by tick (seq); t = seq * 1 ms. Definitions (docs/experim
                   tighter than its robot's motion at rest; a sample counts as outside only once it
                   is beyond the band by that floor as well (hysteresis), so jitter at the band's
                   edge is not an exit. Ideal sensors: the start pose and no hysteresis, as before.
+  on the estimator  a run whose controllers use qm_estimator's state (BASE_STATE from the filter):
+                  the band is at least the growth of the estimator's own position uncertainty
+                  (BASE_STATE.position_stddev, along the response) from the push's start to the
+                  end of the run ("estimator_drift_bound_m"). A robot that knows itself through
+                  its legs and IMU only cannot return its hand closer to where it was than it
+                  knows where it is: the filter's stance feet may have moved that much unseen (its
+                  process model), so that much is not the controller's error. The estimator's
+                  error against SIM_TRUTH is reported beside it ("estimator_*").
   band exits      inside -> outside transitions of |e| after t_off
   band crossings  transitions either way after t_off
   settling time   from t_off to the last sample outside the band (None: outside at the end)
@@ -107,6 +115,7 @@ def load_series(log_path):
         S["est_pos"] = aligned(base, "position", 3)
         S["est_vel"] = aligned(base, "linear_velocity", 3)
         S["est_quat"] = aligned(base, "orientation_wxyz", 4)
+        S["est_pos_sd"] = aligned(base, "position_stddev", 3)
     S["heartbeats"] = hb
     return S
 
@@ -126,7 +135,45 @@ def _f(x, nd=6):
     return None if not math.isfinite(x) else round(x, nd)
 
 
-def response_metrics(t, e, t_on, t_off, band_frac, band_floor=0.0):
+def estimator_drift_bound(S, direction, t_on):
+    """How much the estimator's position uncertainty along `direction` grew from t_on to the end
+    [m] (None: the run is not on the estimator, or has no push)."""
+    if not S.get("has_estimate") or not math.isfinite(t_on) or S["n"] == 0:
+        return None
+    sd = S["est_pos_sd"]
+    var = (np.nan_to_num(sd) ** 2) @ (np.asarray(direction, dtype=float) ** 2)
+    i_on = min(int(np.searchsorted(S["t"], t_on)), S["n"] - 1)
+    return float(math.sqrt(max(0.0, var[-1] - var[i_on])))
+
+
+def estimator_error(S):
+    """The estimator's error against SIM_TRUTH from t = 1 s on (empty: not on the estimator)."""
+    if not S.get("has_estimate") or S["n"] == 0:
+        return {}
+    # From the first second on: the robot lands on its feet at the start, and the estimator
+    # measures the legs' velocity for its first second (config/estimator.toml [initial]).
+    ok = np.all(np.isfinite(S["est_pos"]), axis=1) & (S["t"] >= 1.0)
+    if not np.any(ok):
+        return {}
+    dp = (S["est_pos"] - S["base_pos"])[ok]
+    dv = (S["est_vel"] - S["base_vel"])[ok]
+    # Orientation error: the angle of R_true^T R_est, and its heading part.
+    qt, qe = S["base_quat"][ok], S["est_quat"][ok]
+    dot = np.abs(np.sum(qt * qe, axis=1)).clip(0.0, 1.0)
+    angle = 2.0 * np.degrees(np.arccos(dot))
+
+    def yaw(q):
+        return np.arctan2(2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2))
+
+    dyaw = np.degrees(np.angle(np.exp(1j * (yaw(qe) - yaw(qt)))))
+    return {"estimator_position_error_final_m": _f(float(np.linalg.norm(dp[-1]))),
+            "estimator_position_error_max_m": _f(float(np.max(np.linalg.norm(dp, axis=1)))),
+            "estimator_velocity_rms_mps": _f(float(np.sqrt(np.mean(np.sum(dv ** 2, axis=1))))),
+            "estimator_orientation_error_max_deg": _f(float(np.max(angle)), 4),
+            "estimator_yaw_error_final_deg": _f(float(dyaw[-1]), 4)}
+
+
+def response_metrics(t, e, t_on, t_off, band_frac, band_floor=0.0, hysteresis=0.0):
     pushed = (t >= t_on) & (t < t_off)
     after = t >= t_off
     i_pk = np.argmax(np.abs(np.where(pushed, e, 0.0)))
@@ -146,10 +193,10 @@ def response_metrics(t, e, t_on, t_off, band_frac, band_floor=0.0):
     band = max(band_frac * abs(peak), band_floor)
     out["band_m"] = _f(band)
     inside = np.abs(ea) <= band
-    if band_floor > 0:
-        # Noisy sensors: the response is outside only once beyond the band by the floor too
-        # (hysteresis of the rest jitter's width), so jitter at the band's edge is not an exit.
-        far = np.abs(ea) > band + band_floor
+    if hysteresis > 0:
+        # Noisy sensors: the response is outside only once beyond the band by the rest jitter's
+        # floor too (hysteresis), so jitter at the band's edge is not an exit.
+        far = np.abs(ea) > band + hysteresis
         state = bool(inside[0])
         for i in range(inside.size):
             state = True if inside[i] else (False if far[i] else state)
@@ -204,10 +251,15 @@ def compute(scn, S, mode, arm_limit=None):
         e = x - target
         jitter = float(np.std(e[rest]))
         band_floor = 5.0 * jitter
+    hysteresis = band_floor
     M = {"mode": mode, "ticks": int(S["n"]), "simulated_s": _f(t[-1] if S["n"] else 0, 4),
          "response": s["response"], "target_m": _f(target), "rest_jitter_m": _f(jitter) if jitter is not None else None}
+    M.update(estimator_error(S))
+    drift = estimator_drift_bound(S, direction, t_on)
+    M["estimator_drift_bound_m"] = _f(drift)
     if d0:
-        M.update(response_metrics(t, e, t_on, t_off, float(mcfg.get("band", 0.02)), band_floor))
+        floor = max(band_floor, drift or 0.0)
+        M.update(response_metrics(t, e, t_on, t_off, float(mcfg.get("band", 0.02)), floor, hysteresis))
 
     # Fell: trunk height or tilt out of range, or the run stopped early / the HAL went to damping.
     hmin, hmax = mcfg.get("fall_height", [0.2, 0.6])

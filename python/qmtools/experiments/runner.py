@@ -75,7 +75,7 @@ SENSOR_DIR = SOURCE / "config" / "sensors"
 # sensors = "datasheet:imu" keeps only the IMU's figures of datasheet.toml (the others ideal).
 SENSOR_GROUPS = {
     "imu": ("gyro_noise_density", "gyro_bias_sigma", "accel_noise_density", "accel_bias_sigma"),
-    "orientation": ("tilt_error_sigma", "tilt_error_time_constant", "yaw_drift_sigma"),
+    "orientation": ("attitude_time_constant", "yaw_drift_sigma"),
     "joints": ("encoder_resolution", "velocity_noise_sigma", "torque_noise_sigma", "torque_offset_sigma"),
     "wrist": ("ft_force_noise_sigma", "ft_force_offset_sigma", "ft_torque_noise_sigma", "ft_torque_offset_sigma"),
     "delay": ("delay_ticks",),

@@ -18,7 +18,8 @@
 //  3. Kalman predict with a = R f + g, then one update per stance foot (kalman_filter.hpp).
 //  Non-finite joint data: predict only (counted). Lost samples (a step > timing.gap_dt): the
 //  prediction bridges the gap with the legs' kinematic velocity change (EstimatorConfig::timing_gap_dt).
-// Output orientation and angular velocity are the IMU's (the filter does not estimate them).
+// Output orientation: the IMU's, corrected by the filter's estimate of its error (theta);
+// angular velocity: the gyro's.
 #include <array>
 #include <cstdint>
 #include <memory>
@@ -45,6 +46,12 @@ struct EstimatorConfig {
   double initial_position_stddev = 0.005;  // [m]
   double initial_velocity_stddev = 0.05;   // [m/s]
   double initial_foot_stddev = 0.005;      // [m]
+  // Radius of the sphere feet [m]: a stance foot rolls on the ground as its shank turns, so its
+  // centre (the point the kinematics give) moves by w_shank x (0, 0, radius) without slipping.
+  // The filter moves the stance feet so instead of taking them for fixed. 0: point feet.
+  double foot_rolling_radius = 0.0;
+  // The IMU's errors at start (the filter's theta and b, kalman_filter.hpp); 0 keeps one at 0.
+  ImuErrorStddev initial_imu_error;
   // For this long after initialization [s] the stance feet's kinematic velocity is a measurement
   // (with this stddev) whatever measurement.kinematic_velocity_stddev says: the estimator may
   // start while the robot still settles, and a wrong initial velocity would otherwise last.
@@ -145,6 +152,7 @@ class BaseEstimator {
   void initialize(int64_t utime);
   void filter(int64_t utime, bool joints_ok, const std::array<bool, kNumFeet>& stance, StepReport& rep);
   double step_dt(int64_t utime, StepReport& rep);
+  Eigen::Vector3d rolling_velocity(int foot, const Eigen::Matrix3d& R) const;
   Eigen::Vector3d stance_velocity(bool joints_ok, const std::array<bool, kNumFeet>& stance, int& n_stance) const;
   void write_estimate(const std::array<bool, kNumFeet>& stance);
 

@@ -1,18 +1,25 @@
 #pragma once
 // Sensors as a robot has them: the simulator's readings (exact by construction) corrupted the way
 // real parts corrupt them, before the HAL publishes them. Off by default (every figure 0: the
-// sample passes unchanged); a profile file sets the figures (config/sensors/, docs/sensors.md).
+// sample passes unchanged); a profile file sets the figures (config/sensors/; docs/experiments.md,
+// "Sensors as a robot has them").
 //
 // Per control tick (period T), in this order:
 //   gyro       w + b_w + n_w          b_w ~ N(0, gyro_bias_sigma^2) per axis, drawn at reset;
 //                                     n_w white, sigma = gyro_noise_density * sqrt(1 / (2 T))
 //   accel      a + b_a + n_a          the same with the accelerometer's figures
 //   orientation  q_err * q            what an onboard attitude filter reports: q_err is a rotation
-//                                     about the world axes by (e_roll, e_pitch, r_yaw t); e_* are
-//                                     first-order Gauss-Markov (stationary sigma tilt_error_sigma,
-//                                     time constant tilt_error_time_constant), r_yaw ~ N(0,
+//                                     about the world axes by (e_roll, e_pitch, r_yaw t).
+//                                     Tilt: the filter levels on its accelerometer (the reading
+//                                     above, offset and noise included) with the time constant
+//                                     attitude_time_constant: e follows the tilt that would make
+//                                     the reading vertical, u = R f / |R f|, e* = (u_y, -u_x),
+//                                     through a first-order lag (e = e* at the first sample: a
+//                                     filter that has run at rest). So at rest the tilt error is
+//                                     the accelerometer's offset over g, and an acceleration a of
+//                                     the trunk pulls it towards a / g. Heading: r_yaw ~ N(0,
 //                                     yaw_drift_sigma^2) drawn at reset (no magnetometer: the
-//                                     heading drifts without bound)
+//                                     heading integrates the gyro's residual offset)
 //   q          res * round(q / res)   the encoder's quantisation step, per joint
 //   qd         qd + n                 white, per joint
 //   tau        tau + o + n            o ~ N(0, torque_offset_sigma^2) per joint, drawn at reset
@@ -37,8 +44,7 @@ struct SensorProfile {
   double gyro_bias_sigma = 0;                                    // [rad/s]
   double accel_noise_density = 0;                                // [m/s^2/sqrt(Hz)]
   double accel_bias_sigma = 0;                                   // [m/s^2]
-  double tilt_error_sigma = 0;                                   // [rad], roll and pitch of the reported orientation
-  double tilt_error_time_constant = 10.0;                        // [s]
+  double attitude_time_constant = 0;                             // [s]; 0: the reported tilt is exact
   double yaw_drift_sigma = 0;                                    // [rad/s]
   std::array<double, kNumJoints> encoder_resolution{};           // [rad]; 0: not quantised
   std::array<double, kNumJoints> velocity_noise_sigma{};         // [rad/s]
@@ -53,7 +59,7 @@ struct SensorProfile {
 };
 
 // Reads the [sensors] table of `c` (absent keys keep the struct's defaults; the table absent: the
-// ideal profile). Refuses negative or non-finite figures, a time constant <= 0, a delay outside
+// ideal profile). Refuses negative or non-finite figures, a delay outside
 // [0, 100] ticks, naming the file and key. Does not reject unknown keys: the caller's loader does.
 SensorProfile load_sensor_profile(const Config& c);
 
@@ -70,16 +76,18 @@ class SensorModel {
 
  private:
   double gaussian(double sigma) { return sigma > 0 ? sigma * unit_(rng_) : 0.0; }
+  void level_on_accelerometer(const SensorSample& s);
 
   SensorProfile profile_;
   double period_;
-  double white_scale_;  // sqrt(1 / (2 T)): noise density to a sample's sigma
-  double tilt_decay_;   // exp(-T / tau)
+  double white_scale_;    // sqrt(1 / (2 T)): noise density to a sample's sigma
+  double attitude_gain_;  // 1 - exp(-T / tau): the attitude filter's lag per tick
   std::mt19937_64 rng_;
   std::normal_distribution<double> unit_{0.0, 1.0};
   std::array<double, 3> gyro_bias_{}, accel_bias_{}, ft_force_offset_{}, ft_torque_offset_{};
   std::array<double, kNumJoints> torque_offset_{};
   std::array<double, 2> tilt_error_{};
+  bool tilt_started_ = false;
   double yaw_drift_rate_ = 0;
   // The last delay_ticks + 1 samples, a ring sized once (no allocation per tick); next_ is where
   // this tick's goes, filled_ how many it holds.
