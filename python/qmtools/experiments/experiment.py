@@ -45,11 +45,11 @@ ROWS = [
     ("overshoot after release", "overshoot_pct", 1, " %"),
     ("±2 % band (of peak)", "band_m", 1e3, " mm"),
     ("rest jitter σ before the push (the band is ≥ 5σ)", "rest_jitter_m", 1e3, " mm"),
-    ("estimator's drift bound (the band is ≥ it)", "estimator_drift_bound_m", 1e3, " mm"),
     ("band exits after release", "band_exits", None, ""),
     ("band crossings after release", "band_crossings", None, ""),
     ("2 % settling time after release", "settling_time_s", 1, " s"),
     ("final error", "final_error_m", 1e3, " mm"),
+    ("final error in the world (SIM_TRUTH; the rows above: as the robot believes)", "world_final_error_m", 1e3, " mm"),
     ("max proxy-actual separation, arm", "max_proxy_separation_arm_rad", 1, " rad"),
     ("max proxy-actual separation, trunk x", "max_proxy_separation_trunk_x_m", 1e3, " mm"),
     ("max WBC stance force x", "max_stance_fx_N", 1, " N"),
@@ -76,7 +76,7 @@ ROWS = [
 PUSH_KEYS = {"peak_deviation_m", "max_error_after_release_m", "pre_push_offset_m", "overshoot_pct", "band_m",
              "band_exits", "band_crossings", "settling_time_s", "final_error_m", "max_proxy_separation_trunk_x_m",
              "max_stance_fx_N", "friction_bound_at_peak_N", "at_friction_bound_s", "max_ground_fx_over_fz",
-             "max_foot_slip_m", "slipped", "estimator_drift_bound_m"}
+             "max_foot_slip_m", "slipped", "world_final_error_m"}
 
 
 def acceptance(scn, M):
@@ -104,7 +104,8 @@ def table(name, scn, metrics, acc):
             continue
         if key == "rest_jitter_m" and not scn["scenario"].get("sensors"):
             continue  # ideal sensors: no jitter, the start pose is the rest pose (metrics.py)
-        if key.startswith("estimator_") and all(metrics[m].get(key) is None for m in modes):
+        if (key.startswith("estimator_") or key == "world_final_error_m") and \
+                all(metrics[m].get(key) is None for m in modes):
             continue  # on the simulator's state
         vals = []
         for m in modes:

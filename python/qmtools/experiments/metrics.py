@@ -12,14 +12,13 @@ Time series are indexed by tick (seq); t = seq * 1 ms. Definitions (docs/experim
                   tighter than its robot's motion at rest; a sample counts as outside only once it
                   is beyond the band by that floor as well (hysteresis), so jitter at the band's
                   edge is not an exit. Ideal sensors: the start pose and no hysteresis, as before.
-  on the estimator  a run whose controllers use qm_estimator's state (BASE_STATE from the filter):
-                  the band is at least the growth of the estimator's own position uncertainty
-                  (BASE_STATE.position_stddev, along the response) from the push's start to the
-                  end of the run ("estimator_drift_bound_m"). A robot that knows itself through
-                  its legs and IMU only cannot return its hand closer to where it was than it
-                  knows where it is: the filter's stance feet may have moved that much unseen (its
-                  process model), so that much is not the controller's error. The estimator's
-                  error against SIM_TRUTH is reported beside it ("estimator_*").
+  on the estimator  a run whose controllers use qm_estimator's state (BASE_STATE from the filter)
+                  is judged where the robot believes its hand (or trunk) is: the end-effector of
+                  SIM_TRUTH relative to the true trunk, placed on the estimated trunk pose. That
+                  is the frame the controllers act in and the only one a robot without external
+                  sensing has; what the estimator gets wrong of its own pose is reported beside it
+                  ("estimator_*": its error against SIM_TRUTH) together with the response as
+                  SIM_TRUTH sees it ("world_final_error_m").
   band exits      inside -> outside transitions of |e| after t_off
   band crossings  transitions either way after t_off
   settling time   from t_off to the last sample outside the band (None: outside at the end)
@@ -135,15 +134,24 @@ def _f(x, nd=6):
     return None if not math.isfinite(x) else round(x, nd)
 
 
-def estimator_drift_bound(S, direction, t_on):
-    """How much the estimator's position uncertainty along `direction` grew from t_on to the end
-    [m] (None: the run is not on the estimator, or has no push)."""
-    if not S.get("has_estimate") or not math.isfinite(t_on) or S["n"] == 0:
-        return None
-    sd = S["est_pos_sd"]
-    var = (np.nan_to_num(sd) ** 2) @ (np.asarray(direction, dtype=float) ** 2)
-    i_on = min(int(np.searchsorted(S["t"], t_on)), S["n"] - 1)
-    return float(math.sqrt(max(0.0, var[-1] - var[i_on])))
+def rotation_matrices(quat):
+    """n x 3 x 3 rotation matrices of n unit quaternions (w, x, y, z)."""
+    q = np.asarray(quat, dtype=float)
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    w, x, y, z = q.T
+    return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=1),
+                     np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=1),
+                     np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=1)], axis=1)
+
+
+def believed(S):
+    """The end-effector and trunk positions where the robot believes them (module docstring, "on
+    the estimator"): (ee, base), n x 3; the truth where a tick has no estimate."""
+    base = np.where(np.isfinite(S["est_pos"]), S["est_pos"], S["base_pos"])
+    q_est = np.where(np.isfinite(S["est_quat"]), S["est_quat"], S["base_quat"])
+    R_true, R_est = rotation_matrices(S["base_quat"]), rotation_matrices(q_est)
+    rel = np.einsum("nji,nj->ni", R_true, S["ee_pos"] - S["base_pos"])  # R_true^T (ee - p)
+    return base + np.einsum("nij,nj->ni", R_est, rel), base
 
 
 def estimator_error(S):
@@ -235,13 +243,16 @@ def compute(scn, S, mode, arm_limit=None):
         direction = direction / np.linalg.norm(direction)
     else:
         direction[axis] = 1.0
+    ee, base = (S["ee_pos"], S["base_pos"]) if not S.get("has_estimate") else believed(S)
     if s["response"] == "ee":
         # The nominal pose is the start pose: the first sample's end-effector is the target.
-        target = float(S["ee_pos"][0] @ direction)
-        x = S["ee_pos"] @ direction
+        target = float(ee[0] @ direction)
+        x = ee @ direction
+        world = (S["ee_pos"] - S["ee_pos"][0]) @ direction
     else:
         target = float(np.asarray(nominal["base_position"], dtype=float) @ direction)
-        x = S["base_pos"] @ direction
+        x = base @ direction
+        world = S["base_pos"] @ direction - target
     e = x - target
     band_floor, jitter = 0.0, None
     rest = (t >= t_on - 1.0) & (t < t_on)
@@ -255,11 +266,10 @@ def compute(scn, S, mode, arm_limit=None):
     M = {"mode": mode, "ticks": int(S["n"]), "simulated_s": _f(t[-1] if S["n"] else 0, 4),
          "response": s["response"], "target_m": _f(target), "rest_jitter_m": _f(jitter) if jitter is not None else None}
     M.update(estimator_error(S))
-    drift = estimator_drift_bound(S, direction, t_on)
-    M["estimator_drift_bound_m"] = _f(drift)
+    if S.get("has_estimate") and S["n"]:
+        M["world_final_error_m"] = _f(float(world[-1]))
     if d0:
-        floor = max(band_floor, drift or 0.0)
-        M.update(response_metrics(t, e, t_on, t_off, float(mcfg.get("band", 0.02)), floor, hysteresis))
+        M.update(response_metrics(t, e, t_on, t_off, float(mcfg.get("band", 0.02)), band_floor, hysteresis))
 
     # Fell: trunk height or tilt out of range, or the run stopped early / the HAL went to damping.
     hmin, hmax = mcfg.get("fall_height", [0.2, 0.6])

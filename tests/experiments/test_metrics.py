@@ -1,0 +1,70 @@
+"""qmtools.experiments.metrics on synthetic responses: how a run on the estimator is judged."""
+
+import math
+
+import numpy as np
+
+from qmtools.experiments import metrics
+
+
+def response(overshoot=0.0, offset=0.0):
+    """1 kHz samples, pushed from 1 s to 2 s to a 10 mm peak, back at the target at the release,
+    then past it by `overshoot` (a half sine of 0.3 s) and resting at `offset` from 2.5 s [m]."""
+    t = np.arange(0, 5.0, 0.001)
+    e = np.zeros_like(t)
+    pushed = (t >= 1.0) & (t < 2.0)
+    e[pushed] = 0.010 * np.minimum(1.0, (t[pushed] - 1.0) / 0.2)
+    after = t >= 2.0
+    ta = t[after] - 2.0
+    e[after] = -overshoot * np.sin(np.minimum(math.pi, ta / 0.3 * math.pi)) * (ta < 0.3)
+    e[t >= 2.5] = offset
+    return t, e
+
+
+def test_the_overshoot_is_the_crossing_in_percent_of_the_peak():
+    t, e = response(overshoot=0.003)
+    assert abs(metrics.response_metrics(t, e, 1.0, 2.0, 0.02)["overshoot_pct"] - 30.0) < 0.5
+
+
+def test_an_offset_inside_the_floor_settles_and_one_outside_does_not():
+    t, e = response(offset=0.0015)
+    assert metrics.response_metrics(t, e, 1.0, 2.0, 0.02)["settling_time_s"] is None  # 2 % of 10 mm: 0.2 mm
+    inside = metrics.response_metrics(t, e, 1.0, 2.0, 0.02, band_floor=0.002)
+    assert inside["settling_time_s"] is not None and inside["settling_time_s"] < 0.5
+    assert inside["band_m"] == 0.002
+
+
+def test_the_hysteresis_is_its_own_width_not_the_floor():
+    # A response that leaves a 2 mm band by 0.5 mm: an exit with no hysteresis or 0.1 mm of it.
+    t, e = response(offset=0.0)
+    e = e.copy()
+    e[(t > 3.0) & (t < 3.2)] = 0.0025
+    assert metrics.response_metrics(t, e, 1.0, 2.0, 0.02, band_floor=0.002, hysteresis=0.0001)["band_exits"] == 1
+    assert metrics.response_metrics(t, e, 1.0, 2.0, 0.02, band_floor=0.002, hysteresis=0.001)["band_exits"] == 0
+
+
+def test_on_the_estimator_the_hand_is_judged_on_the_believed_trunk_pose():
+    # The true trunk turned 0.1 rad about z and moved; the estimate has the pose but 2 mm off in
+    # x and 0.01 rad off in heading. The believed hand: the true hand relative to the true trunk,
+    # on the estimated pose.
+    n = 3
+    yaw = 0.1
+    q_true = np.tile([math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)], (n, 1))
+    q_est = np.tile([math.cos((yaw + 0.01) / 2), 0, 0, math.sin((yaw + 0.01) / 2)], (n, 1))
+    p_true = np.tile([0.1, 0.0, 0.37], (n, 1))
+    rel_body = np.array([0.6, 0.0, 0.2])
+    R = metrics.rotation_matrices(q_true)[0]
+    ee_true = p_true + R @ rel_body
+    S = {"est_pos": p_true + [0.002, 0, 0], "est_quat": q_est, "base_pos": p_true, "base_quat": q_true,
+         "ee_pos": ee_true}
+    ee, base = metrics.believed(S)
+    R_est = metrics.rotation_matrices(q_est)[0]
+    assert np.allclose(base, p_true + [0.002, 0, 0])
+    assert np.allclose(ee[0], p_true[0] + [0.002, 0, 0] + R_est @ rel_body)
+    # A missing estimate falls back to the truth for that tick.
+    S["est_pos"] = S["est_pos"].copy()
+    S["est_pos"][1] = np.nan
+    S["est_quat"] = S["est_quat"].copy()
+    S["est_quat"][1] = np.nan
+    ee, base = metrics.believed(S)
+    assert np.allclose(ee[1], ee_true[1]) and np.allclose(base[1], p_true[1])
