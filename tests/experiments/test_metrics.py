@@ -21,9 +21,10 @@ def response(overshoot=0.0, offset=0.0):
     return t, e
 
 
-def test_the_overshoot_is_the_crossing_in_percent_of_the_peak():
+def test_the_overshoot_is_the_crossing_past_the_noise_floor_in_percent_of_the_peak():
     t, e = response(overshoot=0.003)
     assert abs(metrics.response_metrics(t, e, 1.0, 2.0, 0.02)["overshoot_pct"] - 30.0) < 0.5
+    assert abs(metrics.response_metrics(t, e, 1.0, 2.0, 0.02, noise_floor=0.001)["overshoot_pct"] - 20.0) < 0.5
 
 
 def test_an_offset_inside_the_floor_settles_and_one_outside_does_not():

@@ -11,7 +11,8 @@ Time series are indexed by tick (seq); t = seq * 1 ms. Definitions (docs/experim
                   jitter in that second ("rest_jitter_m"), since no controller settles into a band
                   tighter than its robot's motion at rest; a sample counts as outside only once it
                   is beyond the band by that floor as well (hysteresis), so jitter at the band's
-                  edge is not an exit. Ideal sensors: the start pose and no hysteresis, as before.
+                  edge is not an exit, and the overshoot counts only what passes the target by
+                  more than the floor. Ideal sensors: the start pose and no hysteresis, as before.
   on the estimator  a run whose controllers use qm_estimator's state (BASE_STATE from the filter)
                   is judged where the robot believes its hand (or trunk) is: the end-effector of
                   SIM_TRUTH relative to the true trunk, placed on the estimated trunk pose. That
@@ -181,7 +182,7 @@ def estimator_error(S):
             "estimator_yaw_error_final_deg": _f(float(dyaw[-1]), 4)}
 
 
-def response_metrics(t, e, t_on, t_off, band_frac, band_floor=0.0, hysteresis=0.0):
+def response_metrics(t, e, t_on, t_off, band_frac, band_floor=0.0, hysteresis=0.0, noise_floor=0.0):
     pushed = (t >= t_on) & (t < t_off)
     after = t >= t_off
     i_pk = np.argmax(np.abs(np.where(pushed, e, 0.0)))
@@ -196,7 +197,9 @@ def response_metrics(t, e, t_on, t_off, band_frac, band_floor=0.0, hysteresis=0.
     s = math.copysign(1.0, peak)
     ea = e[after]
     ta = t[after]
-    out["overshoot_m"] = _f(max(0.0, float(np.max(-s * ea))))
+    # Noisy sensors: a crossing within the rest jitter's floor is the robot's motion at rest, not
+    # an overshoot; only what passes the target by more counts.
+    out["overshoot_m"] = _f(max(0.0, float(np.max(-s * ea)) - noise_floor))
     out["overshoot_pct"] = _f(100.0 * out["overshoot_m"] / abs(peak), 3)
     band = max(band_frac * abs(peak), band_floor)
     out["band_m"] = _f(band)
@@ -269,7 +272,7 @@ def compute(scn, S, mode, arm_limit=None):
     if S.get("has_estimate") and S["n"]:
         M["world_final_error_m"] = _f(float(world[-1]))
     if d0:
-        M.update(response_metrics(t, e, t_on, t_off, float(mcfg.get("band", 0.02)), band_floor, hysteresis))
+        M.update(response_metrics(t, e, t_on, t_off, float(mcfg.get("band", 0.02)), band_floor, hysteresis, band_floor))
 
     # Fell: trunk height or tilt out of range, or the run stopped early / the HAL went to damping.
     hmin, hmax = mcfg.get("fall_height", [0.2, 0.6])
