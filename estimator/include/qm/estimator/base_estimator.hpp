@@ -15,7 +15,10 @@
 //     the diagonal pairs of trot_schedule below); with no gait known (no OPERATOR_CMD yet, or an
 //     unknown gait), from the foot forces estimated from the leg joint torques,
 //     F_i = J_i^-T (g_i - tau_i) (quasi-static leg), with hysteresis on its world z component.
-//  3. Kalman predict with a = R f + g, then one update per stance foot (kalman_filter.hpp).
+//  3. Kalman predict with a = R f + g (corrected by the filter's theta and b), then one update
+//     per stance foot and one of the stance feet's heights, each foot's height following its
+//     estimated normal force (kalman_filter.hpp). theta and b are corrected only while all four
+//     feet stand.
 //  Non-finite joint data: predict only (counted). Lost samples (a step > timing.gap_dt): the
 //  prediction bridges the gap with the legs' kinematic velocity change (EstimatorConfig::timing_gap_dt).
 // Output orientation: the IMU's, corrected by the filter's estimate of its error (theta);
