@@ -1,6 +1,7 @@
 #include "qm/estimator/kalman_filter.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include <Eigen/Cholesky>
@@ -80,10 +81,10 @@ void LegKinematicsKF::predict(double dt, const Eigen::Vector3d& a_measured, cons
   // P+ = (I + E) P (I + E)^T + Q = P + M + M^T + E P E^T, M = E P (nonzero in rows p, v only).
   Eigen::Matrix<double, kCoupled, kStateDim> P_rows;
   for (int c = 0; c < kCoupled; ++c) P_rows.row(c) = P_.row(kCoupledColumns[c]);
-  const Eigen::Matrix<double, 6, kStateDim> M = E * P_rows;
+  const Eigen::Matrix<double, 6, kStateDim> M = E.lazyProduct(P_rows);
   Eigen::Matrix<double, 6, kCoupled> M_cols;
   for (int c = 0; c < kCoupled; ++c) M_cols.col(c) = M.col(kCoupledColumns[c]);
-  const Eigen::Matrix<double, 6, 6> EPE = M_cols * E.transpose();
+  const Eigen::Matrix<double, 6, 6> EPE = M_cols.lazyProduct(E.transpose());
   P_.topRows<6>() += M;
   P_.leftCols<6>() += M.transpose();
   P_.topLeftCorner<6, 6>() += EPE;
@@ -103,7 +104,7 @@ void LegKinematicsKF::predict(double dt, const Eigen::Vector3d& a_measured, cons
   P_(kThetaIndex + 1, kThetaIndex + 1) += qt * qt * dt;
   P_(kThetaIndex + 2, kThetaIndex + 2) += qy * qy * dt;
   P_.block<3, 3>(kAccelBiasIndex, kAccelBiasIndex).diagonal().array() += qb * qb * dt;
-  P_ = 0.5 * (P_ + P_.transpose());
+  P_ = 0.5 * (P_ + P_.transpose()).eval();
 }
 
 void LegKinematicsKF::inflate_velocity(double var) {
@@ -112,31 +113,62 @@ void LegKinematicsKF::inflate_velocity(double var) {
 
 namespace {
 
-// One sequential Kalman update of (x, P) with the rows H, z, noise variances rdiag, in Joseph
-// form: (I - K H) P (I - K H)^T + K R K^T, expanded to P - K HP - (K HP)^T + K S K^T (valid for
-// any K, so it stays right when K is not the optimal gain), which keeps P symmetric positive
-// definite and costs rows x n^2, not n^3. With imu_errors_updated false, theta and b are
-// "consider" states (Schmidt): their uncertainty enters S, but their rows of K are zero, so the
-// update leaves them as they are. False (and nothing changed) if the innovation covariance is
-// not positive definite.
+// One sequential Kalman update of (x, P) with the rows H, z, noise variances rdiag. With S = L L^T
+// (Cholesky) and W = L^-1 H P, the optimal gain is K = (H P)^T S^-1 = W^T L^-1, and the Joseph form
+// (I - K H) P (I - K H)^T + K R K^T is P - W^T W. With imu_errors_updated false, theta and b are
+// "consider" states (Schmidt): their rows of K are zero, so the update leaves them as they are,
+// while their uncertainty enters S. The Joseph form with that gain is P - W^T W too, except on the
+// theta/b block, which it leaves unchanged (the expansion: P - PiA - APi + PiAPi with A = W^T W and
+// Pi the kept rows). The lower triangle is computed and mirrored, so P stays exactly symmetric.
+// Only H's nonzero columns (at most 12 of 24) enter the sums: dense products at these sizes went
+// to Eigen's blocked GEMM and were most of the estimator's time (qm_bench_estimator under
+// callgrind: 386 k instructions per step with dense products, 176 k now).
+// False (and nothing changed) if the innovation covariance is not positive definite.
 template <int Rows>
 bool sequential_update(StateVector& x, StateMatrix& P, const Eigen::Matrix<double, Rows, kStateDim>& H,
                        const Eigen::Matrix<double, Rows, 1>& z, const Eigen::Matrix<double, Rows, 1>& rdiag,
                        bool imu_errors_updated) {
-  const Eigen::Matrix<double, Rows, 1> innovation = z - H * x;
-  const Eigen::Matrix<double, Rows, kStateDim> HP = H * P;
-  Eigen::Matrix<double, Rows, Rows> S = HP * H.transpose();
+  std::array<int, kStateDim> cols{};
+  int m = 0;
+  for (int c = 0; c < kStateDim; ++c) {
+    if (!H.col(c).isZero(0.0)) cols[m++] = c;
+  }
+  Eigen::Matrix<double, Rows, 1> innovation = z;
+  Eigen::Matrix<double, Rows, kStateDim> HP = Eigen::Matrix<double, Rows, kStateDim>::Zero();
+  for (int j = 0; j < m; ++j) {
+    innovation -= H.col(cols[j]) * x[cols[j]];
+    HP.noalias() += H.col(cols[j]) * P.row(cols[j]);
+  }
+  Eigen::Matrix<double, Rows, Rows> S = Eigen::Matrix<double, Rows, Rows>::Zero();
+  for (int j = 0; j < m; ++j) S.noalias() += HP.col(cols[j]) * H.col(cols[j]).transpose();
   S.diagonal() += rdiag;
   Eigen::LLT<Eigen::Matrix<double, Rows, Rows>> llt(S);
   if (llt.info() != Eigen::Success) return false;
-  // K = P H^T S^-1 = (S^-1 H P)^T.
-  Eigen::Matrix<double, kStateDim, Rows> K = llt.solve(HP).transpose();
-  if (!K.allFinite()) return false;
-  if (!imu_errors_updated) K.template bottomRows<kStateDim - kThetaIndex>().setZero();
-  x += K * innovation;
-  const StateMatrix KHP = K * HP;
-  P += K * S * K.transpose() - KHP - KHP.transpose();
-  P = 0.5 * (P + P.transpose());
+  // W = L^-1 HP, w = L^-1 innovation by forward substitution, row by row (Eigen's triangular
+  // solver takes the general-matrix path at this size).
+  const Eigen::Matrix<double, Rows, Rows> L = llt.matrixL();
+  Eigen::Matrix<double, Rows, kStateDim> W;
+  Eigen::Matrix<double, Rows, 1> w;
+  for (int r = 0; r < Rows; ++r) {
+    W.row(r) = HP.row(r);
+    w[r] = innovation[r];
+    for (int c = 0; c < r; ++c) {
+      W.row(r) -= L(r, c) * W.row(c);
+      w[r] -= L(r, c) * w[c];
+    }
+    W.row(r) /= L(r, r);
+    w[r] /= L(r, r);
+  }
+  if (!W.allFinite() || !w.allFinite()) return false;
+  const int updated = imu_errors_updated ? kStateDim : kThetaIndex;  // rows of K that are not zero
+  x.head(updated).noalias() += W.leftCols(updated).transpose() * w;
+  for (int j = 0; j < kStateDim; ++j) {
+    for (int i = j; i < kStateDim; ++i) {
+      if (i >= updated && j >= updated) break;  // the consider block: unchanged
+      P(i, j) -= W.col(i).dot(W.col(j));
+      P(j, i) = P(i, j);
+    }
+  }
   return true;
 }
 

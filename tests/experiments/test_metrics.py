@@ -30,18 +30,20 @@ def test_the_overshoot_is_the_crossing_past_the_noise_floor_in_percent_of_the_pe
 def test_an_offset_inside_the_floor_settles_and_one_outside_does_not():
     t, e = response(offset=0.0015)
     assert metrics.response_metrics(t, e, 1.0, 2.0, 0.02)["settling_time_s"] is None  # 2 % of 10 mm: 0.2 mm
-    inside = metrics.response_metrics(t, e, 1.0, 2.0, 0.02, band_floor=0.002)
+    inside = metrics.response_metrics(t, e, 1.0, 2.0, 0.02, noise_floor=0.002)
     assert inside["settling_time_s"] is not None and inside["settling_time_s"] < 0.5
     assert inside["band_m"] == 0.002
 
 
-def test_the_hysteresis_is_its_own_width_not_the_floor():
-    # A response that leaves a 2 mm band by 0.5 mm: an exit with no hysteresis or 0.1 mm of it.
+def test_leaving_the_band_counts_only_past_the_noise_floor_beyond_it():
+    # The noise floor (2 mm) is the least band and the hysteresis on leaving it: an excursion to
+    # 3.5 mm is inside band + floor, one to 4.5 mm is an exit; with ideal sensors (no floor) the
+    # 2 % band of the 10 mm peak is 0.2 mm, and 2.5 mm leaves it.
     t, e = response(offset=0.0)
-    e = e.copy()
-    e[(t > 3.0) & (t < 3.2)] = 0.0025
-    assert metrics.response_metrics(t, e, 1.0, 2.0, 0.02, band_floor=0.002, hysteresis=0.0001)["band_exits"] == 1
-    assert metrics.response_metrics(t, e, 1.0, 2.0, 0.02, band_floor=0.002, hysteresis=0.001)["band_exits"] == 0
+    for level, floor, exits in ((0.0035, 0.002, 0), (0.0045, 0.002, 1), (0.0025, 0.0, 1)):
+        x = e.copy()
+        x[(t > 3.0) & (t < 3.2)] = level
+        assert metrics.response_metrics(t, x, 1.0, 2.0, 0.02, noise_floor=floor)["band_exits"] == exits, (level, floor)
 
 
 def test_on_the_estimator_the_hand_is_judged_on_the_believed_trunk_pose():

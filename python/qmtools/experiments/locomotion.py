@@ -17,8 +17,8 @@ Definitions (docs/experiments.md, "Trot"):
                     first second, per second
   slip per stance   horizontal travel of a stance foot from 20 ms after its touch-down to its
                     lift-off (the first 20 ms are the landing)
-  estimator error   BASE_STATE against SIM_TRUTH over the trot window: xy drift per 10 s, velocity
-                    RMS, tilt error
+  estimator error   BASE_STATE against SIM_TRUTH over the trot window (metrics.estimator_error:
+                    position, xy drift per 10 s, velocity RMS, orientation)
 """
 
 import math
@@ -26,6 +26,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
+from qmtools.experiments import metrics
 from qmtools.experiments.metrics import _f
 from qmtools.paths import SOURCE_DIR
 
@@ -60,11 +61,6 @@ def leg_effort_limits():
         lo, hi = (float(x) for x in m.get("ctrlrange").split())
         out.append(hi)
     return out[:12]
-
-
-def _yaw(quat):
-    w, x, y, z = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
-    return np.unwrap(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
 
 
 def _roll_pitch_deg(quat):
@@ -136,7 +132,7 @@ def compute(scn, S, M):
     verr = v[ok] - S["trunk_ref_rate"][ok, :2]
     M["velocity_error_rms_mps"] = _f(np.sqrt(np.mean(np.sum(verr ** 2, axis=1))))
     M["final_velocity_error_mps"] = _f(np.linalg.norm(verr[-1]))
-    yaw = _yaw(S["base_quat"])
+    yaw = metrics.yaw(S["base_quat"], unwrap=True)
     cmds = commands(scn)
     per_cmd = []
     for i, c in enumerate(cmds):
@@ -175,19 +171,9 @@ def compute(scn, S, M):
     tau = np.abs(S["tau_applied"][:, :12])
     M["max_leg_torque_over_limit"] = _f(np.max(tau / np.array(legs)), 4)
     M["leg_torques_within_limits"] = bool(np.all(tau <= np.array(legs) + 1e-6))
-    if S.get("has_estimate"):
-        ep, ev = S["est_pos"], S["est_vel"]
-        good = w & np.all(np.isfinite(ep), axis=1)
-        if np.any(good):
-            e_xy = np.linalg.norm(ep[good, :2] - pos[good, :2], axis=1)
-            dur = float(t[good][-1] - t[good][0])
-            M["estimator_xy_drift_per_10s_m"] = _f((e_xy[-1] - e_xy[0]) / dur * 10 if dur > 0 else None)
-            M["estimator_max_xy_error_m"] = _f(np.max(e_xy))
-            M["estimator_max_z_error_m"] = _f(np.max(np.abs(ep[good, 2] - pos[good, 2])))
-            M["estimator_velocity_rms_mps"] = _f(np.sqrt(np.mean(np.sum((ev[good] - S["base_vel"][good]) ** 2, axis=1))))
-            q1, q2 = S["est_quat"][good], S["base_quat"][good]
-            dot = np.clip(np.abs(np.sum(q1 * q2, axis=1)), 0, 1)
-            M["estimator_max_tilt_error_deg"] = _f(np.degrees(np.max(2 * np.arccos(dot))), 4)
+    # The estimator's error over the trot window; its rows are printed with the others
+    # (experiment.ROWS).
+    M.update(metrics.estimator_error(S, w))
     return M
 
 
@@ -234,10 +220,6 @@ ROWS = [
     ("velocity error RMS / final", ("velocity_error_rms_mps", "final_velocity_error_mps"), " m/s"),
     ("stance phases, max / median slip", ("stance_phases", "max_slip_per_stance_m", "median_slip_per_stance_m"), ""),
     ("max leg torque / limit", "max_leg_torque_over_limit", ""),
-    ("estimator: xy drift per 10 s", "estimator_xy_drift_per_10s_m", " m"),
-    ("estimator: max xy / z error", ("estimator_max_xy_error_m", "estimator_max_z_error_m"), " m"),
-    ("estimator: velocity RMS", "estimator_velocity_rms_mps", " m/s"),
-    ("estimator: max tilt error", "estimator_max_tilt_error_deg", " °"),
 ]
 
 

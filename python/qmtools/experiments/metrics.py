@@ -115,7 +115,6 @@ def load_series(log_path):
         S["est_pos"] = aligned(base, "position", 3)
         S["est_vel"] = aligned(base, "linear_velocity", 3)
         S["est_quat"] = aligned(base, "orientation_wxyz", 4)
-        S["est_pos_sd"] = aligned(base, "position_stddev", 3)
     S["heartbeats"] = hb
     return S
 
@@ -155,34 +154,49 @@ def believed(S):
     return base + np.einsum("nij,nj->ni", R_est, rel), base
 
 
-def estimator_error(S):
-    """The estimator's error against SIM_TRUTH from t = 1 s on (empty: not on the estimator)."""
+def yaw(quat, unwrap=False):
+    """Heading [rad] of n unit quaternions (w, x, y, z); unwrapped along the series if asked."""
+    w, x, y, z = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
+    h = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.unwrap(h) if unwrap else h
+
+
+def estimator_error(S, window=None):
+    """The estimator's error against SIM_TRUTH over the ticks of `window` (a boolean mask; by
+    default from t = 1 s on), empty when the run is not on the estimator. Position (at the end,
+    max, and its horizontal and vertical parts), the horizontal drift per 10 s, velocity RMS,
+    orientation (the angle of R_true^T R_est, max) and the heading at the end."""
     if not S.get("has_estimate") or S["n"] == 0:
         return {}
-    # From the first second on: the robot lands on its feet at the start, and the estimator
-    # measures the legs' velocity for its first second (config/estimator.toml [initial]).
-    ok = np.all(np.isfinite(S["est_pos"]), axis=1) & (S["t"] >= 1.0)
+    if window is None:
+        # From the first second on: the robot lands on its feet at the start, and the estimator
+        # measures the legs' velocity for its first second (config/estimator.toml [initial]).
+        window = S["t"] >= 1.0
+    ok = window & np.all(np.isfinite(S["est_pos"]), axis=1) & np.all(np.isfinite(S["est_quat"]), axis=1)
     if not np.any(ok):
         return {}
     dp = (S["est_pos"] - S["base_pos"])[ok]
     dv = (S["est_vel"] - S["base_vel"])[ok]
-    # Orientation error: the angle of R_true^T R_est, and its heading part.
+    e_xy = np.linalg.norm(dp[:, :2], axis=1)
+    t = S["t"][ok]
+    dur = float(t[-1] - t[0])
     qt, qe = S["base_quat"][ok], S["est_quat"][ok]
-    dot = np.abs(np.sum(qt * qe, axis=1)).clip(0.0, 1.0)
-    angle = 2.0 * np.degrees(np.arccos(dot))
-
-    def yaw(q):
-        return np.arctan2(2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2))
-
+    angle = 2.0 * np.degrees(np.arccos(np.abs(np.sum(qt * qe, axis=1)).clip(0.0, 1.0)))
     dyaw = np.degrees(np.angle(np.exp(1j * (yaw(qe) - yaw(qt)))))
     return {"estimator_position_error_final_m": _f(float(np.linalg.norm(dp[-1]))),
             "estimator_position_error_max_m": _f(float(np.max(np.linalg.norm(dp, axis=1)))),
+            "estimator_max_xy_error_m": _f(float(np.max(e_xy))),
+            "estimator_max_z_error_m": _f(float(np.max(np.abs(dp[:, 2])))),
+            "estimator_xy_drift_per_10s_m": _f((e_xy[-1] - e_xy[0]) / dur * 10) if dur > 0 else None,
             "estimator_velocity_rms_mps": _f(float(np.sqrt(np.mean(np.sum(dv ** 2, axis=1))))),
             "estimator_orientation_error_max_deg": _f(float(np.max(angle)), 4),
             "estimator_yaw_error_final_deg": _f(float(dyaw[-1]), 4)}
 
 
-def response_metrics(t, e, t_on, t_off, band_frac, band_floor=0.0, hysteresis=0.0, noise_floor=0.0):
+def response_metrics(t, e, t_on, t_off, band_frac, noise_floor=0.0):
+    """The push response's metrics (module docstring). noise_floor: with sensors, 5 standard
+    deviations of the rest jitter; it is the least band, the hysteresis on leaving the band, and
+    what a crossing must pass the target by to count as overshoot (0: ideal sensors)."""
     pushed = (t >= t_on) & (t < t_off)
     after = t >= t_off
     i_pk = np.argmax(np.abs(np.where(pushed, e, 0.0)))
@@ -201,13 +215,13 @@ def response_metrics(t, e, t_on, t_off, band_frac, band_floor=0.0, hysteresis=0.
     # an overshoot; only what passes the target by more counts.
     out["overshoot_m"] = _f(max(0.0, float(np.max(-s * ea)) - noise_floor))
     out["overshoot_pct"] = _f(100.0 * out["overshoot_m"] / abs(peak), 3)
-    band = max(band_frac * abs(peak), band_floor)
+    band = max(band_frac * abs(peak), noise_floor)
     out["band_m"] = _f(band)
     inside = np.abs(ea) <= band
-    if hysteresis > 0:
+    if noise_floor > 0:
         # Noisy sensors: the response is outside only once beyond the band by the rest jitter's
         # floor too (hysteresis), so jitter at the band's edge is not an exit.
-        far = np.abs(ea) > band + hysteresis
+        far = np.abs(ea) > band + noise_floor
         state = bool(inside[0])
         for i in range(inside.size):
             state = True if inside[i] else (False if far[i] else state)
@@ -257,22 +271,21 @@ def compute(scn, S, mode, arm_limit=None):
         x = base @ direction
         world = S["base_pos"] @ direction - target
     e = x - target
-    band_floor, jitter = 0.0, None
+    noise_floor, jitter = 0.0, None
     rest = (t >= t_on - 1.0) & (t < t_on)
     if s.get("sensors") and d0 and np.count_nonzero(rest) > 1:
         # Sensors as a robot has them: judged from where the robot rests, against its rest jitter.
         target += float(np.mean(e[rest]))
         e = x - target
         jitter = float(np.std(e[rest]))
-        band_floor = 5.0 * jitter
-    hysteresis = band_floor
+        noise_floor = 5.0 * jitter
     M = {"mode": mode, "ticks": int(S["n"]), "simulated_s": _f(t[-1] if S["n"] else 0, 4),
          "response": s["response"], "target_m": _f(target), "rest_jitter_m": _f(jitter) if jitter is not None else None}
     M.update(estimator_error(S))
     if S.get("has_estimate") and S["n"]:
         M["world_final_error_m"] = _f(float(world[-1]))
     if d0:
-        M.update(response_metrics(t, e, t_on, t_off, float(mcfg.get("band", 0.02)), band_floor, hysteresis, band_floor))
+        M.update(response_metrics(t, e, t_on, t_off, float(mcfg.get("band", 0.02)), noise_floor))
 
     # Fell: trunk height or tilt out of range, or the run stopped early / the HAL went to damping.
     hmin, hmax = mcfg.get("fall_height", [0.2, 0.6])

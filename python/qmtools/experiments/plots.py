@@ -141,6 +141,7 @@ def velocity(scn, runs, metrics, path):
     """Commanded (the WBC's trunk reference rate) against actual trunk velocity: forward and
     lateral in the world frame averaged over one gait cycle, and the yaw rate; the push window."""
     from qmtools.experiments import locomotion
+    from qmtools.experiments.metrics import yaw as heading
     plt = _plt()
     fig, axs = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
     win = None
@@ -150,7 +151,7 @@ def velocity(scn, runs, metrics, path):
         win = locomotion.trot_window(scn, float(S["t"][-1])) or win
         period = win[2] if win else 0.5
         v = locomotion._cycle_mean(S["base_vel"][:, :2], period * 1000)
-        yaw = locomotion._yaw(S["base_quat"])
+        yaw = heading(S["base_quat"], unwrap=True)
         rate = np.gradient(yaw, S["t"])
         rate = locomotion._cycle_mean(rate, period * 1000)
         for r, (y, ref, name) in enumerate(((v[:, 0], S["trunk_ref_rate"][:, 0], "v_x [m/s]"),
