@@ -117,7 +117,8 @@ void reset(BankState& s, const Vector12& q, const Vector12& qd) {
 
 BankOutputs step(const AdmittanceConfig& c, BankState& s, const BankInputs& in) {
   const bool ok = finite(in.q) && finite(in.qd) && finite(in.tau_d) && finite(in.tau_f) && finite(in.q0) &&
-                  finite(in.dq0) && finite(in.ddq0) && std::isfinite(in.fz);
+                  finite(in.dq0) && finite(in.ddq0) && std::isfinite(in.fz) && std::isfinite(in.push_xy[0]) &&
+                  std::isfinite(in.push_xy[1]);
   auto hold = [&] {
     BankOutputs held = s.last;
     held.status = s.have_valid ? BankOutputs::Status::kHeld : BankOutputs::Status::kInvalid;
@@ -132,6 +133,10 @@ BankOutputs step(const AdmittanceConfig& c, BankState& s, const BankInputs& in) 
     out.status = BankOutputs::Status::kReset;
   }
   bounds(c, in.fz, out.lo, out.hi);
+  for (int i = 0; i < 2; ++i) {
+    out.lo[i] += in.push_xy[i];
+    out.hi[i] += in.push_xy[i];
+  }
   // The rest needs the tracking force behind this tick's measured torque: the last valid output,
   // which the WBC applied whether or not the bank is reset now (a reset moves p, not the robot).
   if (c.arm_limit_on == ArmLimitOn::kAppliedTorque && s.have_valid)

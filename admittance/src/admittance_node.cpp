@@ -211,6 +211,7 @@ BankInputs AdmittanceNode::make_inputs(const qm::robot_state_t& state, const qm:
 void AdmittanceNode::fill_measured_force(const qm::robot_state_t& state, BankInputs& in) {
   for (int i = 0; i < 6; ++i) in.tau_f[kFirstArmCoordinate + i] = state.tau[kFirstArmJoint + i];
   Vector12 trunk{};
+  in.push_xy = {0.0, 0.0};
   if (config_.trunk_force_estimate == TrunkForceEstimate::kGravity ||
       (config_.trunk_force_estimate == TrunkForceEstimate::kStance && !have_wbc_)) {
     trunk = to_admittance_force(model_, model_.gravity());
@@ -220,7 +221,10 @@ void AdmittanceNode::fill_measured_force(const qm::robot_state_t& state, BankInp
     // A non-finite reading must not reach the proxies: the trunk then sees the weight alone.
     const model::Vector6 fe =
         f.allFinite() && t.allFinite() ? model::end_effector_wrench(model_, ft_in_ee_, f, t) : model::Vector6::Zero();
-    trunk = to_admittance_force(model_, model_.gravity() - model_.ee_jacobian().transpose() * fe);
+    const Vector12 push = to_admittance_force(model_, model_.ee_jacobian().transpose() * fe);
+    trunk = to_admittance_force(model_, model_.gravity());
+    for (int i = 0; i < 6; ++i) trunk[i] -= push[i];
+    in.push_xy = {push[0], push[1]};
   } else if (config_.trunk_force_estimate == TrunkForceEstimate::kStance) {
     model::VectorNv w = model::VectorNv::Zero();
     for (int i = 0; i < 6; ++i) w[i] = stance_wrench_[i];

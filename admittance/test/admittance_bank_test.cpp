@@ -126,6 +126,35 @@ TEST(AdmittanceBank, BoundsFollowTheStanceForce) {
   EXPECT_DOUBLE_EQ(lo[0], 0.0);
 }
 
+// The WBC's equations of motion carry the measured push on the hand, so the ground delivers the
+// trunk's tracking force minus it: the friction bound on the ground is the bound on tau, shifted.
+TEST(AdmittanceBank, TheTrunkFrictionBoundIsOnTheGroundForceWithTheMeasuredPush) {
+  AdmittanceConfig c = shipped();
+  BankState s;
+  BankInputs in;
+  for (int i = 0; i < kNumCoordinates; ++i) in.q[i] = in.q0[i] = 0.1 * i;
+  in.fz = 268.5;
+  step(c, s, in);
+  // 50 N forward and 10 N to the right on the trunk's rows, the proxy driven by them as tau_f
+  // carries them (tau_d - tau_f = push).
+  in.push_xy = {50.0, -10.0};
+  in.tau_d[0] = 50.0;
+  in.tau_d[1] = -10.0;
+  BankOutputs out;
+  for (int k = 0; k < 50; ++k) out = step(c, s, in);
+  EXPECT_DOUBLE_EQ(out.lo[0], 50.0 - 26.85);
+  EXPECT_DOUBLE_EQ(out.hi[0], 50.0 + 26.85);
+  EXPECT_DOUBLE_EQ(out.lo[1], -10.0 - 26.85);
+  EXPECT_DOUBLE_EQ(out.hi[1], -10.0 + 26.85);
+  EXPECT_DOUBLE_EQ(out.hi[2], 400.0);  // z and the rotations keep their configured bounds
+  // The coordinate at rest (q fixed): the proxy, pushed, asks for more tracking force than the
+  // ground can add to the push, and sits on the bound with the ground force at mu fz.
+  EXPECT_EQ(out.saturated[0], 1);
+  EXPECT_NEAR(out.tau[0] - in.push_xy[0], 26.85, 1e-9);
+  in.push_xy[0] = std::nan("");
+  EXPECT_EQ(step(c, s, in).status, BankOutputs::Status::kHeld);
+}
+
 TEST(AdmittanceBank, InitializesAtTheMeasuredStateAndHoldsOnNonFiniteInput) {
   AdmittanceConfig c = shipped();
   BankState s;

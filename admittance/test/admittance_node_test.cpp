@@ -133,6 +133,7 @@ TEST(AdmittanceNodeTrunkForce, GravityAndWristAddsTheWristForceToTheTrunkRows) {
     std::fputs("[admittance]\ntrunk_force_estimate = \"gravity_and_wrist\"\n", f);
     std::fclose(f);
   }
+  std::array<double, 4> bounds_xy{};  // the last run's PROXY lo, hi of trunk x, then of y
   auto tau_f_of = [&](bool with_wrist, double fy) {
     testing::MemqBus bus{"admittance"};
     testing::Recorder<qm::proxy_state_t> proxies{bus.lcm(), channel::kProxy};
@@ -148,9 +149,13 @@ TEST(AdmittanceNodeTrunkForce, GravityAndWristAddsTheWristForceToTheTrunkRows) {
     EXPECT_EQ(proxies.size(), 1u);
     std::array<double, kNumCoordinates> out{};
     for (int i = 0; i < kNumCoordinates; ++i) out[i] = proxies.size() ? proxies.last().tau_f[i] : NAN;
+    if (proxies.size())
+      bounds_xy = {proxies.last().lo[0], proxies.last().hi[0], proxies.last().lo[1], proxies.last().hi[1]};
     return out;
   };
-  const auto gravity = tau_f_of(false, 0.0), wrist_zero = tau_f_of(true, 0.0), wrist_30 = tau_f_of(true, 30.0);
+  const auto gravity = tau_f_of(false, 0.0), wrist_zero = tau_f_of(true, 0.0);
+  const auto gravity_bounds = bounds_xy;
+  const auto wrist_30 = tau_f_of(true, 30.0);
   for (int i = 0; i < kNumCoordinates; ++i) EXPECT_NEAR(wrist_zero[i], gravity[i], 1e-9) << i;
   const double moved = std::hypot(wrist_30[0] - gravity[0], wrist_30[1] - gravity[1], wrist_30[2] - gravity[2]);
   EXPECT_NEAR(moved, 30.0, 1e-6);
@@ -162,6 +167,9 @@ TEST(AdmittanceNodeTrunkForce, GravityAndWristAddsTheWristForceToTheTrunkRows) {
                                                        Eigen::Vector3d(0, 30, 0), Eigen::Vector3d::Zero());
   for (int i = 0; i < 3; ++i) EXPECT_NEAR(wrist_30[i] - gravity[i], -fe[i], 1e-6) << i;
   for (int i = 6; i < kNumCoordinates; ++i) EXPECT_EQ(wrist_30[i], gravity[i]) << i;  // the arm's own sensors
+  // The trunk's x and y bounds are on the ground's force: the tracking force's bounds move by the
+  // push (AdmittanceBank.TheTrunkFrictionBoundIsOnTheGroundForceWithTheMeasuredPush).
+  for (int b = 0; b < 4; ++b) EXPECT_NEAR(bounds_xy[b] - gravity_bounds[b], fe[b / 2], 1e-6) << b;
 }
 
 }  // namespace

@@ -120,3 +120,13 @@ def test_a_short_draw_runs_and_ours_meets_the_acceptance(tmp_path):
     assert abs(peak) <= abs(along - along[0]).max() + 1e-6
     x = S["base_pos"][:, 0]
     assert abs(x - x[0]).max() < 0.5 * abs(peak), "the x excursion of a push mostly along -y"
+
+    # --from-logs judges the kept logs again without running anything, to the same figures.
+    again = subprocess.run([sys.executable, "-m", "qmtools.experiments.evaluate", "--cases", "2", "--modes", "ours",
+                            "--out", str(tmp_path), "--from-logs"], capture_output=True, text=True, timeout=120)
+    assert again.returncode == 0, again.stderr[-4000:]
+    rejudged = json.loads((tmp_path / "evaluate.json").read_text())
+    assert [r["metrics"] for r in rejudged["runs"]] == [r["metrics"] for r in result["runs"]]
+    missing = subprocess.run([sys.executable, "-m", "qmtools.experiments.evaluate", "--cases", "3", "--modes", "ours",
+                              "--out", str(tmp_path), "--from-logs"], capture_output=True, text=True, timeout=120)
+    assert missing.returncode == 2 and "case03_ours" in missing.stderr, missing.stderr

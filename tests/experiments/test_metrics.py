@@ -71,3 +71,11 @@ def test_on_the_estimator_the_hand_is_judged_on_the_believed_trunk_pose():
     S["est_quat"][1] = np.nan
     ee, base = metrics.believed(S)
     assert np.allclose(ee[1], ee_true[1]) and np.allclose(base[1], p_true[1])
+
+
+def test_the_rest_that_judges_the_noise_runs_from_the_first_second_to_the_push():
+    t = np.arange(0, 5.0, 0.001)
+    w = metrics.rest_window(t, 3.0)
+    assert abs(t[w][0] - 1.0) < 1e-9 and t[w][-1] < 3.0 and np.count_nonzero(w) == 2000
+    w = metrics.rest_window(t, 1.5)  # an early push: at least the second before it
+    assert abs(t[w][0] - 0.5) < 1e-9 and np.count_nonzero(w) == 1000

@@ -216,6 +216,9 @@ def main(argv=None):
     ap.add_argument("--port", type=int, default=7930, help="LCM UDP port (two are used)")
     ap.add_argument("--list", action="store_true", help="print the drawn cases and exit")
     ap.add_argument("--keep-logs", action="store_true")
+    ap.add_argument("--from-logs", action="store_true",
+                    help="judge again the logs an earlier --keep-logs run left in --out (same --cases, --seed, "
+                         "--modes and options), without running anything: after a change of the metrics")
     ap.add_argument("--trunk-force-estimate", choices=("gravity", "gravity_and_wrist", "stance", "zero"),
                     help="override admittance.trunk_force_estimate (config/admittance.toml) in every run")
     runner.add_sensor_and_state_arguments(ap)
@@ -237,6 +240,10 @@ def main(argv=None):
     from qmtools.experiments import metrics as metrics_mod
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    earlier = {}  # (case, mode) -> the supervisor's exit code of the run that wrote the log
+    if args.from_logs and (out / "evaluate.json").is_file():
+        for row in json.loads((out / "evaluate.json").read_text()).get("runs", []):
+            earlier[(row["case"]["case"], row["mode"])] = row.get("returncode", 0)
     results, rows = {}, []
     total = len(cases) * len(modes)
     t_start = time.monotonic()
@@ -247,7 +254,12 @@ def main(argv=None):
         for mode in modes:
             k += 1
             run_dir = out / "runs" / ("case%02d_%s" % (c["case"], mode))
-            r = runner.run(scn, mode, run_dir, args.port + (k % 2))
+            if args.from_logs:
+                r = {"log": run_dir / "run.lcmlog", "returncode": earlier.get((c["case"], mode), 0), "wall_s": 0.0}
+                if not r["log"].is_file():
+                    ap.error("--from-logs: %s is missing (was %s run with --keep-logs?)" % (r["log"], out))
+            else:
+                r = runner.run(scn, mode, run_dir, args.port + (k % 2))
             try:
                 S = metrics_mod.load_series(r["log"])
                 m = metrics_mod.compute(scn, S, mode)
@@ -261,7 +273,7 @@ def main(argv=None):
             rows.append({"case": c, "mode": mode, "returncode": r["returncode"], "metrics": m,
                          "acceptance": {key: {"pass": bool(ok), "value": v, "bound": b}
                                         for key, (ok, v, b) in acc.items()}})
-            if not args.keep_logs and m is not None:
+            if not args.keep_logs and not args.from_logs and m is not None:
                 shutil.rmtree(run_dir, ignore_errors=True)
             elapsed = time.monotonic() - t_start
             print("[evaluate] %2d/%d case %2d %-5s %4.0f N az %5.1f %-4s: %s (%.0f s, ~%.0f s left)" % (

@@ -8,8 +8,9 @@ Time series are indexed by tick (seq); t = seq * 1 ms. Definitions (docs/experim
   with sensors    a scenario with a sensor profile (scenario.sensors: biases, noise) does not rest
                   where it started: the target is then where it rests in the second before the
                   push (its mean there), and the band is at least 5 standard deviations of its
-                  jitter in that second ("rest_jitter_m"), since no controller settles into a band
-                  tighter than its robot's motion at rest; a sample counts as outside only once it
+                  jitter and wander at rest, from t = 1 s to the push ("rest_jitter_m",
+                  rest_window), since no controller settles into a band tighter than its robot's
+                  motion at rest; a sample counts as outside only once it
                   is beyond the band by that floor as well (hysteresis), so jitter at the band's
                   edge is not an exit, and the overshoot counts only what passes the target by
                   more than the floor. Ideal sensors: the start pose and no hysteresis, as before.
@@ -239,6 +240,16 @@ def response_metrics(t, e, t_on, t_off, band_frac, noise_floor=0.0):
     return out
 
 
+def rest_window(t, t_on):
+    """The ticks of the rest before a push at t_on that judge its noise: from t = 1 s (the landing
+    and the estimator's first second are over, config/estimator.toml [initial]) to the push, at
+    least the last second. The estimate of a robot's position wanders (a random walk, the
+    accelerometer's and the feet's), so its spread grows with the time it is watched: the judged
+    time after a release is 5 s, and one second of rest showed a third of the wander that the
+    estimate had over the 2 s before a push (13 against 34 um, randomized case 42 of seed 2024)."""
+    return (t >= min(1.0, t_on - 1.0)) & (t < t_on)
+
+
 def compute(scn, S, mode, arm_limit=None):
     """All metrics of one run as a flat-ish dict."""
     s = scn["scenario"]
@@ -274,10 +285,11 @@ def compute(scn, S, mode, arm_limit=None):
     noise_floor, jitter = 0.0, None
     rest = (t >= t_on - 1.0) & (t < t_on)
     if s.get("sensors") and d0 and np.count_nonzero(rest) > 1:
-        # Sensors as a robot has them: judged from where the robot rests, against its rest jitter.
+        # Sensors as a robot has them: judged from where the robot rests (the second before the
+        # push), against the jitter and wander of its rest (module docstring, "with sensors").
         target += float(np.mean(e[rest]))
         e = x - target
-        jitter = float(np.std(e[rest]))
+        jitter = float(np.std(e[rest_window(t, t_on)]))
         noise_floor = 5.0 * jitter
     M = {"mode": mode, "ticks": int(S["n"]), "simulated_s": _f(t[-1] if S["n"] else 0, 4),
          "response": s["response"], "target_m": _f(target), "rest_jitter_m": _f(jitter) if jitter is not None else None}

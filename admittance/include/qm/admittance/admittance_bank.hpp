@@ -62,6 +62,10 @@ struct BankInputs {
   Vector12 tau_d{}, tau_f{};     // commanded and measured / estimated generalized forces
   Vector12 q0{}, dq0{}, ddq0{};  // reference trajectory
   double fz = 0;                 // stance force z [N] for the trunk x/y bounds
+  // The measured external force on the trunk's x and y rows [N] (the wrist's wrench through
+  // J_e^T, when tau_f carries it): the ground delivers tau minus this, so the friction bound on
+  // the ground is [-mu fz, mu fz] + push_xy on tau (bounds_on_the_ground).
+  std::array<double, 2> push_xy{};
 };
 
 struct BankOutputs {
