@@ -91,9 +91,11 @@ def test_arm_start_pose_reaches_the_hal_and_the_controllers(scenario, tmp_path):
         expected = merge(shipped, {"nominal": {"joint_positions": shipped["nominal"]["joint_positions"][:12] + arm}})
         assert robot == expected, name
         assert files_of(a, "--robot")[0] == str(SOURCE / "config" / "robot.toml"), name
-    # The HAL's own config is the shipped one: --robot replaces its [sim] robot_config.
+    # The HAL's own config is the shipped one (and the experiments' lockstep wait): --robot
+    # replaces its [sim] robot_config.
     hal = args_of(launch, "hal")
-    assert files_of(hal, "--config", SOURCE) == [str(SOURCE / "config" / "hal_sim.toml")]
+    assert files_of(hal, "--config", SOURCE)[0] == str(SOURCE / "config" / "hal_sim.toml")
+    assert [Path(f).name for f in files_of(hal, "--config", SOURCE)[1:]] == ["hal_lockstep.toml"]
     # No copies of the shipped configs in the run folder, only overlays.
     assert not {"robot.toml", "hal_sim.toml", "wbc.toml", "admittance.toml"} & {p.name for p in tmp_path.iterdir()}
 
@@ -135,11 +137,25 @@ def test_without_overrides_the_shipped_configs_are_used(scenario, tmp_path):
     # The supervisor expands ${QM_SOURCE_DIR}; untouched arguments keep it.
     assert wbc[wbc.index("--robot") + 1] == "${QM_SOURCE_DIR}/config/robot.toml"
     assert wbc[wbc.index("--config") + 1] == "${QM_SOURCE_DIR}/config/wbc.toml"
-    for name in ("wbc", "admittance", "hal"):
+    for name in ("wbc", "admittance"):
         a = args_of(launch, name)
         for flag in ("--config", "--robot", "--admittance"):
             assert a.count(flag) <= 1, "%s: no overlay expected, got %s" % (name, a)
     assert "--robot" not in args_of(launch, "hal")
+    # The HAL's one overlay: an experiment waits for every command (runner.overlays).
+    hal = args_of(launch, "hal")
+    assert hal.count("--config") == 2, hal
+    assert tomllib.loads(Path(files_of(hal, "--config")[-1]).read_text()) == {
+        "lockstep": {"timeout_ms": runner.EXPERIMENT_LOCKSTEP_TIMEOUT_MS}}
+
+
+def test_an_experiment_waits_longer_for_a_command_than_the_supervisor_for_a_heartbeat(scenario, tmp_path):
+    hal = merged(args_of(derive(scenario, "ours", tmp_path), "hal"), "--config")
+    assert hal["lockstep"]["timeout_ms"] == runner.EXPERIMENT_LOCKSTEP_TIMEOUT_MS
+    assert hal["lockstep"]["startup_timeout_s"] == SHIPPED["hal_sim.toml"]["lockstep"]["startup_timeout_s"]
+    for launch in sorted((SOURCE / "config" / "launch").glob("sim_*lockstep.toml")):
+        heartbeat = tomllib.loads(launch.read_text())["run"]["heartbeat_timeout_ms"]
+        assert runner.EXPERIMENT_LOCKSTEP_TIMEOUT_MS >= 2 * heartbeat, launch.name
 
 
 def test_a_relative_run_folder_gives_paths_that_resolve_from_anywhere(scenario, tmp_path, monkeypatch):

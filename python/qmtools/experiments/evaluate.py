@@ -161,9 +161,15 @@ def scenario_for(case, trunk_force_estimate=None, sensors=None, state=None):
     return scn
 
 
-def cell(m, acc):
+def cell(m, acc, timeouts=0):
     if m is None:
         return "—"
+    if timeouts:
+        return _cell(m, acc) + " (%d lockstep timeouts: not reproducible)" % timeouts
+    return _cell(m, acc)
+
+
+def _cell(m, acc):
     if m.get("fell"):
         return "**fell**"
     failed = [k for k in CRITERIA if k in acc and not acc[k][0]]
@@ -175,7 +181,7 @@ def cell(m, acc):
     return text + (" — **fails " + ", ".join(failed) + "**" if failed else "")
 
 
-def report(cases, results, modes, seed, wall_s):
+def report(cases, results, modes, seed, wall_s, lockstep_timeouts=None):
     lines = ["Randomized pushes (`./qm evaluate --cases %d --seed %d`): %d runs in %.0f s wall. The stance's "
              "friction bound for a horizontal push mu m g: %.1f N (mu %g, m %.2f kg); each case's force is at most "
              "%g x the smaller of its friction and tipping bounds (and 60 N)." % (
@@ -184,7 +190,8 @@ def report(cases, results, modes, seed, wall_s):
         + " | ".join("cI" if m == "ci" else m for m in modes) + " |",
         "|---|---|---|---|---|---|" + "---|" * len(modes)]
     for c in cases:
-        cells = [cell(*results.get((c["case"], m), (None, {}))) for m in modes]
+        cells = [cell(*results.get((c["case"], m), (None, {})), (lockstep_timeouts or {}).get((c["case"], m), 0))
+                 for m in modes]
         lines.append("| %d | %s | %g N | %g / %s N | %g° / %g° | %g s at %g s | %s |" % (
             c["case"], "end-effector" if c["body"] == "ee" else "trunk", c["force_N"], c["friction_bound_N"],
             "%g" % c["tipping_bound_N"] if c["tipping_bound_N"] is not None else "none", c["azimuth_deg"],
@@ -203,6 +210,10 @@ def report(cases, results, modes, seed, wall_s):
                 n += all(ok for ok, _, _ in acc.values()) if k == "all" else (k in acc and acc[k][0])
             row.append(str(n))
         lines.append("| %s | %s |" % ("every criterion" if k == "all" else k, " | ".join(row)))
+    late = [key for key, n in (lockstep_timeouts or {}).items() if n]
+    lines += ["", "Runs in which the HAL went on without a command (lockstep timeouts; not the reproducible "
+              "experiment, rerun them on a quieter machine): %d%s" % (
+                  len(late), (" (" + ", ".join("case %d %s" % k for k in sorted(late)) + ")") if late else "")]
     return "\n".join(lines) + "\n"
 
 
@@ -244,7 +255,7 @@ def main(argv=None):
     if args.from_logs and (out / "evaluate.json").is_file():
         for row in json.loads((out / "evaluate.json").read_text()).get("runs", []):
             earlier[(row["case"]["case"], row["mode"])] = row.get("returncode", 0)
-    results, rows = {}, []
+    results, rows, lockstep_timeouts = {}, [], {}
     total = len(cases) * len(modes)
     t_start = time.monotonic()
     k = 0
@@ -255,7 +266,9 @@ def main(argv=None):
             k += 1
             run_dir = out / "runs" / ("case%02d_%s" % (c["case"], mode))
             if args.from_logs:
-                r = {"log": run_dir / "run.lcmlog", "returncode": earlier.get((c["case"], mode), 0), "wall_s": 0.0}
+                stats = run_dir / "hal_stats.json"
+                r = {"log": run_dir / "run.lcmlog", "returncode": earlier.get((c["case"], mode), 0), "wall_s": 0.0,
+                     "hal_stats": json.loads(stats.read_text()) if stats.is_file() else {}}
                 if not r["log"].is_file():
                     ap.error("--from-logs: %s is missing (was %s run with --keep-logs?)" % (r["log"], out))
             else:
@@ -269,17 +282,20 @@ def main(argv=None):
                 m, acc = None, {}
                 print("[evaluate] case %d %s: no metrics (%s: %s); see %s" % (c["case"], mode, type(e).__name__, e,
                                                                               run_dir), file=sys.stderr)
+            timeouts = int(r.get("hal_stats", {}).get("timeouts") or 0)
             results[(c["case"], mode)] = (m, acc)
-            rows.append({"case": c, "mode": mode, "returncode": r["returncode"], "metrics": m,
+            lockstep_timeouts[(c["case"], mode)] = timeouts
+            rows.append({"case": c, "mode": mode, "returncode": r["returncode"], "lockstep_timeouts": timeouts,
+                         "metrics": m,
                          "acceptance": {key: {"pass": bool(ok), "value": v, "bound": b}
                                         for key, (ok, v, b) in acc.items()}})
             if not args.keep_logs and not args.from_logs and m is not None:
                 shutil.rmtree(run_dir, ignore_errors=True)
             elapsed = time.monotonic() - t_start
             print("[evaluate] %2d/%d case %2d %-5s %4.0f N az %5.1f %-4s: %s (%.0f s, ~%.0f s left)" % (
-                k, total, c["case"], c["body"], c["force_N"], c["azimuth_deg"], mode, cell(m, acc), r["wall_s"],
+                k, total, c["case"], c["body"], c["force_N"], c["azimuth_deg"], mode, cell(m, acc, timeouts), r["wall_s"],
                 elapsed / k * (total - k)), flush=True)
-    md = report(cases, results, modes, args.seed, time.monotonic() - t_start)
+    md = report(cases, results, modes, args.seed, time.monotonic() - t_start, lockstep_timeouts)
     if args.trunk_force_estimate:
         md = "The trunk's measured force: `%s` (`--trunk-force-estimate`).\n\n" % args.trunk_force_estimate + md
     if args.sensors or args.state:

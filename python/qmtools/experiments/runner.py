@@ -120,6 +120,9 @@ def sensor_profile_path(name):
     return path
 
 
+EXPERIMENT_LOCKSTEP_TIMEOUT_MS = 2000
+
+
 def overlays(scn, run_dir):
     """The config overlays a scenario needs, written into run_dir: {(process, flag): [path]},
     e.g. {("wbc", "--config"): [<run>/wbc_mu.toml]}. Nothing for a setting equal to the
@@ -132,6 +135,15 @@ def overlays(scn, run_dir):
         for use in uses:
             out.setdefault(use, []).append(str(p))
 
+    # A lockstep experiment waits for every command: a tick that went on without its answer (the
+    # HAL's lockstep timeout) is no longer the reproducible experiment, and on a loaded 2-core
+    # machine the shipped 100 ms timed out in 13 of 20 runs (three evaluations side by side,
+    # measured 2026-12-18). The wait is twice the supervisor's heartbeat timeout (1000 ms in every
+    # launch file), so a process that is alive but starved is waited for, and one that died is
+    # named by the supervisor first. Runs that still time out are reported (experiment, evaluate).
+    hal_toml = tomllib.loads((SOURCE / "config" / "hal_sim.toml").read_text())
+    if hal_toml["lockstep"]["timeout_ms"] < EXPERIMENT_LOCKSTEP_TIMEOUT_MS:
+        add("hal_lockstep.toml", {"lockstep": {"timeout_ms": EXPERIMENT_LOCKSTEP_TIMEOUT_MS}}, ("hal", "--config"))
     mu = float(scn["scenario"]["controller_mu"])
     admittance_toml = tomllib.loads((SOURCE / "config" / "admittance.toml").read_text())
     if abs(tomllib.loads((SOURCE / "config" / "wbc.toml").read_text())["wbc"]["mu"] - mu) > 1e-12:
