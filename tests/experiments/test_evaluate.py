@@ -130,3 +130,17 @@ def test_a_short_draw_runs_and_ours_meets_the_acceptance(tmp_path):
     missing = subprocess.run([sys.executable, "-m", "qmtools.experiments.evaluate", "--cases", "3", "--modes", "ours",
                               "--out", str(tmp_path), "--from-logs"], capture_output=True, text=True, timeout=120)
     assert missing.returncode == 2 and "case03_ours" in missing.stderr, missing.stderr
+
+    # --resume runs again only what has no complete run (here case 2, its HAL stats removed) and
+    # judges the rest from its log; a lockstep run repeats to the same figures.
+    log1 = tmp_path / "runs" / "case01_ours" / "run.lcmlog"
+    before = log1.stat().st_mtime_ns
+    (tmp_path / "runs" / "case02_ours" / "hal_stats.json").unlink()
+    resumed = subprocess.run([sys.executable, "-m", "qmtools.experiments.evaluate", "--cases", "2", "--modes", "ours",
+                              "--build-dir", str(BUILD), "--out", str(tmp_path), "--port", str(PORT), "--resume"],
+                             capture_output=True, text=True, timeout=600)
+    assert resumed.returncode == 0, resumed.stderr[-4000:]
+    assert log1.stat().st_mtime_ns == before, "case 1 was judged from its log, not run again"
+    assert (tmp_path / "runs" / "case02_ours" / "hal_stats.json").is_file(), "case 2 ran again"
+    again = json.loads((tmp_path / "evaluate.json").read_text())
+    assert [r["metrics"] for r in again["runs"]] == [r["metrics"] for r in result["runs"]]

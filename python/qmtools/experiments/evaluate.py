@@ -161,6 +161,20 @@ def scenario_for(case, trunk_force_estimate=None, sensors=None, state=None):
     return scn
 
 
+def kept_run(run_dir, returncode=None):
+    """A run's result from the files an earlier run left in run_dir (runner.run's dict), or None
+    when it has no complete log (hal_stats.json is written at the HAL's end). The exit code from
+    the earlier evaluate.json, else from what the supervisor printed (qm run: FAILED / DEGRADED)."""
+    log, stats, stderr_file = run_dir / "run.lcmlog", run_dir / "hal_stats.json", run_dir / "supervisor.stderr.txt"
+    if not (log.is_file() and stats.is_file()):
+        return None
+    text = stderr_file.read_text() if stderr_file.is_file() else ""
+    if returncode is None:
+        returncode = 1 if "qm run: FAILED" in text else 3 if "DEGRADED:" in text else 0
+    return {"log": log, "returncode": returncode, "wall_s": 0.0, "stderr_tail": text,
+            "hal_stats": json.loads(stats.read_text())}
+
+
 def cell(m, acc, timeouts=0):
     if m is None:
         return "—"
@@ -230,6 +244,9 @@ def main(argv=None):
     ap.add_argument("--from-logs", action="store_true",
                     help="judge again the logs an earlier --keep-logs run left in --out (same --cases, --seed, "
                          "--modes and options), without running anything: after a change of the metrics")
+    ap.add_argument("--resume", action="store_true",
+                    help="judge the runs an earlier --keep-logs run of --out completed, and run the others (the "
+                         "missing and the failed ones)")
     ap.add_argument("--trunk-force-estimate", choices=("gravity", "gravity_and_wrist", "stance", "zero"),
                     help="override admittance.trunk_force_estimate (config/admittance.toml) in every run")
     runner.add_sensor_and_state_arguments(ap)
@@ -249,10 +266,11 @@ def main(argv=None):
         return 0
     runner.setup_paths(args.build_dir)
     from qmtools.experiments import metrics as metrics_mod
+    from qmtools.experiments.experiment import run_outcome
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     earlier = {}  # (case, mode) -> the supervisor's exit code of the run that wrote the log
-    if args.from_logs and (out / "evaluate.json").is_file():
+    if (args.from_logs or args.resume) and (out / "evaluate.json").is_file():
         for row in json.loads((out / "evaluate.json").read_text()).get("runs", []):
             earlier[(row["case"]["case"], row["mode"])] = row.get("returncode", 0)
     results, rows, lockstep_timeouts = {}, [], {}
@@ -265,14 +283,34 @@ def main(argv=None):
         for mode in modes:
             k += 1
             run_dir = out / "runs" / ("case%02d_%s" % (c["case"], mode))
-            if args.from_logs:
-                stats = run_dir / "hal_stats.json"
-                r = {"log": run_dir / "run.lcmlog", "returncode": earlier.get((c["case"], mode), 0), "wall_s": 0.0,
-                     "hal_stats": json.loads(stats.read_text()) if stats.is_file() else {}}
-                if not r["log"].is_file():
-                    ap.error("--from-logs: %s is missing (was %s run with --keep-logs?)" % (r["log"], out))
+            kept = kept_run(run_dir, earlier.get((c["case"], mode)))
+            if args.resume and kept is not None and run_outcome(kept["returncode"], kept["stderr_tail"]) == "failed":
+                kept = None  # resumed: a run that failed is run again
+            if args.from_logs and kept is None:
+                ap.error("--from-logs: %s is missing (was %s run with --keep-logs?)" % (run_dir / "run.lcmlog", out))
+            if kept is not None and (args.from_logs or args.resume):
+                r = kept
             else:
                 r = runner.run(scn, mode, run_dir, args.port + (k % 2))
+                if run_outcome(r["returncode"], r["stderr_tail"]) == "failed":
+                    # The experiment failed, not the controller (e.g. a heartbeat missed on an
+                    # overloaded machine): its log is no result. Once more, then reported.
+                    print("[evaluate] case %d %s: the run failed (%s); once more" % (
+                        c["case"], mode, (r["stderr_tail"].strip().splitlines() or ["?"])[-1]), file=sys.stderr)
+                    r = runner.run(scn, mode, run_dir, args.port + (k % 2))
+            stderr = r.get("stderr_tail")
+            if stderr is None:
+                stderr_file = run_dir / "supervisor.stderr.txt"
+                stderr = stderr_file.read_text() if stderr_file.is_file() else ""
+            if run_outcome(r["returncode"], stderr) == "failed":
+                failed_runs += 1
+                results[(c["case"], mode)] = (None, {})
+                lockstep_timeouts[(c["case"], mode)] = 0
+                rows.append({"case": c, "mode": mode, "returncode": r["returncode"], "metrics": None,
+                             "acceptance": {}, "failed": (stderr.strip().splitlines() or ["?"])[-1]})
+                print("[evaluate] case %d %s: the run failed, not judged; see %s" % (c["case"], mode, run_dir),
+                      file=sys.stderr)
+                continue
             try:
                 S = metrics_mod.load_series(r["log"])
                 m = metrics_mod.compute(scn, S, mode)
@@ -289,7 +327,7 @@ def main(argv=None):
                          "metrics": m,
                          "acceptance": {key: {"pass": bool(ok), "value": v, "bound": b}
                                         for key, (ok, v, b) in acc.items()}})
-            if not args.keep_logs and not args.from_logs and m is not None:
+            if not (args.keep_logs or args.from_logs or args.resume) and m is not None:
                 shutil.rmtree(run_dir, ignore_errors=True)
             elapsed = time.monotonic() - t_start
             print("[evaluate] %2d/%d case %2d %-5s %4.0f N az %5.1f %-4s: %s (%.0f s, ~%.0f s left)" % (
