@@ -58,7 +58,13 @@ TEST(AdmittanceBank, TrackingInertiaIsTheModelsAndTheTrackingLoopIsCriticallyDam
     EXPECT_NEAR(g.Ks / g.Ms, 4000.0, 1e-6 * 4000.0) << "coordinate " << i;
     EXPECT_NEAR(g.Ds / (2.0 * std::sqrt(g.Ks * g.Ms)), 1.0, 1e-4) << "coordinate " << i;
     EXPECT_NEAR(g.Ls / g.Ms, trunk ? 0.0 : 1.0, 1e-9) << "coordinate " << i;
+    // No trunk proxy is lighter than the body it stands for: one would accelerate faster than
+    // the body under a measured force, and its tracking force would push the body along with it.
+    if (trunk) {
+      EXPECT_GE(g.Mo, g.Ms) << "coordinate " << i;
+    }
   }
+  EXPECT_EQ(c.trunk_force_estimate, TrunkForceEstimate::kGravityAndWrist);
 }
 
 TEST(AdmittanceBank, BadConfigurationIsRefusedNamingTheValue) {
@@ -73,7 +79,7 @@ TEST(AdmittanceBank, BadConfigurationIsRefusedNamingTheValue) {
             "admittance.toml: gains.arm.Ks: must not be negative, got -5.000000");
   EXPECT_EQ(refusal("arm_torque_limit = [20.0,", "arm_torque_limit = [-20.0,"),
             "admittance.toml: bounds.arm_torque_limit: limits must not be negative");
-  EXPECT_NE(refusal("trunk_force_estimate = \"gravity\"", "trunk_force_estimate = \"guess\"").find("guess"),
+  EXPECT_NE(refusal("trunk_force_estimate = \"gravity_and_wrist\"", "trunk_force_estimate = \"guess\"").find("guess"),
             std::string::npos);
   EXPECT_NE(refusal("arm_limit_on = \"applied_torque\"", "arm_limit_on = \"joint\"").find("bounds.arm_limit_on"),
             std::string::npos);

@@ -127,10 +127,12 @@ TEST_F(AdmittanceNodeTest, AVelocityCommandMovesTheTrunkReferenceFromItsUtime) {
 // position, that force), whatever the sensor's orientation.
 TEST(AdmittanceNodeTrunkForce, GravityAndWristAddsTheWristForceToTheTrunkRows) {
   const std::string overlay = ::testing::TempDir() + "/trunk_gravity_and_wrist.toml";
-  {
-    std::FILE* f = std::fopen(overlay.c_str(), "w");
+  const std::string gravity_overlay = ::testing::TempDir() + "/trunk_gravity.toml";
+  for (const auto& [path, estimate] :
+       {std::pair{overlay, "gravity_and_wrist"}, std::pair{gravity_overlay, "gravity"}}) {
+    std::FILE* f = std::fopen(path.c_str(), "w");
     ASSERT_NE(f, nullptr);
-    std::fputs("[admittance]\ntrunk_force_estimate = \"gravity_and_wrist\"\n", f);
+    std::fprintf(f, "[admittance]\ntrunk_force_estimate = \"%s\"\n", estimate);
     std::fclose(f);
   }
   std::array<double, 4> bounds_xy{};  // the last run's PROXY lo, hi of trunk x, then of y
@@ -138,7 +140,7 @@ TEST(AdmittanceNodeTrunkForce, GravityAndWristAddsTheWristForceToTheTrunkRows) {
     testing::MemqBus bus{"admittance"};
     testing::Recorder<qm::proxy_state_t> proxies{bus.lcm(), channel::kProxy};
     AdmittanceNodeOptions o = shipped();
-    if (with_wrist) o.config_paths.push_back(overlay);
+    o.config_paths.push_back(with_wrist ? overlay : gravity_overlay);
     AdmittanceNode node(o, bus.context());
     const NominalPose pose = testing::shipped_nominal_pose();
     qm::robot_state_t s = testing::standing_state(pose, 0);

@@ -23,14 +23,18 @@ PORTS = {"ee_push": 7880, "ee_push_short": 7882, "trunk_push_stance": 7884,
 # fails it, and so does ours passing one of these (then update this table and the docs).
 EXPECTED_FAILURES = {
     # The paper's mu = 0.1 with a 0.25 s push: ours stands and returns without overshoot (cI
-    # falls), but the paper's overdamped trunk proxy (Do 700, Ko 500: slow pole 0.71 1/s) takes
+    # falls), but the paper's overdamped trunk proxy (Do 700, Ko 500, Mo 27.37: slow pole 0.73 1/s) takes
     # ~6.6 s to settle into the 2 % band, not 3 s.
     "trunk_push_stance_short": {"settling_time_s"},
-    # Sideways on the hand (finding 9): with trunk_force_estimate = "gravity" the trunk proxies do
-    # not see the push, drift against it, and the end-effector springs 22.7 % past its target.
-    # "gravity_and_wrist" removes it (0 %) but is not the default yet.
-    "ee_push_y": {"overshoot_pct"},
+    # 100 N on the hand for 0.25 s is beyond the stance's tipping bound (69.5 N for a forward push
+    # on the hand, qmtools.experiments.evaluate.push_bounds): the hind feet leave the ground within
+    # 30 ms in every variant measured, and the robot rides it out or not on a small margin. With
+    # the wrist in the trunk's tau_f (shipped) it falls 0.83 s after the release; with "gravity"
+    # it stood (docs/experiments.md, finding 9). The set F has no tipping bound yet.
+    "ee_push_short": {"no_fall", "settling_time_s"},
 }
+# How a run of ours may end other than "ok" (the fall above ends it in the WBC's damping).
+EXPECTED_OUTCOME = {"ee_push_short": "degraded"}
 
 
 @pytest.fixture(scope="module", params=sorted(PORTS))
@@ -55,7 +59,10 @@ def test_both_modes_run_and_are_reported(experiment):
         # Ours must end its run cleanly. The baseline may fall or blow up the physics (cI in
         # ee_push_short diverges at about 6.6 s): an outcome, reported, with its metrics up to there.
         outcome = m["timing"]["outcome"]
-        assert outcome == "ok" if mode == "ours" else outcome != "failed", (mode, outcome)
+        if mode == "ours":
+            assert outcome.split(":")[0] == EXPECTED_OUTCOME.get(name, "ok"), (mode, outcome)
+        else:
+            assert outcome != "failed", (mode, outcome)
         for key in ("peak_deviation_m", "overshoot_pct", "band_exits", "band_crossings", "settling_time_s",
                     "max_foot_slip_m", "fell", "max_ground_fx_over_fz", "arm_joints"):
             assert key in m, "%s: %s has no %s" % (name, mode, key)
