@@ -30,8 +30,10 @@ EXPECTED_FAILURES = {
     # on the hand, qmtools.experiments.evaluate.push_bounds): the hind feet leave the ground within
     # 30 ms in every variant measured, and the robot rides it out or not on a small margin. With
     # the wrist in the trunk's tau_f (shipped) it falls 0.83 s after the release; with "gravity"
-    # it stood (docs/experiments.md, finding 9). The set F has no tipping bound yet.
-    "ee_push_short": {"no_fall", "settling_time_s"},
+    # it stood (docs/experiments.md, finding 9). The set F has no tipping bound yet. The arm's
+    # torque passes its limit at 4.266 s, after the fall (4.079 s), in the HAL's damping, as the
+    # fallen robot lies on its arm.
+    "ee_push_short": {"no_fall", "settling_time_s", "arm_torques_within_limits"},
 }
 # How a run of ours may end other than "ok" (the fall above ends it in the WBC's damping).
 EXPECTED_OUTCOME = {"ee_push_short": "degraded"}
