@@ -144,3 +144,16 @@ def test_a_short_draw_runs_and_ours_meets_the_acceptance(tmp_path):
     assert (tmp_path / "runs" / "case02_ours" / "hal_stats.json").is_file(), "case 2 ran again"
     again = json.loads((tmp_path / "evaluate.json").read_text())
     assert [r["metrics"] for r in again["runs"]] == [r["metrics"] for r in result["runs"]]
+
+
+def test_a_kept_run_knows_how_it_ended_and_an_unfinished_one_is_none(tmp_path):
+    from qmtools.experiments.experiment import run_outcome
+    (tmp_path / "run.lcmlog").write_bytes(b"")
+    assert evaluate.kept_run(tmp_path) is None, "no hal_stats.json: the HAL never finished"
+    (tmp_path / "hal_stats.json").write_text('{"timeouts": 0}')
+    (tmp_path / "supervisor.stderr.txt").write_text("qm run: FAILED: process 'controller' missed heartbeat\n")
+    r = evaluate.kept_run(tmp_path)
+    assert r["returncode"] == 1 and run_outcome(r["returncode"], r["stderr_tail"]) == "failed"
+    assert evaluate.kept_run(tmp_path, returncode=0)["returncode"] == 0  # the earlier evaluate.json wins
+    (tmp_path / "supervisor.stderr.txt").write_text("DEGRADED: wbc: QP failed repeatedly\n")
+    assert run_outcome(evaluate.kept_run(tmp_path)["returncode"], "DEGRADED: x").startswith("degraded")

@@ -178,21 +178,16 @@ def kept_run(run_dir, returncode=None):
 def cell(m, acc, timeouts=0):
     if m is None:
         return "—"
-    if timeouts:
-        return _cell(m, acc) + " (%d lockstep timeouts: not reproducible)" % timeouts
-    return _cell(m, acc)
-
-
-def _cell(m, acc):
+    late = " (%d lockstep timeouts: not reproducible)" % timeouts if timeouts else ""
     if m.get("fell"):
-        return "**fell**"
+        return "**fell**" + late
     failed = [k for k in CRITERIA if k in acc and not acc[k][0]]
     ov = m.get("overshoot_pct")
     st = m.get("settling_time_s")
     text = "%.1f mm, ov %s, exits %s, %s" % (1e3 * (m.get("peak_deviation_m") or 0.0),
                                           "%.1f %%" % ov if ov is not None else "—", m.get("band_exits", "—"),
                                           "settled %.2f s" % st if st is not None else "not settled")
-    return text + (" — **fails " + ", ".join(failed) + "**" if failed else "")
+    return text + (" — **fails " + ", ".join(failed) + "**" if failed else "") + late
 
 
 def report(cases, results, modes, seed, wall_s, lockstep_timeouts=None):
@@ -298,10 +293,7 @@ def main(argv=None):
                     print("[evaluate] case %d %s: the run failed (%s); once more" % (
                         c["case"], mode, (r["stderr_tail"].strip().splitlines() or ["?"])[-1]), file=sys.stderr)
                     r = runner.run(scn, mode, run_dir, args.port + (k % 2))
-            stderr = r.get("stderr_tail")
-            if stderr is None:
-                stderr_file = run_dir / "supervisor.stderr.txt"
-                stderr = stderr_file.read_text() if stderr_file.is_file() else ""
+            stderr = r["stderr_tail"]
             if run_outcome(r["returncode"], stderr) == "failed":
                 failed_runs += 1
                 results[(c["case"], mode)] = (None, {})
