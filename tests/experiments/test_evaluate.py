@@ -23,8 +23,10 @@ def test_the_draw_is_fixed_by_its_seed_and_covers_both_bodies():
     assert a == b
     assert a != evaluate.draw_cases(10, 2025)
     assert {c["body"] for c in a} == {"ee", "trunk"}
+    assert [c["gait"] for c in a] == ["stand"] * 6 + ["trot"] * 2 + ["stand"] * 2
+    assert len({c["pose"] for c in evaluate.draw_cases(40, 2024)}) == len(evaluate.ARM_POSES)
     for c in a:
-        bound = min(c["friction_bound_N"], c["tipping_bound_N"] or math.inf)
+        bound = min(c["friction_bound_N"], c["tipping_bound_N"] or math.inf, c["stance_bound_N"] or math.inf)
         assert 10 <= c["force_N"] <= min(60, evaluate.STABILITY_MARGIN * bound) + 0.05, c
         assert 0.1 <= c["duration_s"] <= 2.0 and 2.5 <= c["start_s"] <= 4.0
         assert c["body"] == "ee" or c["elevation_deg"] == 0.0
@@ -35,31 +37,77 @@ def direction(azimuth_deg, elevation_deg):
     return [math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)]
 
 
+def test_every_arm_pose_meets_the_rule_that_admits_it():
+    for pose in evaluate.ARM_POSES:
+        problems, torques = evaluate.pose_check(pose)
+        assert not problems, (pose, problems)
+        st = evaluate.stance(pose)
+        moved = math.dist(st["point"]["ee"], evaluate.stance()["point"]["ee"])
+        assert pose == "nominal" or 0.15 < moved < 0.25, (pose, moved)
+    # The rule can fail: the arm stretched out forward holds more than half its limit at joint 2.
+    evaluate.ARM_POSE_OFFSETS["stretched"] = (0.0, 0.9, 1.2)
+    try:
+        problems, torques = evaluate.pose_check("stretched")
+    finally:
+        del evaluate.ARM_POSE_OFFSETS["stretched"]
+    assert any("joint 2" in p for p in problems), (problems, torques)
+
+
 def test_the_bounds_put_the_centre_of_pressure_on_the_support_edge():
     mu = 0.3
-    w = evaluate.TOTAL_MASS_KG * evaluate.GRAVITY
+    st = evaluate.stance()
+    w = st["mass"] * evaluate.GRAVITY
     # Horizontal: friction is mu m g whatever the azimuth; the tipping bound is where the centre
     # of pressure reaches the edge the push points at.
-    f, t = evaluate.push_bounds(direction(90, 0), "ee", mu)
+    f, t = evaluate.push_bounds(direction(90, 0), "ee", mu, st)
     assert f == pytest.approx(mu * w)
-    cop = evaluate.centre_of_pressure([t * v for v in direction(90, 0)], evaluate.STANCE["point"]["ee"])
-    assert cop[1] == pytest.approx(evaluate.STANCE["support_y"][1], abs=1e-9)
+    cop = evaluate.centre_of_pressure([t * v for v in direction(90, 0)], st["point"]["ee"], st)
+    assert cop[1] == pytest.approx(st["support_y"][1], abs=1e-9)
     # Across, the support is 0.28 m wide against 0.48 m long: a sideways push on the end-effector
     # (0.89 m up) tips the robot at 42 N, 60 % of a forward one (70 N).
-    forward = evaluate.push_bounds(direction(0, 0), "ee", mu)[1]
+    forward = evaluate.push_bounds(direction(0, 0), "ee", mu, st)[1]
     assert 40 < t < 44 and 68 < forward < 72 and t < 0.62 * forward, (t, forward)
     # Lifting pushes unload the feet, and friction follows the normal force.
-    f_up, _ = evaluate.push_bounds(direction(0, 20), "ee", mu)
+    f_up, _ = evaluate.push_bounds(direction(0, 20), "ee", mu, st)
     assert f_up == pytest.approx(mu * w / (math.cos(math.radians(20)) + mu * math.sin(math.radians(20))))
     # A push straight down adds normal force only: it never slides the feet.
-    assert evaluate.push_bounds([0, 0, -1], "trunk", mu) == (math.inf, math.inf)
+    assert evaluate.push_bounds([0, 0, -1], "trunk", mu, st) == (math.inf, math.inf)
+    # The arm raised 0.21 m gives a forward push a longer lever: it tips the robot at a lower force.
+    assert evaluate.push_bounds(direction(0, 0), "ee", mu, evaluate.stance("high"))[1] < 0.85 * forward
+
+
+def test_the_stance_capacity_is_a_holding_set_of_foot_forces_and_never_above_the_tipping_bound():
+    mu = 0.3
+    st = evaluate.stance()
+    for az in range(0, 360, 15):
+        d = direction(az, 0)
+        _, tipping = evaluate.push_bounds(d, "ee", mu, st)
+        capacity = evaluate.stance_capacity(d, "ee", mu, st)
+        # Feet with f_z >= 0 hold a moment only with the centre of pressure inside their rectangle.
+        assert capacity <= tipping + 1e-6, (az, capacity, tipping)
+    # Backward and to the left on the lowered hand (randomized case 3 of seed 2024, which fell at
+    # 58 N): the push unloads the right front foot, and the three others' pyramids hold 60 N, not
+    # the 78 N of friction on the whole weight nor the 97 N of tipping.
+    low = evaluate.stance("low")
+    d = direction(149.7, 9.1)
+    friction, tipping = evaluate.push_bounds(d, "ee", mu, low)
+    capacity = evaluate.stance_capacity(d, "ee", mu, low)
+    assert 57 < capacity < 63 and capacity < 0.8 * friction and capacity < 0.7 * tipping, (capacity, friction, tipping)
+    # The legs' torque limits are in it. The knees hold the standing robot at a fifth of their
+    # strength, not at a tenth; at 30 % a forward push on the hand is held to 38 N, not 69 N.
+    def legs_at(share):
+        return dict(st, legs=[[(o, a, share * lim) for o, a, lim in leg] for leg in st["legs"]])
+
+    assert evaluate.stance_capacity(direction(0, 0), "trunk", mu, legs_at(0.1)) is None  # cannot even stand
+    full = evaluate.stance_capacity(direction(0, 0), "ee", mu, st)
+    assert 68 < full < 71 and 35 < evaluate.stance_capacity(direction(0, 0), "ee", mu, legs_at(0.3)) < 0.6 * full
 
 
 def test_the_two_pushes_that_fell_in_both_modes_were_beyond_the_tipping_bound():
     # The draw of 2026-12-17 (before the bounds): cases 9 and 11, 53.4 N and 50.2 N on the
     # end-effector, mostly sideways, fell with ours and with cI. Their tipping bounds are below.
     for force, az, el in ((53.4, 113.9, -11.4), (50.2, 114.9, 18.4)):
-        _, t = evaluate.push_bounds(direction(az, el), "ee", 0.3)
+        _, t = evaluate.push_bounds(direction(az, el), "ee", 0.3, evaluate.stance())
         assert t < force, (force, t)
 
 
@@ -71,6 +119,13 @@ def test_a_case_pushes_and_is_judged_along_its_own_direction():
     f = scn["disturbance"][0]["force"]
     assert all(abs(fi - c["force_N"] * di) < 1e-9 for fi, di in zip(f, d))
     assert scn["scenario"]["duration"] == round(c["start_s"] + c["duration_s"] + 5.0, 3)
+    assert scn["target"]["arm_joint_positions"] == evaluate.arm_joint_positions(c["pose"])
+    # A trotting case is trunk_push_trot with the case's push, where the body's scenario applies it.
+    trot = next(c for c in evaluate.draw_cases(8, 2024) if c["gait"] == "trot" and c["body"] == "ee")
+    scn = evaluate.scenario_for(trot)
+    assert scn["command"][0]["gait"] == "trot" and scn["scenario"]["response"] == "ee"
+    assert scn["disturbance"][0]["body"] == "j2n6s300_end_effector"
+    assert scn["scenario"]["duration"] == round(trot["start_s"] + trot["duration_s"] + 8.0, 3)
 
 
 def test_a_short_draw_runs_and_ours_meets_the_acceptance(tmp_path):
@@ -83,14 +138,15 @@ def test_a_short_draw_runs_and_ours_meets_the_acceptance(tmp_path):
     assert [run["case"]["body"] for run in result["runs"]] == ["ee", "trunk"]
     for run in result["runs"]:
         m = run["metrics"]
-        # Along its own direction the push moves the robot (a trunk push of 23 N: 0.3 mm), far
+        # Along its own direction the push moves the robot (a trunk push of 37 N: about 0.5 mm), far
         # more than the offset before it; judged along a wrong axis it would barely show.
         assert m["peak_deviation_m"] > 10 * max(m["pre_push_offset_m"] or 0.0, 1e-5), m["peak_deviation_m"]
         failed = [k for k, v in run["acceptance"].items() if not v["pass"]]
         assert not failed, (run["case"], failed)
     assert "| every criterion | 2 |" in (tmp_path / "evaluate.md").read_text()
 
-    # The stance the bounds are computed on (evaluate.STANCE) is the robot of this run before the push.
+    # The stance the bounds are computed on (evaluate.stance, forward kinematics of the case's arm
+    # pose) is the robot of this run before the push.
     from qmtools.lcmlog import Decoder, LogReader
     dec, before = Decoder(), None
     for ev in LogReader(str(tmp_path / "runs" / "case01_ours" / "run.lcmlog")):
@@ -99,7 +155,7 @@ def test_a_short_draw_runs_and_ours_meets_the_acceptance(tmp_path):
             if m.utime > 1e6 * (result["runs"][0]["case"]["start_s"] - 0.1):
                 break
             before = m
-    st = evaluate.STANCE
+    st = evaluate.stance(result["runs"][0]["case"]["pose"])
     for foot in before.foot_position:
         assert min(abs(foot[0] - e) for e in st["support_x"]) < 0.005, before.foot_position
         assert min(abs(foot[1] - e) for e in st["support_y"]) < 0.005, before.foot_position
@@ -109,7 +165,7 @@ def test_a_short_draw_runs_and_ours_meets_the_acceptance(tmp_path):
     assert math.dist(before.ee_position, st["point"]["ee"]) < 0.005, list(before.ee_position)
     assert math.dist(before.base_position, st["point"]["trunk"]) < 0.005, list(before.base_position)
 
-    # Case 2 pushes the trunk at azimuth 258 deg, mostly along -y: judged along its direction, its
+    # Case 2 pushes the trunk at azimuth 273 deg, mostly along -y: judged along its direction, its
     # peak is the trunk's largest excursion that way; along x (the scenarios' axis) it is a fifth.
     from qmtools.experiments import metrics
     trunk = result["runs"][1]

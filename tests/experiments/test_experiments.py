@@ -30,7 +30,8 @@ EXPECTED_FAILURES = {
     # on the hand, qmtools.experiments.evaluate.push_bounds): the hind feet leave the ground within
     # 30 ms in every variant measured, and the robot rides it out or not on a small margin. With
     # the wrist in the trunk's tau_f (shipped) it falls 0.83 s after the release; with "gravity"
-    # it stood (docs/experiments.md, finding 9). The set F has no tipping bound yet. The arm's
+    # it stood (docs/experiments.md, finding 9). Finding 11 traces the fall: the trunk yields at its
+    # friction bound and is carried 0.3 m over its front feet, whose hip torques saturate. The arm's
     # torque passes its limit at 4.266 s, after the fall (4.079 s), in the HAL's damping, as the
     # fallen robot lies on its arm.
     "ee_push_short": {"no_fall", "settling_time_s", "arm_torques_within_limits"},

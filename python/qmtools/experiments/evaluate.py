@@ -2,31 +2,46 @@
 """qm evaluate: the push acceptance on pushes nobody tuned for, drawn at random with a fixed seed.
 
 Every gain and threshold of qm is set by a rule from the model (docs/algorithm.md), and the
-scenarios of docs/experiments.md push along x. This draws --cases pushes, each from ee_push or
-trunk_push_stance (standing, the simulator's state) with the push changed:
+scenarios of docs/experiments.md push along x in one pose. This draws --cases pushes, each from
+ee_push or trunk_push_stance (standing) or trunk_push_trot (trotting in place) with the push and
+the arm's pose changed:
 
   body        end-effector or trunk, alternating
+  gait        standing, or trotting in place for cases 7 and 8 of every 8 (a quarter)
+  arm pose    one of ARM_POSES, uniformly: the start pose and the controllers' target (the
+              nominal pose and the end-effector moved ~0.2 m left, right, up, down and forward;
+              the rule that admits a pose is in ARM_POSES' comment, checked by ctest)
   direction   azimuth uniform in [0, 360) deg; on the end-effector also an elevation uniform in
               [-20, 20] deg (the trunk is pushed horizontally)
   strength    uniform in [10, F_max] N, F_max = min(60 N, 0.8 x the push's stance bound): the
               largest force of that direction and point at which the stance holds quasi-statically,
-              the smaller of two (push_bounds, both printed per case):
+              the smallest of three (on the pose's stance from qmtools.kinematics, all printed per
+              case):
                 friction  |F_horizontal| <= mu (m g - F_z)
                 tipping   the centre of pressure of weight and push stays in the support rectangle
-              0.8 is the stability margin: the push's moment may use at most 80 % of what tips
-              the robot (the controller needs the rest to move the trunk and arm while pushed)
+                stance    some foot forces hold the robot still as the WBC models them: each foot
+                          in its friction pyramid, forces and moments in balance, every leg joint
+                          within its torque limit (stance_capacity, a linear programme). Where
+                          friction and tipping interact it is the smaller: a push that unloads a
+                          foot leaves the other pyramids to carry it (60 N instead of 78 N)
+              0.8 is the stability margin: the push may use at most 80 % of what the stance can
+              hold (the controller needs the rest to move the trunk and arm while pushed).
+              A trot gets the same bound: the same weight rests on two feet under the same hips,
+              and its foot placement, not a static support, answers the moment.
   duration    uniform in [0.1, 2.0] s
-  start       uniform in [2.5, 4.0] s; the run ends 5 s after the release
+  start       uniform in [2.5, 4.0] s; the run ends 5 s after the release (8 s in a trot, which
+              yields by stepping and walks back)
 
 and runs each in every mode. The response is judged along the push's own direction, against the
-scenario's [acceptance] (no fall, arm torques within limits, overshoot <= 5 %, <= 1 band exit,
-settled within 3 s). The acceptance is asserted for mode ours only where the scenarios assert it;
-here it is counted for both modes, and the exit code is 0 whenever every run ran.
+base scenario's [acceptance] (standing: no fall, arm torques within limits, overshoot <= 5 %, <= 1
+band exit, settled within 3 s; trotting: the same without the settling time, trunk_push_trot.toml
+says why). The acceptance is asserted for mode ours only where the scenarios assert it; here it is
+counted for both modes, per gait and in all, and the exit code is 0 whenever every run ran.
 
 Writes <out>/evaluate.json (cases and every metric) and <out>/evaluate.md (one row per case, the
 pass counts per criterion and mode). Defaults: 20 cases, seed 2024, both modes, about 15 s of wall
-time per run on a 2-core machine (10 minutes on a quiet one). Not part of ctest (tests/experiments runs a short
-draw). `./qm sweep --random N --seed S` runs the same.
+time per standing run on a 2-core machine (about 25 s trotting). Not part of ctest (tests/experiments
+runs a short draw). `./qm sweep --random N --seed S` runs the same.
 """
 
 import argparse
@@ -36,35 +51,121 @@ import random
 import shutil
 import sys
 import time
+import tomllib
+
+import numpy as np
 from pathlib import Path
 
+from qmtools import kinematics
 from qmtools.experiments import runner
 
 SOURCE = runner.SOURCE
-BASE_SCENARIO = {"ee": "ee_push", "trunk": "trunk_push_stance"}
-TOTAL_MASS_KG = 27.37  # robots/scene.xml: trunk, legs and arm (the mass matrix's x entry, docs/algorithm.md)
-GRAVITY = 9.81
+BASE_SCENARIO = {("stand", "ee"): "ee_push", ("stand", "trunk"): "trunk_push_stance",
+                 ("trot", "ee"): "trunk_push_trot", ("trot", "trunk"): "trunk_push_trot"}
+SETTLE_AFTER_S = {"stand": 5.0, "trot": 8.0}  # how long a run goes on after the release
+GRAVITY = kinematics.GRAVITY
 FORCE_RANGE_N = (10.0, 60.0)
 STABILITY_MARGIN = 0.8  # a push may use at most this fraction of its stance bound (module docstring)
 
-# The standing robot of the base scenarios before the push (SIM_TRUTH of ee_push at 2.9 s, the
-# nominal pose: ctest experiments_evaluate checks these against the log of its own run):
-STANCE = {
-    "support_x": (-0.2405, 0.2410),  # foot centres, the support rectangle's edges [m]
-    "support_y": (-0.1378, 0.1378),
-    "com_xy": (0.0097, -0.0010),  # centre of pressure of the standing robot = its CoM's projection [m]
-    "point": {"ee": (0.333, 0.0, 0.893),  # where the push acts: the end-effector site
-              "trunk": (0.0, 0.0, 0.375)},  # the trunk's origin (body 'base')
+# The arm's start poses of the draw: joints 1, 2, 3 of the nominal pose (config/robot.toml)
+# turned by the offsets given [rad], wrist as nominal. The end-effector (forward kinematics, at
+# the nominal trunk) moves by about 0.2 m each way. The rule that admits a pose (ctest
+# experiments_evaluate): inside the URDF's joint limits; gravity needs at most half of the arm's
+# 20 N m torque limit at every joint (the rest is the push's, which the 0.8 margin and the 60 N cap
+# keep below about 10 N m on this arm); the end-effector at least 0.3 m above the trunk's origin
+# and in front of the arm's base, where the arm works on this robot.
+ARM_POSE_OFFSETS = {
+    "nominal": (0.0, 0.0, 0.0),   # end-effector (0.333, 0.000, 0.893) m
+    "left": (-0.6, 0.0, 0.0),     # (0.275, 0.188, 0.893)
+    "right": (0.6, 0.0, 0.0),     # (0.275, -0.188, 0.893)
+    "high": (0.0, 0.0, 0.6),      # (0.360, -0.027, 1.106)
+    "low": (0.0, 0.4, -0.3),      # (0.318, 0.015, 0.726)
+    "forward": (-0.35, 0.5, 0.6),  # (0.510, 0.022, 0.921)
 }
+ARM_POSES = tuple(ARM_POSE_OFFSETS)
+ARM_POSE_GRAVITY_SHARE = 0.5
+FOOT_RADIUS_M = 0.0265  # robots/README.md
+ARM_POSE_MIN_HEIGHT_M = 0.3
+
+
+def nominal():
+    """config/robot.toml's [nominal] section."""
+    return tomllib.loads((SOURCE / "config" / "robot.toml").read_text())["nominal"]
+
+
+def arm_joint_positions(pose):
+    """The arm's 6 start angles [rad] of a pose of ARM_POSES."""
+    arm = list(nominal()["joint_positions"][12:18])
+    for i, d in enumerate(ARM_POSE_OFFSETS[pose]):
+        arm[i] = round(arm[i] + d, 6)
+    return arm
+
+
+def _model():
+    global _MODEL
+    if _MODEL is None:
+        _MODEL = kinematics.Kinematics()
+    return _MODEL
+
+
+_MODEL = None
+
+
+def stance(pose="nominal"):
+    """The standing robot in `pose` before a push, from the URDF's forward kinematics at the
+    nominal trunk: the support rectangle (foot centres), the centre of mass's projection (= the
+    centre of pressure at rest) and the points the pushes act at (ctest experiments_evaluate checks
+    them against SIM_TRUTH of a run)."""
+    n = nominal()
+    q = list(n["joint_positions"][:12]) + arm_joint_positions(pose)
+    p = _model().pose(q, n["base_position"])
+    feet = [p.point(f) for f in kinematics.FEET]
+    legs = [[(p.joint_frame[j][0], p.joint_frame[j][1], _model().joints[j]["effort"])
+             for j in kinematics.HAL_JOINTS[3 * i:3 * i + 3]] for i in range(4)]
+    return {
+        "com": tuple(float(v) for v in p.com),
+        "contacts": [f - [0.0, 0.0, FOOT_RADIUS_M] for f in feet],  # where the feet touch the floor
+        "legs": legs,  # per foot: (origin, axis, torque limit) of HAA, HFE, KFE
+        "support_x": (min(f[0] for f in feet), max(f[0] for f in feet)),
+        "support_y": (min(f[1] for f in feet), max(f[1] for f in feet)),
+        "com_xy": (float(p.com[0]), float(p.com[1])),
+        "point": {"ee": tuple(float(v) for v in p.point(kinematics.END_EFFECTOR)),
+                  "trunk": tuple(float(v) for v in p.point(_model().root))},
+        "mass": _model().total_mass,
+    }
+
+
+def pose_check(pose):
+    """The reasons `pose` is not admissible by ARM_POSES' rule (empty: admissible), and its
+    gravity torques [N m] per arm joint."""
+    n = nominal()
+    q = list(n["joint_positions"][:12]) + arm_joint_positions(pose)
+    m = _model()
+    p = m.pose(q, n["base_position"])
+    problems = ["%s outside its limits" % j for j in m.out_of_limits(q)]
+    torques = [p.gravity_torque(j) for j in kinematics.HAL_JOINTS[12:]]
+    limit = tomllib.loads((SOURCE / "config" / "wbc.toml").read_text())["limits"]["arm_torque_limit"]
+    for j, (tau, lim) in enumerate(zip(torques, limit)):
+        if abs(tau) > ARM_POSE_GRAVITY_SHARE * lim:
+            problems.append("joint %d holds %.1f N m against gravity, over %g %% of %g N m" % (
+                j + 1, tau, 100 * ARM_POSE_GRAVITY_SHARE, lim))
+    ee, base = p.point(kinematics.END_EFFECTOR), p.point("j2n6s300_link_base")
+    if ee[2] - n["base_position"][2] < ARM_POSE_MIN_HEIGHT_M:
+        problems.append("end-effector %.3f m above the trunk's origin" % (ee[2] - n["base_position"][2]))
+    if ee[0] <= base[0]:
+        problems.append("end-effector behind the arm's base")
+    return problems, torques
+
+
 CRITERIA = ("no_fall", "arm_torques_within_limits", "overshoot_pct", "band_exits", "settling_time_s")
 
 
-def centre_of_pressure(force, point, stance=STANCE, mass=TOTAL_MASS_KG):
+def centre_of_pressure(force, point, stance):
     """Where the ground's resultant acts when the robot stands still under its weight and `force`
     at `point` (moments about the ground's origin; None once the push lifts the robot off)."""
     fx, fy, fz = force
     px, py, pz = point
-    w = mass * GRAVITY
+    w = stance["mass"] * GRAVITY
     normal = w - fz
     if normal <= 0:
         return None
@@ -72,19 +173,19 @@ def centre_of_pressure(force, point, stance=STANCE, mass=TOTAL_MASS_KG):
     return ((w * cx + pz * fx - px * fz) / normal, (w * cy + pz * fy - py * fz) / normal)
 
 
-def push_bounds(direction, body, mu, stance=STANCE, mass=TOTAL_MASS_KG):
+def push_bounds(direction, body, mu, stance):
     """(friction, tipping): the largest force along the unit vector `direction` on `body` at which
     the standing robot neither slides (|F_horizontal| <= mu (m g - F_z)) nor tips (the centre of
     pressure inside the support rectangle), quasi-statically. The centre of pressure moves along a
     straight line as the force grows, so the tipping bound is the one crossing, found by bisection."""
-    w = mass * GRAVITY
+    w = stance["mass"] * GRAVITY
     horizontal = math.hypot(direction[0], direction[1])
     denominator = horizontal + mu * direction[2]
     friction = mu * w / denominator if denominator > 0 else math.inf
     (x0, x1), (y0, y1) = stance["support_x"], stance["support_y"]
 
     def holds(s):
-        cop = centre_of_pressure([s * d for d in direction], stance["point"][body], stance, mass)
+        cop = centre_of_pressure([s * d for d in direction], stance["point"][body], stance)
         return cop is not None and x0 <= cop[0] <= x1 and y0 <= cop[1] <= y1
 
     lo, hi = 0.0, 10.0 * w
@@ -96,39 +197,103 @@ def push_bounds(direction, body, mu, stance=STANCE, mass=TOTAL_MASS_KG):
     return friction, lo
 
 
+def stance_capacity(direction, body, mu, stance):
+    """The largest force along the unit vector `direction` on `body` that some set of foot forces
+    holds still, as the WBC models them: each foot inside its friction pyramid (|f_x|, |f_y| <=
+    mu f_z, f_z >= 0), the forces and moments of weight, push and feet in balance, and every leg
+    joint inside its torque limit (the URDF's effort). The friction and tipping bounds are two
+    projections of this one; it is smaller than both where they interact (a push that unloads
+    two feet leaves the others' pyramids to carry it). A linear programme in the 12 foot forces and
+    the push's strength (scipy's HiGHS); None if the robot cannot stand at all."""
+    from scipy.optimize import linprog
+
+    d = np.asarray(direction, dtype=float)
+    com = np.asarray(stance["com"])
+    n = 13  # 12 foot forces, then the strength
+
+    def cross_matrix(r):
+        return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+
+    A_eq, b_eq = np.zeros((6, n)), np.zeros(6)
+    for i, r in enumerate(stance["contacts"]):
+        A_eq[0:3, 3 * i:3 * i + 3] = np.eye(3)
+        A_eq[3:6, 3 * i:3 * i + 3] = cross_matrix(np.asarray(r) - com)
+    A_eq[0:3, 12] = d
+    A_eq[3:6, 12] = np.cross(np.asarray(stance["point"][body]) - com, d)
+    b_eq[2] = stance["mass"] * GRAVITY  # moments about the centre of mass: the weight has none
+    A_ub, b_ub = [], []
+    for i, r in enumerate(stance["contacts"]):
+        for sx, sy in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            row = np.zeros(n)
+            row[3 * i:3 * i + 3] = (sx, sy, -mu)
+            A_ub.append(row)
+            b_ub.append(0.0)
+        row = np.zeros(n)
+        row[3 * i + 2] = -1.0
+        A_ub.append(row)
+        b_ub.append(0.0)
+        for origin, axis, limit in stance["legs"][i]:
+            # The joint's torque that holds the foot's force: axis . ((r - origin) x f).
+            g = np.cross(np.asarray(r) - origin, axis)
+            for sign in (1.0, -1.0):
+                row = np.zeros(n)
+                row[3 * i:3 * i + 3] = sign * g
+                A_ub.append(row)
+                b_ub.append(limit)
+    cost = np.zeros(n)
+    cost[12] = -1.0
+    res = linprog(cost, A_ub=np.array(A_ub), b_ub=b_ub, A_eq=A_eq, b_eq=b_eq,
+                  bounds=[(None, None)] * 12 + [(0.0, 10.0 * stance["mass"] * GRAVITY)], method="highs")
+    if res.status != 0:
+        return None
+    return float(res.x[12]) if res.x[12] < 10.0 * stance["mass"] * GRAVITY - 1e-6 else math.inf
+
+
 def draw_cases(n, seed, mu=None):
     """The pushes: a list of dicts, the same for the same (n, seed). The force is drawn in
     [10, F_max] (module docstring) with the same random number as an unbounded draw in [10, 60]."""
     if mu is None:
         mu = friction_bound()[1]
     rng = random.Random(seed)
+    stances = {pose: stance(pose) for pose in ARM_POSES}
     cases = []
     for i in range(n):
         body = "ee" if i % 2 == 0 else "trunk"
+        gait = "trot" if (i // 2) % 4 == 3 else "stand"
         azimuth = rng.uniform(0.0, 360.0)
         elevation = rng.uniform(-20.0, 20.0) if body == "ee" else 0.0
         u = rng.random()
-        friction, tipping = push_bounds(direction_of({"azimuth_deg": azimuth, "elevation_deg": elevation}), body, mu)
-        upper = min(FORCE_RANGE_N[1], STABILITY_MARGIN * min(friction, tipping))
+        duration, start = rng.uniform(0.1, 2.0), rng.uniform(2.5, 4.0)
+        pose = rng.choice(ARM_POSES)
+        d = direction_of({"azimuth_deg": azimuth, "elevation_deg": elevation})
+        friction, tipping = push_bounds(d, body, mu, stances[pose])
+        capacity = stance_capacity(d, body, mu, stances[pose])
+        if capacity is None:
+            raise SystemExit("evaluate: the arm pose '%s' cannot stand (no foot forces hold it)" % pose)
+        upper = min(FORCE_RANGE_N[1], STABILITY_MARGIN * min(friction, tipping, capacity))
         cases.append({
             "case": i + 1,
             "body": body,
+            "gait": gait,
+            "pose": pose,
             "azimuth_deg": round(azimuth, 1),
             "elevation_deg": round(elevation, 1),
             "force_N": round(FORCE_RANGE_N[0] + u * (upper - FORCE_RANGE_N[0]), 1),
-            "duration_s": round(rng.uniform(0.1, 2.0), 2),
-            "start_s": round(rng.uniform(2.5, 4.0), 2),
+            "duration_s": round(duration, 2),
+            "start_s": round(start, 2),
             "friction_bound_N": round(friction, 1),
             "tipping_bound_N": round(tipping, 1) if math.isfinite(tipping) else None,
+            "stance_bound_N": round(capacity, 1) if math.isfinite(capacity) else None,
         })
     return cases
 
 
 def friction_bound():
     """(mu m g, mu, m): the most horizontal force the stance can oppose in the base scenarios."""
-    _, scn = runner.load_scenario(BASE_SCENARIO["ee"])
+    _, scn = runner.load_scenario(BASE_SCENARIO[("stand", "ee")])
     mu = float(scn["scenario"]["controller_mu"])
-    return mu * TOTAL_MASS_KG * GRAVITY, mu, TOTAL_MASS_KG
+    m = _model().total_mass
+    return mu * m * GRAVITY, mu, m
 
 
 def direction_of(case):
@@ -137,23 +302,30 @@ def direction_of(case):
 
 
 def scenario_for(case, trunk_force_estimate=None, sensors=None, state=None):
-    """The base scenario with this case's push, judged along the push (and, if given, another
-    admittance.trunk_force_estimate than the shipped one, a sensor profile of config/sensors/,
-    another state than the base scenario's: "truth" or "estimator")."""
-    _, scn = runner.load_scenario(BASE_SCENARIO[case["body"]])
+    """The base scenario with this case's push and arm pose, judged along the push (and, if given,
+    another admittance.trunk_force_estimate than the shipped one, a sensor profile of
+    config/sensors/, another state than the base scenario's: "truth" or "estimator")."""
+    gait = case.get("gait", "stand")
+    _, scn = runner.load_scenario(BASE_SCENARIO[(gait, case["body"])])
+    _, ee_scn = runner.load_scenario(BASE_SCENARIO[("stand", "ee")])
     if trunk_force_estimate is not None:
         scn["scenario"]["trunk_force_estimate"] = trunk_force_estimate
     if sensors is not None:
         scn["scenario"]["sensors"] = sensors
     if state is not None:
         scn["scenario"]["state"] = state
+    if case.get("pose", "nominal") != "nominal":
+        scn.setdefault("target", {})["arm_joint_positions"] = arm_joint_positions(case["pose"])
     d = direction_of(case)
     scn["scenario"]["direction"] = d
-    scn["scenario"]["duration"] = round(case["start_s"] + case["duration_s"] + 5.0, 3)
-    scn["scenario"]["description"] = "case %d: %g N on the %s, azimuth %g deg, elevation %g deg, %g s from t = %g s" % (
+    scn["scenario"]["response"] = case["body"]
+    scn["scenario"]["duration"] = round(case["start_s"] + case["duration_s"] + SETTLE_AFTER_S[gait], 3)
+    scn["scenario"]["description"] = "case %d: %g N on the %s, azimuth %g deg, elevation %g deg, %g s from t = %g s, %s, arm %s" % (
         case["case"], case["force_N"], "end-effector" if case["body"] == "ee" else "trunk", case["azimuth_deg"],
-        case["elevation_deg"], case["duration_s"], case["start_s"])
-    push = scn["disturbance"][0]
+        case["elevation_deg"], case["duration_s"], case["start_s"], "trotting" if gait == "trot" else "standing",
+        case.get("pose", "nominal"))
+    # The push of the base scenario of this body (the trot's pushes the trunk): where it acts.
+    push = dict((ee_scn if case["body"] == "ee" else scn)["disturbance"][0])
     push["force"] = [case["force_N"] * v for v in d]
     push["start"] = case["start_s"]
     push["duration"] = case["duration_s"]
@@ -190,35 +362,52 @@ def cell(m, acc, timeouts=0):
     return text + (" — **fails " + ", ".join(failed) + "**" if failed else "") + late
 
 
+def passed(results, cases, mode, criterion):
+    """How many of `cases` the runs of `mode` pass on `criterion` ("all": every one), and of how
+    many judged runs."""
+    n = judged = 0
+    for c in cases:
+        _, acc = results.get((c["case"], mode), (None, {}))
+        if not acc:
+            continue
+        judged += 1
+        n += all(ok for ok, _, _ in acc.values()) if criterion == "all" else (criterion in acc and acc[criterion][0])
+    return n, judged
+
+
 def report(cases, results, modes, seed, wall_s, lockstep_timeouts=None):
+    names = ["cI" if m == "ci" else m for m in modes]
     lines = ["Randomized pushes (`./qm evaluate --cases %d --seed %d`): %d runs in %.0f s wall. The stance's "
              "friction bound for a horizontal push mu m g: %.1f N (mu %g, m %.2f kg); each case's force is at most "
-             "%g x the smaller of its friction and tipping bounds (and 60 N)." % (
+             "%g x the smallest of its friction, tipping and stance bounds (and 60 N), computed on its arm pose." % (
                  len(cases), seed, len(cases) * len(modes), wall_s, *friction_bound(), STABILITY_MARGIN), "",
-        "| # | body | force | bounds: friction / tipping | azimuth / elevation | push | "
-        + " | ".join("cI" if m == "ci" else m for m in modes) + " |",
-        "|---|---|---|---|---|---|" + "---|" * len(modes)]
+        "| # | body | gait | arm | force | bounds: friction / tipping / stance | azimuth / elevation | push | "
+        + " | ".join(names) + " |",
+        "|---|---|---|---|---|---|---|---|" + "---|" * len(modes)]
     for c in cases:
         cells = [cell(*results.get((c["case"], m), (None, {})), (lockstep_timeouts or {}).get((c["case"], m), 0))
                  for m in modes]
-        lines.append("| %d | %s | %g N | %g / %s N | %g° / %g° | %g s at %g s | %s |" % (
-            c["case"], "end-effector" if c["body"] == "ee" else "trunk", c["force_N"], c["friction_bound_N"],
-            "%g" % c["tipping_bound_N"] if c["tipping_bound_N"] is not None else "none", c["azimuth_deg"],
+        lines.append("| %d | %s | %s | %s | %g N | %g / %s / %s N | %g° / %g° | %g s at %g s | %s |" % (
+            c["case"], "end-effector" if c["body"] == "ee" else "trunk", c.get("gait", "stand"),
+            c.get("pose", "nominal"), c["force_N"], c["friction_bound_N"],
+            "%g" % c["tipping_bound_N"] if c["tipping_bound_N"] is not None else "none",
+            "%g" % c["stance_bound_N"] if c.get("stance_bound_N") is not None else "none", c["azimuth_deg"],
             c["elevation_deg"], c["duration_s"], c["start_s"], " | ".join(cells)))
     lines += ["", "Passed, of %d cases:" % len(cases), "",
-              "| criterion | " + " | ".join("cI" if m == "ci" else m for m in modes) + " |",
+              "| criterion | " + " | ".join(names) + " |",
               "|---|" + "---|" * len(modes)]
     for k in CRITERIA + ("all",):
-        row = []
-        for mode in modes:
-            n = 0
-            for c in cases:
-                _, acc = results.get((c["case"], mode), (None, {}))
-                if not acc:
-                    continue
-                n += all(ok for ok, _, _ in acc.values()) if k == "all" else (k in acc and acc[k][0])
-            row.append(str(n))
+        row = [str(passed(results, cases, mode, k)[0]) for mode in modes]
         lines.append("| %s | %s |" % ("every criterion" if k == "all" else k, " | ".join(row)))
+    groups = [("standing", [c for c in cases if c.get("gait", "stand") == "stand"]),
+              ("trotting", [c for c in cases if c.get("gait") == "trot"])]
+    groups += [("arm %s" % pose, [c for c in cases if c.get("pose", "nominal") == pose]) for pose in ARM_POSES]
+    lines += ["", "Every criterion passed, per group (passed / judged runs):", "",
+              "| group | cases | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(modes)]
+    for name, group in groups:
+        if group:
+            lines.append("| %s | %d | %s |" % (name, len(group), " | ".join(
+                "%d / %d" % passed(results, group, mode, "all") for mode in modes)))
     late = [key for key, n in (lockstep_timeouts or {}).items() if n]
     lines += ["", "Runs in which the HAL went on without a command (lockstep timeouts; not the reproducible "
               "experiment, rerun them on a quieter machine): %d%s" % (
@@ -322,8 +511,8 @@ def main(argv=None):
             if not (args.keep_logs or args.from_logs or args.resume) and m is not None:
                 shutil.rmtree(run_dir, ignore_errors=True)
             elapsed = time.monotonic() - t_start
-            print("[evaluate] %2d/%d case %2d %-5s %4.0f N az %5.1f %-4s: %s (%.0f s, ~%.0f s left)" % (
-                k, total, c["case"], c["body"], c["force_N"], c["azimuth_deg"], mode, cell(m, acc, timeouts), r["wall_s"],
+            print("[evaluate] %2d/%d case %2d %-5s %-5s %-7s %4.0f N az %5.1f %-4s: %s (%.0f s, ~%.0f s left)" % (
+                k, total, c["case"], c["body"], c["gait"], c["pose"], c["force_N"], c["azimuth_deg"], mode, cell(m, acc, timeouts), r["wall_s"],
                 elapsed / k * (total - k)), flush=True)
     md = report(cases, results, modes, args.seed, time.monotonic() - t_start, lockstep_timeouts)
     if args.trunk_force_estimate:
