@@ -52,9 +52,10 @@ import shutil
 import sys
 import time
 import tomllib
+from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
-from pathlib import Path
 
 from qmtools import kinematics
 from qmtools.experiments import runner
@@ -71,9 +72,9 @@ STABILITY_MARGIN = 0.8  # a push may use at most this fraction of its stance bou
 # turned by the offsets given [rad], wrist as nominal. The end-effector (forward kinematics, at
 # the nominal trunk) moves by about 0.2 m each way. The rule that admits a pose (ctest
 # experiments_evaluate): inside the URDF's joint limits; gravity needs at most half of the arm's
-# 20 N m torque limit at every joint (the rest is the push's, which the 0.8 margin and the 60 N cap
-# keep below about 10 N m on this arm); the end-effector at least 0.3 m above the trunk's origin
-# and in front of the arm's base, where the arm works on this robot.
+# 20 N m torque limit at every joint (the other half is left to the push and the motion); the
+# end-effector at least 0.3 m above the trunk's origin and in front of the arm's base, where the
+# arm works on this robot.
 ARM_POSE_OFFSETS = {
     "nominal": (0.0, 0.0, 0.0),   # end-effector (0.333, 0.000, 0.893) m
     "left": (-0.6, 0.0, 0.0),     # (0.275, 0.188, 0.893)
@@ -101,14 +102,9 @@ def arm_joint_positions(pose):
     return arm
 
 
+@lru_cache(maxsize=1)
 def _model():
-    global _MODEL
-    if _MODEL is None:
-        _MODEL = kinematics.Kinematics()
-    return _MODEL
-
-
-_MODEL = None
+    return kinematics.Kinematics()
 
 
 def stance(pose="nominal"):
