@@ -128,6 +128,24 @@ def test_a_case_pushes_and_is_judged_along_its_own_direction():
     assert scn["scenario"]["duration"] == round(trot["start_s"] + trot["duration_s"] + 8.0, 3)
 
 
+def test_a_case_is_written_as_a_scenario_with_its_fields_changed(tmp_path):
+    import tomllib
+    out = tmp_path / "case7.toml"
+    evaluate.main(["--write-scenario", "7", str(out), "--set", "force_N=0.5", "--set", "pose=left",
+                   "--sensors", "datasheet", "--state", "estimator"])
+    scn = tomllib.loads(out.read_text())
+    case = evaluate.draw_cases(7, 2024)[6]
+    assert case["gait"] == "trot" and scn["command"][0]["gait"] == "trot"
+    assert math.hypot(*scn["disturbance"][0]["force"]) == pytest.approx(0.5)
+    assert scn["disturbance"][0]["start"] == case["start_s"]
+    assert scn["target"]["arm_joint_positions"] == evaluate.arm_joint_positions("left")
+    assert scn["scenario"]["sensors"] == "datasheet" and scn["scenario"]["state"] == "estimator"
+    for bad in (["--set", "pose=up"], ["--set", "case=3"], ["--set", "force_N=strong"]):
+        with pytest.raises(SystemExit) as e:
+            evaluate.main(["--write-scenario", "7", str(out)] + bad)
+        assert e.value.code == 2
+
+
 def test_a_short_draw_runs_and_ours_meets_the_acceptance(tmp_path):
     r = subprocess.run([sys.executable, "-m", "qmtools.experiments.evaluate", "--cases", "2", "--modes", "ours",
                         "--build-dir", str(BUILD), "--out", str(tmp_path), "--port", str(PORT), "--keep-logs"],

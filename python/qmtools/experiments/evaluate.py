@@ -57,7 +57,7 @@ from pathlib import Path
 
 import numpy as np
 
-from qmtools import kinematics
+from qmtools import kinematics, toml_write
 from qmtools.experiments import runner
 
 SOURCE = runner.SOURCE
@@ -411,6 +411,36 @@ def report(cases, results, modes, seed, wall_s, lockstep_timeouts=None):
     return "\n".join(lines) + "\n"
 
 
+def write_case_scenario(args, ap):
+    """--write-scenario CASE FILE [--set FIELD=VALUE ...]: one case as a scenario file."""
+    try:
+        k = int(args.write_scenario[0])
+    except ValueError:
+        ap.error("--write-scenario: CASE must be a case number, got %r" % args.write_scenario[0])
+    if k < 1:
+        ap.error("--write-scenario: cases are numbered from 1")
+    case = dict(draw_cases(k, args.seed)[k - 1])
+    for item in args.set:
+        field, sep, text = item.partition("=")
+        if not sep or field not in case or field in ("case", "friction_bound_N", "tipping_bound_N", "stance_bound_N"):
+            ap.error("--set %s: FIELD=VALUE with FIELD one of body, gait, pose, azimuth_deg, elevation_deg, "
+                     "force_N, duration_s, start_s" % item)
+        if field in ("body", "gait", "pose"):
+            allowed = {"body": ("ee", "trunk"), "gait": ("stand", "trot"), "pose": ARM_POSES}[field]
+            if text not in allowed:
+                ap.error("--set %s: %s is one of %s" % (item, field, ", ".join(allowed)))
+            case[field] = text
+        else:
+            try:
+                case[field] = float(text)
+            except ValueError:
+                ap.error("--set %s: %s needs a number" % (item, field))
+    scn = scenario_for(case, args.trunk_force_estimate, args.sensors, args.state)
+    path = toml_write.write(scn, args.write_scenario[1])
+    print("[evaluate] case %d%s -> %s" % (k, " with " + ", ".join(args.set) if args.set else "", path))
+    return 0
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--build-dir", default=str(SOURCE / "build"))
@@ -427,6 +457,11 @@ def main(argv=None):
     ap.add_argument("--resume", action="store_true",
                     help="judge the runs an earlier --keep-logs run of --out completed, and run the others (the "
                          "missing and the failed ones)")
+    ap.add_argument("--write-scenario", nargs=2, metavar=("CASE", "FILE"),
+                    help="write case CASE of the draw as a scenario file (with --sensors, --state and "
+                         "--trunk-force-estimate) to FILE and exit; run it with ./qm experiment FILE")
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="with --write-scenario: change a field of the case first (e.g. force_N=0.5, pose=left)")
     ap.add_argument("--trunk-force-estimate", choices=("gravity", "gravity_and_wrist", "stance", "zero"),
                     help="override admittance.trunk_force_estimate (config/admittance.toml) in every run")
     runner.add_sensor_and_state_arguments(ap)
@@ -439,6 +474,8 @@ def main(argv=None):
     for m in modes:
         if m not in ("ours", "ci"):
             ap.error("unknown mode '%s' (ours, ci)" % m)
+    if args.write_scenario:
+        return write_case_scenario(args, ap)
     cases = draw_cases(args.cases, args.seed)
     if args.list:
         for c in cases:
