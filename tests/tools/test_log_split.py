@@ -62,10 +62,14 @@ def test_split_by_size(tmp_path, monkeypatch):
 
 
 def test_split_by_time(tmp_path, monkeypatch):
-    monkeypatch.setenv("QM_LOG_SPLIT_S", "0.5")
+    # The split is on the log's (wall-clock) timestamps, and this lockstep run of 2 simulated
+    # seconds lasts however long the machine takes: 0.43 s on a machine where the stand loop
+    # runs 4.65 times faster than real time (./qm bench, 2026-12-23), where a 0.5 s split made one
+    # part. A split of 0.05 s gives two parts up to 20 times real time.
+    monkeypatch.setenv("QM_LOG_SPLIT_S", "0.05")
     run = run_stack("sim_stand_lockstep", tmp_path, port=PORT + 1, sim_duration=2, supervisor_args=("--quiet",))
     parts, spans, sizes = check_parts(run)
-    assert all(s < 0.5 for s in spans), spans
+    assert all(s < 0.05 for s in spans), spans
 
 
 def test_a_bad_split_value_is_named(tmp_path, monkeypatch):
