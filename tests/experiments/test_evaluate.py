@@ -179,7 +179,7 @@ def test_a_short_draw_runs_and_ours_meets_the_acceptance(tmp_path):
         assert min(abs(foot[1] - e) for e in st["support_y"]) < 0.005, before.foot_position
     normal = sum(f[2] for f in before.foot_force)
     cop = [sum(f[2] * p[k] for f, p in zip(before.foot_force, before.foot_position)) / normal for k in (0, 1)]
-    assert math.dist(cop, st["com_xy"]) < 0.005, cop
+    assert math.dist(cop, st["com"][:2]) < 0.005, cop
     assert math.dist(before.ee_position, st["point"]["ee"]) < 0.005, list(before.ee_position)
     assert math.dist(before.base_position, st["point"]["trunk"]) < 0.005, list(before.base_position)
 

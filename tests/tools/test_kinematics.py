@@ -58,14 +58,18 @@ def test_a_joint_about_the_vertical_holds_no_weight_and_the_torque_is_the_moment
     n = nominal()
     p = model.pose(n["joint_positions"], n["base_position"])
     assert p.gravity_torque("j2n6s300_joint_1") == pytest.approx(0.0, abs=1e-9)
-    # Joint 2: the moment of the arm beyond it about its axis, summed by hand here.
+    # Joint 2, against the potential energy: the torque that holds the arm is dV/dq, V = m g z of
+    # the centre of mass, by central differences (no use of the moment arithmetic under test).
     j = "j2n6s300_joint_2"
-    origin, axis = p.joint_frame[j]
-    moment = np.zeros(3)
-    for link in p.subtree(j):
-        mass = model.links[link][0]
-        moment += np.cross(p.link_com[link] - origin, [0, 0, -9.81 * mass])
-    assert p.gravity_torque(j) == pytest.approx(-moment @ axis)
+    k = kinematics.HAL_JOINTS.index(j)
+    h = 1e-6
+    q = list(n["joint_positions"])
+    q[k] += h
+    up = model.pose(q, n["base_position"]).com[2]
+    q[k] -= 2 * h
+    down = model.pose(q, n["base_position"]).com[2]
+    dV_dq = model.total_mass * 9.81 * (up - down) / (2 * h)
+    assert p.gravity_torque(j) == pytest.approx(dV_dq, rel=1e-5, abs=1e-6)
     assert abs(p.gravity_torque(j)) > 1.0  # the arm is not vertical: joint 2 carries weight
 
 

@@ -107,14 +107,19 @@ def _model():
     return kinematics.Kinematics()
 
 
+def _posed(pose):
+    """(the 18 joint angles, the kinematics.Pose) of the robot standing in `pose` at the nominal trunk."""
+    n = nominal()
+    q = list(n["joint_positions"][:12]) + arm_joint_positions(pose)
+    return q, _model().pose(q, n["base_position"])
+
+
 def stance(pose="nominal"):
     """The standing robot in `pose` before a push, from the URDF's forward kinematics at the
     nominal trunk: the support rectangle (foot centres), the centre of mass's projection (= the
     centre of pressure at rest) and the points the pushes act at (ctest experiments_evaluate checks
     them against SIM_TRUTH of a run)."""
-    n = nominal()
-    q = list(n["joint_positions"][:12]) + arm_joint_positions(pose)
-    p = _model().pose(q, n["base_position"])
+    _, p = _posed(pose)
     feet = [p.point(f) for f in kinematics.FEET]
     legs = [[(p.joint_frame[j][0], p.joint_frame[j][1], _model().joints[j]["effort"])
              for j in kinematics.HAL_JOINTS[3 * i:3 * i + 3]] for i in range(4)]
@@ -124,7 +129,6 @@ def stance(pose="nominal"):
         "legs": legs,  # per foot: (origin, axis, torque limit) of HAA, HFE, KFE
         "support_x": (min(f[0] for f in feet), max(f[0] for f in feet)),
         "support_y": (min(f[1] for f in feet), max(f[1] for f in feet)),
-        "com_xy": (float(p.com[0]), float(p.com[1])),
         "point": {"ee": tuple(float(v) for v in p.point(kinematics.END_EFFECTOR)),
                   "trunk": tuple(float(v) for v in p.point(_model().root))},
         "mass": _model().total_mass,
@@ -134,11 +138,9 @@ def stance(pose="nominal"):
 def pose_check(pose):
     """The reasons `pose` is not admissible by ARM_POSES' rule (empty: admissible), and its
     gravity torques [N m] per arm joint."""
+    q, p = _posed(pose)
     n = nominal()
-    q = list(n["joint_positions"][:12]) + arm_joint_positions(pose)
-    m = _model()
-    p = m.pose(q, n["base_position"])
-    problems = ["%s outside its limits" % j for j in m.out_of_limits(q)]
+    problems = ["%s outside its limits" % j for j in _model().out_of_limits(q)]
     torques = [p.gravity_torque(j) for j in kinematics.HAL_JOINTS[12:]]
     limit = tomllib.loads((SOURCE / "config" / "wbc.toml").read_text())["limits"]["arm_torque_limit"]
     for j, (tau, lim) in enumerate(zip(torques, limit)):
@@ -165,7 +167,7 @@ def centre_of_pressure(force, point, stance):
     normal = w - fz
     if normal <= 0:
         return None
-    cx, cy = stance["com_xy"]
+    cx, cy = stance["com"][:2]
     return ((w * cx + pz * fx - px * fz) / normal, (w * cy + pz * fy - py * fz) / normal)
 
 
