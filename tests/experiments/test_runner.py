@@ -222,6 +222,21 @@ def test_commands_add_the_operator_before_the_hal_with_the_schedule(tmp_path):
     assert "--disturbances" not in args_of(launch, "hal")
 
 
+def test_the_operator_sends_the_hand_target_of_the_scenarios_arm_pose(tmp_path):
+    # qm_operator's OPERATOR_CMD carries the hand's target from its --robot's nominal pose: with
+    # the shipped one a gait command moved the target of a drawn arm pose 0.2 m away (found
+    # trotting with the arm high, docs/experiments.md finding 10).
+    scn = copy.deepcopy(runner.load_scenario("trot_forward")[1])
+    arm = [3.9, 2.8, 1.1, 4.1, 1.5, 1.3]
+    scn.setdefault("target", {})["arm_joint_positions"] = arm
+    for layout in runner.LAYOUTS:
+        run_dir = tmp_path / layout
+        run_dir.mkdir()
+        launch = tomllib.loads(Path(runner.derive_run_launch(scn, "ours", run_dir, layout=layout)).read_text())
+        robot = merged(args_of(launch, "operator"), "--robot")
+        assert robot["nominal"]["joint_positions"][12:] == arm, layout
+
+
 def test_a_scenario_with_neither_push_nor_command_is_refused(tmp_path):
     p = tmp_path / "idle.toml"
     p.write_text('[scenario]\nduration = 1.0\nmodes = ["ours"]\nfloor_friction = 1.0\ncontroller_mu = 0.3\n'

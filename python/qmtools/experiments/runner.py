@@ -182,10 +182,13 @@ def overlays(scn, run_dir):
     arm = scn.get("target", {}).get("arm_joint_positions")
     if arm is not None:
         # The scenario's start pose (the HAL) and the controllers' nominal target: arrays are
-        # replaced whole, so the overlay has the shipped legs and the scenario's arm.
+        # replaced whole, so the overlay has the shipped legs and the scenario's arm. qm_operator
+        # too: each OPERATOR_CMD carries the hand's target, its nominal point in the trunk frame.
+        # Without the overlay a gait command moved that target from the scenario's pose to the
+        # shipped one (0.2 m in the "high" pose: a 1000 N impedance force at the trot's start).
         legs = tomllib.loads((SOURCE / "config" / "robot.toml").read_text())["nominal"]["joint_positions"][:12]
         add("robot_arm.toml", {"nominal": {"joint_positions": legs + arm_joints(arm)}},
-            ("hal", "--robot"), ("admittance", "--robot"), ("wbc", "--robot"))
+            ("hal", "--robot"), ("admittance", "--robot"), ("wbc", "--robot"), ("operator", "--robot"))
     return out
 
 
@@ -207,7 +210,7 @@ def composed_overlays(extra):
     """overlays() keyed for the composed layout: {("controller", flag): [path]}, each path once."""
     out = {}
     for (proc, flag), paths in extra.items():
-        key = (proc, flag) if proc == "hal" else ("controller", COMPOSED_FLAGS[(proc, flag)])
+        key = (proc, flag) if proc in ("hal", "operator") else ("controller", COMPOSED_FLAGS[(proc, flag)])
         for path in paths:
             if path not in out.setdefault(key, []):
                 out[key].append(path)
