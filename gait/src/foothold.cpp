@@ -11,12 +11,20 @@ Eigen::Vector3d foothold(const FootholdInputs& in, const FootholdGains& g) {
   const Eigen::Vector2d off(std::cos(yaw_td) * in.nominal_offset.x() - std::sin(yaw_td) * in.nominal_offset.y(),
                             std::sin(yaw_td) * in.nominal_offset.x() + std::cos(yaw_td) * in.nominal_offset.y());
   const Eigen::Vector2d v_cmd = in.velocity_command.head<2>();
-  const Eigen::Vector2d hip_td = in.trunk_position.head<2>() + v_cmd * in.time_to_touchdown + off;
+  const Eigen::Vector2d v = in.velocity.head<2>();
+  // The hip where the trunk will be at touch-down: carried by the measured velocity, so that a
+  // trunk that is moving off its command is caught where it will be, not where it is.
+  const Eigen::Vector2d hip_td = in.trunk_position.head<2>() + v * in.time_to_touchdown + off;
   // Commanded velocity of that point: the trunk's plus the turn's w x r.
   const Eigen::Vector2d v_hip = v_cmd + in.yaw_rate_command * Eigen::Vector2d(-off.y(), off.x());
+  // The gain that stops a velocity error within one stance of a linear inverted pendulum of
+  // height z_c: stepping k e ahead of the centre of mass, its velocity error at lift-off is
+  // e (cosh(w T) - k w sinh(w T)), zero for k = 1 / (w tanh(w T)), w = sqrt(g / z_c).
   const double z_c = std::max(in.com.z() - in.ground_height, 0.05);
-  const double k = std::sqrt(z_c / g.gravity);
-  Eigen::Vector2d correction = k * (in.velocity.head<2>() - v_cmd);
+  const double w = std::sqrt(g.gravity / z_c);
+  const double wT = w * in.stance_duration;
+  const double k = wT > 1e-6 ? 1.0 / (w * std::tanh(wT)) : 1.0 / w;
+  Eigen::Vector2d correction = k * (v - v_cmd);
   for (int i = 0; i < 2; ++i) correction[i] = std::clamp(correction[i], -g.max_correction, g.max_correction);
   const Eigen::Vector2d com_offset = (in.com - in.trunk_position).head<2>();
   const Eigen::Vector2d p = hip_td + com_offset + 0.5 * in.stance_duration * v_hip + correction;

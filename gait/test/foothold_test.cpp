@@ -39,13 +39,28 @@ TEST(Foothold, CommandedVelocityPlacesAheadByHalfTheStance) {
   EXPECT_NEAR(foothold(in).x(), 1.24 + 0.03 + 0.045, 1e-12);
 }
 
-TEST(Foothold, CapturePointStepsIntoTheError) {
+// The step k e that stops a velocity error e within one stance of the linear inverted pendulum
+// x'' = w^2 (x - p): simulated here by its closed form, not by the formula under test.
+TEST(Foothold, CapturePointStepStopsTheErrorWithinOneStance) {
   FootholdInputs in = standing_still();
+  in.time_to_touchdown = 0.0;
   in.velocity = Eigen::Vector3d(0.2, 0, 0);  // pushed forward, commanded to stand
-  const double k = std::sqrt((0.37 - 0.02) / 9.81);
-  EXPECT_NEAR(foothold(in).x(), 1.24 + k * 0.2, 1e-12);
-  in.velocity.x() = 5.0;  // clamped
-  EXPECT_NEAR(foothold(in).x(), 1.24 + 0.12, 1e-12);
+  const double step = foothold(in).x() - 1.24;
+  const double w = std::sqrt(9.81 / (0.37 - 0.02)), T = in.stance_duration;
+  // x(0) - p = -step, x'(0) = 0.2: the velocity at lift-off.
+  const double v_liftoff = -step * w * std::sinh(w * T) + 0.2 * std::cosh(w * T);
+  EXPECT_NEAR(v_liftoff, 0.0, 1e-12);
+  EXPECT_GT(step, 0.2 / w);  // further than the instantaneous capture point: a finite stance
+  in.velocity.x() = 5.0;     // clamped
+  EXPECT_NEAR(foothold(in).x(), 1.24 + 0.14, 1e-12);
+}
+
+TEST(Foothold, AMovingTrunkIsCaughtWhereItWillBeAtTouchDown) {
+  FootholdInputs in = standing_still();
+  in.velocity = Eigen::Vector3d(0.0, -0.4, 0);  // drifting sideways, commanded to stand
+  const double at_now = foothold(in).y();
+  in.time_to_touchdown = 0.15;
+  EXPECT_NEAR(foothold(in).y() - at_now, -0.4 * (0.15 - 0.1), 1e-12);
 }
 
 TEST(Foothold, TurningCarriesTheHipAround) {

@@ -1,11 +1,13 @@
 #pragma once
 // Touch-down targets (docs/gait.md, "Foot placement"), a Raibert-type rule with a capture-point
 // correction, around the whole-body centre of mass rather than the trunk origin:
-//   p_td = h_td + (c - b)_xy + (T_st / 2) v_h + k (v - v_cmd),   k = sqrt(z_c / g)
-// h_td: the foot's nominal point under its hip, carried to the touch-down time by the commanded
-// motion; c - b: the centre of mass relative to the trunk origin (the arm moves it), so that the
+//   p_td = h_td + (c - b)_xy + (T_st / 2) v_h + k (v - v_cmd),   k = 1 / (w tanh(w T_st)),
+//   w = sqrt(g / z_c)
+// h_td: the foot's nominal point under its hip, carried to the touch-down time by the measured
+// velocity; c - b: the centre of mass relative to the trunk origin (the arm moves it), so that the
 // support line of two diagonal feet passes under it; v_h: the hip's commanded velocity (turning
-// included); v - v_cmd: the trunk's velocity error, the capture point's step that stops it.
+// included); v - v_cmd: the trunk's velocity error, and k the step that stops it within one
+// stance of a linear inverted pendulum.
 // The correction is clamped to `max_correction` per axis.
 #include <Eigen/Core>
 
@@ -26,7 +28,7 @@ struct FootholdInputs {
 
 struct FootholdGains {
   double gravity = 9.81;
-  double max_correction = 0.12;  // [m] per axis, on the capture-point term
+  double max_correction = 0.14;  // [m] per axis, on the capture-point term (config/wbc.toml says why)
 };
 
 Eigen::Vector3d foothold(const FootholdInputs& in, const FootholdGains& gains = {});
