@@ -1,5 +1,7 @@
 #include "qm/gait/locomotion_planner.hpp"
 
+#include <algorithm>
+
 #include <gtest/gtest.h>
 
 namespace qm::gait {
@@ -62,6 +64,34 @@ TEST(LocomotionPlanner, TargetFrozenBeforeTouchDown) {
       EXPECT_GT(p.update(t, s).touch_down[1].x(), before + 0.05);
       s.trunk_velocity.x() = 0.0;
     }
+  }
+}
+
+// A trunk off its reference's position is stepped back to it: the placement steps for the
+// velocity K e, K = position_gain_per_step / (period / 2) = 1 1/s here, at most
+// max_position_velocity.
+TEST(LocomotionPlanner, ATrunkOffItsReferenceIsSteppedBack) {
+  for (const double behind : {0.1, 1.0}) {
+    LocomotionPlanner p(config(), 300);
+    p.request_gait(GaitType::kTrot, 0.5, 0.6, 0);
+    MeasuredState s = at_rest();
+    s.trunk_position.x() -= behind;  // the reference stays at the origin
+    s.com = s.trunk_position;
+    for (int64_t t = 0; t <= 150000; t += 1000) p.update(t, s);  // LF mid-swing
+    const LocomotionOutput& o = p.output();
+    ASSERT_FALSE(o.gait.feet[1].stance);
+    FootholdInputs in;
+    in.trunk_position = s.trunk_position;
+    in.com = s.com;
+    in.velocity_command = Eigen::Vector3d(std::min(1.0 * behind, 0.3), 0, 0);
+    in.nominal_offset = config().nominal_offset[1];
+    in.time_to_touchdown = o.gait.feet[1].time_left;
+    in.stance_duration = 0.3;
+    in.ground_height = 0.02;
+    EXPECT_NEAR((o.touch_down[1] - foothold(in, config().foothold)).norm(), 0, 1e-12) << behind;
+    // Stepping for a velocity towards the reference puts the foot behind the centre of mass,
+    // which then falls forward over it.
+    EXPECT_LT(o.touch_down[1].x(), s.trunk_position.x() + 0.24) << behind;
   }
 }
 

@@ -22,6 +22,11 @@ struct LocomotionConfig {
   // The normal-force hand-over (force_cap) takes half of each double support, (duty - 0.5) *
   // period / 2: the landing pair's ramp up and the lifting pair's ramp down never overlap.
   double ground_height = 0;  // z of a loaded foot's centre on flat ground [m]
+  // The trunk's horizontal position is regulated through the foot placement: the velocity it
+  // steps for is the command plus K (x_ref - x), K = position_gain_per_step / (period / 2), its
+  // size clamped to max_position_velocity [m/s] (docs/gait.md, "Foot placement").
+  double position_gain_per_step = 0.25;
+  double max_position_velocity = 0.3;
   FootholdGains foothold;
   // Each foot's nominal point (under its hip at the nominal pose), trunk heading frame [m].
   std::array<Eigen::Vector2d, kFeet> nominal_offset{};
@@ -63,6 +68,8 @@ class LocomotionPlanner {
   const LocomotionConfig& config() const { return config_; }
 
  private:
+  Eigen::Vector3d position_correction(const MeasuredState& s) const;
+
   LocomotionConfig config_;
   double full_force_;
   GaitPlan plan_;
