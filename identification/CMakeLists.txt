@@ -14,7 +14,7 @@ add_executable(qm_excite src/excite_main.cpp)
 target_link_libraries(qm_excite PRIVATE qm_excite_node)
 
 # qm_identification: log reading, preprocessing, the Ceres fit, the fitted file, the report.
-add_library(qm_identification src/log_data.cpp src/friction_fit.cpp src/params_file.cpp src/report.cpp)
+add_library(qm_identification src/log_data.cpp src/friction_fit.cpp src/params_file.cpp src/report.cpp src/fit_tool.cpp)
 target_include_directories(qm_identification PUBLIC include)
 target_link_libraries(qm_identification PUBLIC qm_robot_model qm_sim qm_can qm_lcmtypes Ceres::ceres PkgConfig::LCM)
 add_executable(qm_fit src/fit_main.cpp)
