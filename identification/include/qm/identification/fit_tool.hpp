@@ -10,13 +10,13 @@
 namespace qm::ident {
 
 struct FitToolOptions {
-  std::string log_path;         // the LCM log of the run
-  std::string out_path;         // fitted parameters (TOML); empty: <log>.params.toml
-  std::string report_dir;       // markdown report and plot data; empty: none
-  std::string evaluate_path;    // a fitted file to predict the log's torques with instead of fitting
-  std::string truth_path;       // actuator truth file of a simulated run: print true/fitted/sigma
-  std::string json_path;        // also a JSON summary here
-  std::string can_layout_path;  // --drive-pd: the run's CAN layout ("": the logged command, unrounded)
+  std::string log_path;                  // the LCM log of the run
+  std::string out_path;                  // fitted parameters (TOML); empty: <log>.params.toml
+  std::string report_dir;                // markdown report and plot data; empty: none
+  std::string evaluate_path;             // a fitted file to predict the log's torques with instead of fitting
+  std::string truth_path;                // actuator truth file of a simulated run: print true/fitted/sigma
+  std::string json_path;                 // also a JSON summary here
+  std::string can_layout_path;           // --drive-pd: the run's CAN layout ("": the logged command, unrounded)
   std::vector<std::string> joint_names;  // empty: all
   bool drive_pd = false;                 // fit the leg drives' on-board PD gains instead of friction
   bool tracking = false;                 // print the joint tracking error instead of fitting
