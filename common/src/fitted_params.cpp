@@ -12,10 +12,7 @@ std::array<FittedJointParams, kNumJoints> read_fitted_params(const std::string& 
   c.tolerate("meta");
   c.tolerate("not_identified");
   for (const std::string& name : c.keys("joint")) {
-    int j = -1;
-    for (int i = 0; i < kNumJoints; ++i) {
-      if (kJointNames[i] == name) j = i;
-    }
+    const int j = joint_index(name);
     if (j < 0) throw ConfigError(path + ": [joint." + name + "]: no joint of that name");
     const std::string k = "joint." + name + ".";
     FittedJointParams& f = out[j];

@@ -15,13 +15,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-int joint_index(const std::string& name) {
-  for (int i = 0; i < kNumJoints; ++i) {
-    if (kJointNames[i] == name) return i;
-  }
-  return -1;
-}
-
 void resolve_joints(FitToolOptions& o) {
   o.fit.joints.clear();
   if (o.joint_names.empty()) {
