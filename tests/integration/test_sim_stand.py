@@ -96,6 +96,20 @@ def test_realtime_loop_stands_and_reports_its_timing(tmp_path):
     assert "overruns" in run.stderr
 
 
+def test_with_a_one_tick_delay_the_latency_is_the_answers_arrival(tmp_path):
+    # With the declared delay the HAL sleeps once its tick's own answer is in, and handles the
+    # answer to the state it just published at the next deadline. The latency must be the
+    # answer's arrival (LCM's receive stamp): the stand controller answers within a few hundred
+    # us, where the handling time would read as the rest of the period (about 850 us).
+    run = run_stack("sim_stand_realtime", tmp_path, port=7821, sim_duration=2,
+                    extra_args={"hal": ["--command-delay-ticks", "1"]})
+    assert run.returncode == 0, run.stderr[-3000:]
+    measured = re.search(r"state-to-command latency \[us\] p50 ([0-9.]+) .*\(n=(\d+)\)", run.stderr)
+    assert measured, run.stderr[-2000:]
+    assert int(measured.group(2)) > 1000, "most of 2000 answers come in time on an idle machine"
+    assert 0 < float(measured.group(1)) < 500, run.stderr[-2000:]
+
+
 def test_stale_commands_put_the_hal_in_damping(tmp_path):
     launch = derive_launch("sim_stand_realtime", tmp_path, {"hal": ["--duration", "60"]})
     run = Run(launch, tmp_path / "run.lcmlog", port=7815)
