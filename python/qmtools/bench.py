@@ -9,7 +9,9 @@ as one table with the targets of docs/performance.md:
   realtime   the full stack as deployed (config/launch/sim_controller_ours_realtime.toml: composed
              controller on CPU 0, HAL on CPU 1, SCHED_FIFO, one-tick delay, telemetry off the
              control bus) for --stack-seconds, --repeat times: watchdog trips, states answered in
-             time, state->command latency, overruns, trunk height against its start
+             time, state->command latency, overruns, trunk height against its start, and the
+             time the hypervisor took from each CPU meanwhile (steal, /proc/stat: a stall of the
+             whole guest, which no process inside it can see)
   separate   the same with estimator, admittance and WBC as three processes (one run), for comparison
   breakdown  where a realtime tick's time goes (qmtools.looptrace on a traced run)
   wbc        the WBC alone on the states of a recorded run, both modes (qm_bench_wbc)
@@ -20,11 +22,12 @@ as one table with the targets of docs/performance.md:
 
 Usage: ./qm bench [--stack-seconds 60] [--repeat 3] [--quick] [--json FILE] [--trot | --identification | --spy]
 Figures are medians over the repeats unless the row says otherwise. The machine is what it is:
-rerun ../probes-style floors (docs/performance.md) beside a benchmark when it seems slow.
+rerun the floor (build/bin/qm_bench_tick, docs/performance.md) beside a benchmark when it seems slow.
 """
 
 import argparse
 import json
+import os
 import signal
 import statistics
 import subprocess
@@ -75,6 +78,32 @@ def trunk_height_deviation(log, skip_s=1.0):
     return worst, z0
 
 
+def host_steal_ms(stat_text=None):
+    """Per-CPU time the hypervisor ran something else while this guest wanted the CPU ("steal",
+    the 8th field of each cpuN line of /proc/stat), in ms; None where the kernel does not say.
+    A 20 ms stall of a guest's core is invisible to every process inside it: this is the one
+    counter that names it."""
+    if stat_text is None:
+        try:
+            stat_text = Path("/proc/stat").read_text()
+        except OSError:
+            return None
+    tick_ms = 1000.0 / os.sysconf("SC_CLK_TCK")
+    out = {}
+    for line in stat_text.splitlines():
+        f = line.split()
+        if len(f) > 8 and f[0].startswith("cpu") and f[0] != "cpu":
+            out[int(f[0][3:])] = int(f[8]) * tick_ms
+    return out or None
+
+
+def steal_between(before, after):
+    """Steal per CPU [ms] between two host_steal_ms() readings, as a list by CPU number."""
+    if not before or not after:
+        return None
+    return [after[c] - before.get(c, after[c]) for c in sorted(after)]
+
+
 def realtime_figures(stats):
     ticks = stats["ticks"]
     return {"ticks": ticks, "missed_ticks": stats.get("missed_ticks"),
@@ -106,12 +135,15 @@ def trot_figures(build_dir, tmp, realtime_s):
         out["wbc_solve_us_" + name] = {"p50": x[len(x) // 2], "p99": x[int(len(x) * 0.99)], "max": x[-1], "ticks": len(x)}
     scn["scenario"]["duration"] = realtime_s + 1.0
     scn["command"] = [{"t": 1.0, "gait": "trot", "period": 0.5, "duty": 0.6}]
+    steal0 = host_steal_ms()
     r = runner.run(scn, "ours", Path(tmp) / "trot_rt", 7911, realtime=True)
+    steal = steal_between(steal0, host_steal_ms())
     S = metrics.load_series(r["log"])
     M = locomotion.compute(scn, S, metrics.compute(scn, S, "ours"))
     st = r["hal_stats"]
-    out["realtime"] = dict(realtime_figures(st), fell=M["fell"], max_xy_error_m=M.get("max_xy_error_m"),
-                           max_height_error_m=M.get("max_height_error_m"), supervisor_exit=r["returncode"])
+    out["realtime"] = dict(realtime_figures(st), host_steal_ms=steal, fell=M["fell"],
+                           max_xy_error_m=M.get("max_xy_error_m"), max_height_error_m=M.get("max_height_error_m"),
+                           supervisor_exit=r["returncode"])
     Path(r["log"]).unlink()
     return out
 
@@ -241,9 +273,11 @@ def main(argv=None):
         trace_dir.mkdir()
         for i in range(args.repeat):
             say("full stack realtime %.0f s, run %d of %d ..." % (args.stack_seconds, i + 1, args.repeat))
+            steal0 = host_steal_ms()
             s, log, rc = run(args.build_dir, "sim_controller_ours_realtime", ["--duration", str(args.stack_seconds)],
                              7905, tmp, trace_dir=trace_dir if i == 0 else None, name="rt%d" % i)
             f = realtime_figures(s)
+            f["host_steal_ms"] = steal_between(steal0, host_steal_ms())
             f["trunk_height_deviation_m"], f["trunk_start_height_m"] = trunk_height_deviation(log)
             f["supervisor_exit"] = rc
             reps.append(f)
@@ -260,6 +294,9 @@ def main(argv=None):
             ("realtime: overruns", "%.3f %%" % key("overrun_pct"), "< 0.1 %"),
             ("realtime: trunk height, max |z - z_start| after 1 s (worst run)",
              "%.1f mm" % (1e3 * max(r["trunk_height_deviation_m"] for r in reps)), "< 10 mm"),
+            ("realtime: host steal per run, CPU 0 / CPU 1 (* watchdog tripped)", ", ".join(
+                ("%.0f / %.0f ms" % tuple(r["host_steal_ms"][:2]) if r.get("host_steal_ms") and
+                 len(r["host_steal_ms"]) >= 2 else "n/a") + ("*" if r["watchdog_tripped"] else "") for r in reps), ""),
         ]
         out["breakdown"] = looptrace.summarize(looptrace.read_traces(trace_dir))
 

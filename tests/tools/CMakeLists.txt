@@ -6,6 +6,7 @@ qm_add_pytest(tools_spy_stack ${CMAKE_CURRENT_SOURCE_DIR}/test_spy_stack.py RUN_
 qm_add_pytest(tools_logplot ${CMAKE_CURRENT_SOURCE_DIR}/test_logplot.py TIMEOUT 300)
 qm_add_pytest(tools_looptrace ${CMAKE_CURRENT_SOURCE_DIR}/test_looptrace.py TIMEOUT 60)
 qm_add_pytest(tools_kinematics ${CMAKE_CURRENT_SOURCE_DIR}/test_kinematics.py TIMEOUT 60)
+qm_add_pytest(tools_bench ${CMAKE_CURRENT_SOURCE_DIR}/test_bench.py TIMEOUT 60)
 qm_add_pytest(tools_replay ${CMAKE_CURRENT_SOURCE_DIR}/test_replay.py RUN_SERIAL TIMEOUT 600)
 qm_add_pytest(tools_redrive ${CMAKE_CURRENT_SOURCE_DIR}/test_redrive.py RUN_SERIAL TIMEOUT 900)
 qm_add_pytest(tools_log_split ${CMAKE_CURRENT_SOURCE_DIR}/test_log_split.py RUN_SERIAL TIMEOUT 600)
