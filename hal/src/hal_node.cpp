@@ -3,10 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <ctime>
 #include <stdexcept>
 
 #include "qm/common/channels.hpp"
+#include "qm/common/clock.hpp"
 #include "qm/common/loop_trace.hpp"
 #include "qm/common/robot_config.hpp"
 #include "qm/hal/can_backend.hpp"
@@ -117,14 +117,6 @@ HalNode::HalNode(const HalConfig& config, std::unique_ptr<HardwareBackend> backe
     backend_counters_.push_back(heartbeat_.add_counter(counter_name));
   subscriber_.subscribe(ctx.lcm, channel::kJointCommand, &HalNode::on_command, this);
   if (backend_->simulation()) subscriber_.subscribe(ctx.lcm, channel::kDisturbance, &HalNode::on_disturbance, this);
-}
-
-// LCM's receive stamp is CLOCK_REALTIME in microseconds; the state's publication is stamped on
-// the same clock so that the two can be subtracted. Measurement only: the loop runs on ctx_.clock.
-static int64_t wall_clock_us() {
-  timespec ts{};
-  clock_gettime(CLOCK_REALTIME, &ts);
-  return int64_t(ts.tv_sec) * 1000000 + ts.tv_nsec / 1000;
 }
 
 int HalNode::run() {
@@ -242,8 +234,9 @@ void HalNode::publish_state(int64_t seq) {
     return;
   }
   to_message(sample, seq, clamped_, hal_state_, state_msg_);
-  state_published_ns_[std::size_t(seq) % state_published_ns_.size()] = ctx_.clock.now_ns();
-  state_published_wall_us_[std::size_t(seq) % state_published_wall_us_.size()] = wall_clock_us();
+  // On LCM's receive clock (wall, us), so that an answer's receive stamp can be subtracted from
+  // it. Measurement only: the loop itself runs on ctx_.clock.
+  state_published_us_[std::size_t(seq) % state_published_us_.size()] = wall_clock_us();
   trace::record(trace::Event::kHalStatePublished, seq);
   ctx_.lcm.publish(channel::kRobotState, &state_msg_);
   if (sim::SimulationAccess* s = backend_->simulation()) {
@@ -358,9 +351,8 @@ void HalNode::on_command(const lcm::ReceiveBuffer* rbuf, const std::string&, con
       // receive thread, on the wall clock), not when this thread handles it. With the declared
       // delay this thread sleeps once the tick's own answer is in, and handles the next one at
       // the deadline; that time measured the rest of the period, not the loop (docs/performance.md).
-      const std::size_t slot = std::size_t(m->seq) % state_published_ns_.size();
-      const double lat_us = rbuf && rbuf->recv_utime > 0 ? double(rbuf->recv_utime - state_published_wall_us_[slot])
-                                                         : (ctx_.clock.now_ns() - state_published_ns_[slot]) * 1e-3;
+      const double lat_us =
+          double(rbuf->recv_utime - state_published_us_[std::size_t(m->seq) % state_published_us_.size()]);
       heartbeat_.record_latency_us(lat_us);
       latency_run_.add(lat_us);
     }

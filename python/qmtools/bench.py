@@ -104,6 +104,18 @@ def steal_between(before, after):
     return [after[c] - before.get(c, after[c]) for c in sorted(after)]
 
 
+def with_host_steal(run_fn):
+    """run_fn()'s result, and the host's steal per CPU [ms] while it ran (None where not counted)."""
+    before = host_steal_ms()
+    result = run_fn()
+    return result, steal_between(before, host_steal_ms())
+
+
+def steal_text(steal):
+    """'CPU 0 / CPU 1' steal of one run for the table."""
+    return "%.0f / %.0f ms" % tuple(steal[:2]) if steal and len(steal) >= 2 else "n/a"
+
+
 def realtime_figures(stats):
     ticks = stats["ticks"]
     return {"ticks": ticks, "missed_ticks": stats.get("missed_ticks"),
@@ -135,9 +147,7 @@ def trot_figures(build_dir, tmp, realtime_s):
         out["wbc_solve_us_" + name] = {"p50": x[len(x) // 2], "p99": x[int(len(x) * 0.99)], "max": x[-1], "ticks": len(x)}
     scn["scenario"]["duration"] = realtime_s + 1.0
     scn["command"] = [{"t": 1.0, "gait": "trot", "period": 0.5, "duty": 0.6}]
-    steal0 = host_steal_ms()
-    r = runner.run(scn, "ours", Path(tmp) / "trot_rt", 7911, realtime=True)
-    steal = steal_between(steal0, host_steal_ms())
+    r, steal = with_host_steal(lambda: runner.run(scn, "ours", Path(tmp) / "trot_rt", 7911, realtime=True))
     S = metrics.load_series(r["log"])
     M = locomotion.compute(scn, S, metrics.compute(scn, S, "ours"))
     st = r["hal_stats"]
@@ -273,11 +283,11 @@ def main(argv=None):
         trace_dir.mkdir()
         for i in range(args.repeat):
             say("full stack realtime %.0f s, run %d of %d ..." % (args.stack_seconds, i + 1, args.repeat))
-            steal0 = host_steal_ms()
-            s, log, rc = run(args.build_dir, "sim_controller_ours_realtime", ["--duration", str(args.stack_seconds)],
-                             7905, tmp, trace_dir=trace_dir if i == 0 else None, name="rt%d" % i)
+            (s, log, rc), steal = with_host_steal(lambda: run(
+                args.build_dir, "sim_controller_ours_realtime", ["--duration", str(args.stack_seconds)], 7905, tmp,
+                trace_dir=trace_dir if i == 0 else None, name="rt%d" % i))
             f = realtime_figures(s)
-            f["host_steal_ms"] = steal_between(steal0, host_steal_ms())
+            f["host_steal_ms"] = steal
             f["trunk_height_deviation_m"], f["trunk_start_height_m"] = trunk_height_deviation(log)
             f["supervisor_exit"] = rc
             reps.append(f)
@@ -295,8 +305,7 @@ def main(argv=None):
             ("realtime: trunk height, max |z - z_start| after 1 s (worst run)",
              "%.1f mm" % (1e3 * max(r["trunk_height_deviation_m"] for r in reps)), "< 10 mm"),
             ("realtime: host steal per run, CPU 0 / CPU 1 (* watchdog tripped)", ", ".join(
-                ("%.0f / %.0f ms" % tuple(r["host_steal_ms"][:2]) if r.get("host_steal_ms") and
-                 len(r["host_steal_ms"]) >= 2 else "n/a") + ("*" if r["watchdog_tripped"] else "") for r in reps), ""),
+                steal_text(r["host_steal_ms"]) + ("*" if r["watchdog_tripped"] else "") for r in reps), ""),
         ]
         out["breakdown"] = looptrace.summarize(looptrace.read_traces(trace_dir))
 

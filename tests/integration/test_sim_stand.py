@@ -100,7 +100,7 @@ def test_with_a_one_tick_delay_the_latency_is_the_answers_arrival(tmp_path):
     # With the declared delay the HAL sleeps once its tick's own answer is in, and handles the
     # answer to the state it just published at the next deadline. The latency must be the
     # answer's arrival (LCM's receive stamp): the stand controller answers within a few hundred
-    # us, where the handling time would read as the rest of the period (about 850 us).
+    # us, where the handling time would read as most of the 1 ms period.
     run = run_stack("sim_stand_realtime", tmp_path, port=7821, sim_duration=2,
                     extra_args={"hal": ["--command-delay-ticks", "1"]})
     assert run.returncode == 0, run.stderr[-3000:]

@@ -3,7 +3,9 @@ stall of the whole guest (docs/performance.md)."""
 
 import os
 
-from qmtools.bench import host_steal_ms, steal_between
+from pathlib import Path
+
+from qmtools.bench import host_steal_ms, steal_between, steal_text, with_host_steal
 
 TICK_MS = 1000.0 / os.sysconf("SC_CLK_TCK")
 
@@ -28,6 +30,18 @@ def test_steal_between_two_readings_by_cpu():
     assert steal_between(None, {0: 1.0}) is None
 
 
-def test_this_machine_reads_or_says_it_cannot():
+def test_a_run_gets_its_steal_and_the_table_two_cpus():
+    result, steal = with_host_steal(lambda: 42)
+    assert result == 42
+    assert steal is None or all(v >= 0 for v in steal)
+    assert steal_text([20.0, 30.0, 5.0]) == "20 / 30 ms"
+    assert steal_text(None) == "n/a" and steal_text([10.0]) == "n/a"
+
+
+def test_this_linux_machine_counts_steal_for_cpu_0():
+    # Every Linux kernel since 2.6.11 writes the steal field; on one that does, CPU 0 must be read.
+    fields = Path("/proc/stat").read_text().splitlines()[1].split()
+    if len(fields) <= 8:
+        return
     r = host_steal_ms()
-    assert r is None or (r and all(v >= 0 for v in r.values()))
+    assert r is not None and 0 in r and all(v >= 0 for v in r.values())

@@ -97,8 +97,7 @@ class HalNode {
   int64_t seq_ = 0;
   uint32_t clamped_ = 0;
   HalState hal_state_ = HalState::kDamping;
-  std::array<int64_t, 64> state_published_ns_{};       // by seq % 64: when each recent state went out
-  std::array<int64_t, 64> state_published_wall_us_{};  // the same on LCM's receive clock (wall, us)
+  std::array<int64_t, 64> state_published_us_{};  // by seq % 64: when each recent state went out (wall, us)
   qm::robot_state_t state_msg_{};
   qm::sim_truth_t truth_msg_{};
   sim::TruthSample truth_;
