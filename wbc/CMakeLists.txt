@@ -1,7 +1,7 @@
 # qm_wbc_lib: hierarchical QP (qpOASES), the whole-body tasks, both controller modes (no LCM).
 find_package(qpOASES 3.2 REQUIRED)
 
-add_library(qm_hqp src/hierarchical_qp.cpp)
+add_library(qm_hqp src/hierarchical_qp.cpp src/level_rows.cpp)
 target_include_directories(qm_hqp PUBLIC include)
 target_include_directories(qm_hqp SYSTEM PRIVATE ${qpOASES_INCLUDE_DIR})
 target_link_libraries(qm_hqp PUBLIC Eigen3::Eigen PRIVATE ${qpOASES_LIBRARY})
@@ -12,6 +12,7 @@ add_library(qm_wbc_lib src/whole_body_controller.cpp)
 target_include_directories(qm_wbc_lib PUBLIC include)
 target_link_libraries(qm_wbc_lib PUBLIC qm_hqp qm_admittance_lib qm_robot_model qm_gait)
 
+qm_add_gtest(level_rows_test SOURCES test/level_rows_test.cpp LIBS qm_hqp)
 qm_add_gtest(whole_body_controller_test SOURCES test/whole_body_controller_test.cpp LIBS qm_wbc_lib mujoco::mujoco)
 
 # The 1 kHz path must not allocate: counted with the counting malloc, qpOASES's calls apart

@@ -68,12 +68,43 @@ def process_args(launch_path, process, build):
     exe = PROCESSES[process][0]
     procs = launch.get("process", [])
     found = [p for p in procs if p.get("name") == process] or [p for p in procs if p.get("exec") == exe]
+    launch_dir = Path(launch_path).resolve().parent
     if not found:
+        composed = [p for p in procs if p.get("exec") == "qm_controller"]
+        if composed:  # the experiments' layout: the node's own flags out of qm_controller's
+            p = composed[0]
+            return p.get("name", process), composed_args([expand(a, launch_dir, build) for a in p.get("args", [])],
+                                                         process)
         raise RedriveError("launch file %s has no process '%s' (%s) (processes: %s)" % (
             launch_path, process, exe, ", ".join(p.get("name", "?") for p in procs)))
     p = found[0]
-    launch_dir = Path(launch_path).resolve().parent
     return p.get("name", process), [expand(a, launch_dir, build) for a in p.get("args", [])]
+
+
+# qm_controller's flags (controller/src/controller_main.cpp) as each node's own; the others (its
+# standard flags, --telemetry-url, another node's config) are not the node's.
+COMPOSED_TO_NODE = {
+    "wbc": {"--wbc-config": "--config", "--admittance-config": "--admittance", "--robot": "--robot",
+            "--model": "--model", "--mode": "--mode"},
+    "admittance": {"--admittance-config": "--config", "--robot": "--robot", "--model": "--model"},
+    "estimator": {"--estimator-config": "--config", "--truth": "--truth"},
+}
+FLAGS_WITHOUT_VALUE = {"--truth"}
+
+
+def composed_args(args, process):
+    """The flags `process`'s node takes, from the args of a qm_controller: [--flag value]..."""
+    table, out, i = COMPOSED_TO_NODE[process], [], 0
+    while i < len(args):
+        flag, value = args[i], None
+        if "=" in flag:
+            flag, value = flag.split("=", 1)
+        elif flag not in FLAGS_WITHOUT_VALUE and i + 1 < len(args):
+            value, i = args[i + 1], i + 1
+        i += 1
+        if flag in table:
+            out += [table[flag]] + ([value] if value is not None and flag not in FLAGS_WITHOUT_VALUE else [])
+    return out
 
 
 def add_overlays(args, overlays):
@@ -179,6 +210,9 @@ def main(argv=None):
                         "--overlay admittance=gains.toml (repeatable)")
     p.add_argument("--arg", action="append", default=[], metavar="ARG",
                    help="an extra argument for the process (repeatable, e.g. --arg=--mode --arg=ci)")
+    p.add_argument("--explain", action="append", type=int, default=[], metavar="SEQ",
+                   help="wbc: print, for the tick of this seq (repeatable), what each equality row of each level "
+                        "asked and what the solution gave it, and each task's active inequalities")
     p.add_argument("--keep", metavar="FILE", help="keep the re-driven outputs as an LCM log here")
     p.add_argument("--json", action="store_true", help="print the comparison as JSON")
     args = p.parse_args(argv)
@@ -211,6 +245,10 @@ def _run(args):
         raise RedriveError("%s is not built (cmake --build %s --target qm_redrive)" % (exe, build))
     name, pargs = process_args(launch, args.process, build)
     pargs = add_overlays(pargs, overlays) + list(args.arg)
+    if args.explain and args.process != "wbc":
+        raise RedriveError("--explain is for --process wbc (the hierarchy's rows)")
+    for seq in args.explain:
+        pargs += ["--explain", str(seq)]
     if "--name" not in pargs:
         pargs += ["--name", name]  # JOINT_CMD.source and heartbeats carry the launch name
     outputs = PROCESSES[args.process][1]
@@ -222,6 +260,10 @@ def _run(args):
         r = subprocess.run(cmd, capture_output=True, text=True)
         if r.returncode != 0:
             raise RedriveError("qm_redrive failed (%d): %s" % (r.returncode, (r.stderr or r.stdout).strip()[-2000:]))
+        if args.explain:  # the rows, as qm_redrive printed them
+            print("\n".join(l for l in r.stdout.splitlines() if not re.match(r"qm_redrive: \S+: fed \d+ input events", l)))
+            if r.stderr.strip():
+                print(r.stderr.strip(), file=sys.stderr)
         logged, reader = by_seq(log, outputs)
         redriven, _ = by_seq(out, outputs)
     results = compare(logged, redriven, decoder)

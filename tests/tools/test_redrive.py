@@ -3,6 +3,7 @@ stack with a push on the end-effector, re-driven through each node: every output
 a changed gain is reported at the first tick that differs, with the field."""
 
 import json
+import re
 
 import pytest
 
@@ -82,3 +83,36 @@ def test_truncated_log(recorded, tmp_path):
     # Every command logged before the damage is reproduced (the last tick may lack its inputs).
     jc = [c for c in out["channels"] if c["channel"] == "JOINT_CMD"][0]
     assert jc["differing"] == 0 and jc["compared"] > 900 and jc["n_missing"] <= 1
+
+
+def test_explain_reports_each_row_of_a_tick_and_holds_the_level_above_exactly(recorded):
+    log, launch = recorded
+    r = run_tool("redrive", log, "--launch", launch, "--explain", "700", "--explain", "99999", timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "--explain 99999: no such tick was solved" in r.stderr
+    rows = [l.split() for l in r.stdout.splitlines() if re.match(r"  \d+ \S+ +\d+:", l)]
+    tasks = {(int(f[0]), f[1]) for f in rows}
+    assert (0, "floating_base_dynamics") in tasks and (2, "proxy_tracking") in tasks, tasks
+    tracking = [f for f in rows if f[1] == "proxy_tracking"]
+    assert len(tracking) == 12  # the 12 admittance coordinates, in order
+    # Level 0 (the equations of motion) is met exactly; what the lower levels ask is what they got
+    # plus the printed difference.
+    for f in rows:
+        asked, achieved, diff = float(f[3]), float(f[4]), float(f[5].strip("()"))
+        assert abs(achieved - asked - diff) < 1e-3 * max(1.0, abs(asked))
+        if f[0] == "0":
+            assert abs(diff) < 1e-6 * max(1.0, abs(asked)), f
+    r = run_tool("redrive", log, "--launch", launch, "--process", "admittance", "--explain", "700")
+    assert r.returncode == 2 and "--explain is for --process wbc" in r.stderr
+
+
+def test_the_composed_controllers_flags_become_each_nodes_own():
+    from qmtools.redrive import composed_args
+    args = ["--estimator-config", "e.toml", "--admittance-config", "a.toml", "--admittance-config", "a2.toml",
+            "--wbc-config", "w.toml", "--robot", "r.toml", "--model", "m.xml", "--mode", "ci", "--truth",
+            "--rt-priority", "79", "--cpu=0"]
+    assert composed_args(args, "wbc") == ["--admittance", "a.toml", "--admittance", "a2.toml", "--config", "w.toml",
+                                          "--robot", "r.toml", "--model", "m.xml", "--mode", "ci"]
+    assert composed_args(args, "admittance") == ["--config", "a.toml", "--config", "a2.toml", "--robot", "r.toml",
+                                                 "--model", "m.xml"]
+    assert composed_args(args, "estimator") == ["--config", "e.toml", "--truth"]

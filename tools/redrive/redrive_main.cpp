@@ -26,6 +26,7 @@
 #include "qm/admittance/admittance_node.hpp"
 #include "qm/common/channels.hpp"
 #include "qm/estimator/estimator_node.hpp"
+#include "qm/wbc/level_rows.hpp"
 #include "qm/wbc/wbc_node.hpp"
 
 namespace {
@@ -112,6 +113,19 @@ struct Process {
 
 }  // namespace
 
+// --explain: every equality row of the tick the WBC node solved last, and its active inequalities.
+void explain_tick(const qm::wbc::WbcNode& node) {
+  const qm::wbc::WholeBodyController& c = node.controller();
+  std::printf("qm_redrive: seq %lld, mode %s: level task row: asked, achieved (achieved - asked)\n",
+              (long long)node.last_solved_seq(), qm::wbc::mode_name(c.config().mode));
+  for (const qm::wbc::RowReport& r : qm::wbc::level_rows(c.levels(), c.solution()))
+    std::printf("  %d %-24s %2d: %12.4f %12.4f (%+.4f)\n", r.level, r.task.c_str(), r.row, r.asked, r.achieved,
+                r.achieved - r.asked);
+  for (const qm::wbc::TaskInequalities& t : qm::wbc::level_inequalities(c.levels(), c.solution()))
+    std::printf("  %d %-24s inequalities: %d of %d active, worst violation %.3g\n", t.level, t.task.c_str(), t.active,
+                t.rows, t.worst_violation);
+}
+
 int main(int argc, char** argv) {
   CLI::App app{"qm_redrive: feed a log's inputs to one node in lockstep, record what it publishes"};
   std::string log_path, out_path;
@@ -128,6 +142,10 @@ int main(int argc, char** argv) {
   qm::add_standard_flags(*w, wbc_flags);
   std::vector<int64_t> inject;
   qm::wbc::add_node_options(*w, wbc, inject);
+  std::vector<int64_t> explain;
+  w->add_option("--explain", explain,
+                "print, for the tick of this seq (repeatable), every equality row of every level: what it asked "
+                "and what the solution gave it, and each task's active inequalities");
 
   qm::admittance::AdmittanceNodeOptions adm;
   qm::StandardFlags adm_flags;
@@ -189,6 +207,7 @@ int main(int argc, char** argv) {
     const std::vector<Input> events = read_inputs(in, inputs, log_order);
     if (!in.warning().empty()) std::fprintf(stderr, "qm_redrive: %s: %s\n", log_path.c_str(), in.warning().c_str());
     long fed = 0;
+    std::set<int64_t> to_explain(explain.begin(), explain.end());
     for (const Input& ev : events) {
       recorder.set_time(ev.timestamp);
       bus.publish(ev.channel, ev.data.data(), unsigned(ev.data.size()));
@@ -196,7 +215,10 @@ int main(int argc, char** argv) {
       for (int n = 0; n < 10000 && bus.handleTimeout(0) > 0; ++n) {
       }
       ++fed;
+      if (wbc_node && to_explain.erase(wbc_node->last_solved_seq())) explain_tick(*wbc_node);
     }
+    for (int64_t seq : to_explain)
+      std::fprintf(stderr, "qm_redrive: --explain %lld: no such tick was solved\n", (long long)seq);
     if (!recorder.ok()) throw std::runtime_error("writing " + out_path + " failed");
     std::printf("qm_redrive: %s: fed %ld input events, recorded %ld output events\n", name.c_str(), fed,
                 recorder.written());

@@ -198,6 +198,7 @@ void WbcNode::try_step(int64_t seq) {
   trace::record(trace::Event::kWbcIn, seq);
   const qm::robot_state_t& s = joiner_.get<kState>(seq);
   const WbcOutput out = solve(s, joiner_.get<kBase>(seq), joiner_.get<kProxy>(seq));
+  last_solved_seq_ = seq;
   solve_times_.add(out.solve_time_us);
   publish_debug(s, out);
   publish_command(s, out);

@@ -163,6 +163,7 @@ WbcOutput WholeBodyController::compute(const model::RobotModel& m, const WbcInpu
   fill_force_tracking(m, in, c, levels, out);  // levels 3a, 3b
   fill_regularization(levels);                 // level 4
   Eigen::VectorXd& xi = xi_[c.nc];
+  solution_ = &xi;
   out.ok = hqp_.solve(levels, c.n, xi);
   if (out.ok) read_solution(m, c, xi, out);
   out.solve_time_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();

@@ -62,6 +62,10 @@ class WbcNode {
 
   const HeartbeatPublisher& heartbeat() const { return heartbeat_; }
   HeartbeatPublisher& heartbeat() { return heartbeat_; }
+  // For tools that replay a log (qm_redrive --explain): the controller as it solved the last
+  // tick, and that tick's seq (-1 before the first).
+  const WholeBodyController& controller() const { return wbc_; }
+  int64_t last_solved_seq() const { return last_solved_seq_; }
 
  private:
   enum Channel { kState, kBase, kProxy };
@@ -88,6 +92,7 @@ class WbcNode {
   model::RobotModel model_;
   WbcConfig config_;
   WholeBodyController wbc_;
+  int64_t last_solved_seq_ = -1;
   HeartbeatPublisher heartbeat_;
   gait::OperatorInbox commands_;   // after heartbeat_, which it counts in
   DecodingSubscriber subscriber_;  // after heartbeat_ too

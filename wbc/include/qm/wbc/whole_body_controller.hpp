@@ -107,6 +107,9 @@ class WholeBodyController {
   WbcOutput compute(const model::RobotModel& model, const WbcInputs& in);
   const HierarchicalQp& hqp() const { return hqp_; }
   const std::vector<Level>& levels() const { return *levels_; }  // of the last compute
+  // The last compute's solution x = (vdot, the stance feet's forces), the columns of levels()
+  // (level_rows.hpp says what each row got of it).
+  const Eigen::VectorXd& solution() const { return *solution_; }
   const WbcConfig& config() const { return config_; }
   void set_mode(Mode m) { config_.mode = m; }
 
@@ -130,6 +133,7 @@ class WholeBodyController {
   std::array<std::array<std::vector<Level>, kNumFeet + 1>, 2> level_sets_;
   std::array<Eigen::VectorXd, kNumFeet + 1> xi_;  // the solution, per number of stance feet
   const std::vector<Level>* levels_ = nullptr;
+  const Eigen::VectorXd* solution_ = &xi_[0];
 };
 
 }  // namespace qm::wbc
