@@ -201,6 +201,16 @@ def test_a_short_draw_runs_and_ours_meets_the_acceptance(tmp_path):
     assert again.returncode == 0, again.stderr[-4000:]
     rejudged = json.loads((tmp_path / "evaluate.json").read_text())
     assert [r["metrics"] for r in rejudged["runs"]] == [r["metrics"] for r in result["runs"]]
+    # --plot-worst lists the failing runs (none here) and a push's figure is drawn from its log.
+    plotted = subprocess.run([sys.executable, "-m", "qmtools.experiments.evaluate", "--cases", "2", "--modes", "ours",
+                              "--out", str(tmp_path), "--from-logs", "--plot-worst", "2"],
+                             capture_output=True, text=True, timeout=120)
+    assert plotted.returncode == 0, plotted.stderr[-4000:]
+    assert "- ours, standing: none failed" in (tmp_path / "evaluate.md").read_text()
+    from qmtools.experiments import plots
+    scn = evaluate.scenario_for(trunk["case"])
+    plots.push_response(scn, {"ours": S}, {"ours": trunk["metrics"]}, tmp_path / "case02.png")
+    assert (tmp_path / "case02.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     missing = subprocess.run([sys.executable, "-m", "qmtools.experiments.evaluate", "--cases", "3", "--modes", "ours",
                               "--out", str(tmp_path), "--from-logs"], capture_output=True, text=True, timeout=120)
     assert missing.returncode == 2 and "case03_ours" in missing.stderr, missing.stderr
@@ -218,6 +228,23 @@ def test_a_short_draw_runs_and_ours_meets_the_acceptance(tmp_path):
     assert (tmp_path / "runs" / "case02_ours" / "hal_stats.json").is_file(), "case 2 ran again"
     again = json.loads((tmp_path / "evaluate.json").read_text())
     assert [r["metrics"] for r in again["runs"]] == [r["metrics"] for r in result["runs"]]
+
+
+def test_the_worst_runs_are_the_falls_first_then_the_most_criteria_failed():
+    cases = [{"case": n} for n in range(1, 7)]
+    ok, bad = (True, 0, 0), (False, 0, 0)
+    results = {
+        (1, "ours"): ({"fell": False, "overshoot_pct": 1.0}, {"no_fall": ok, "overshoot_pct": ok}),  # passes
+        (2, "ours"): ({"fell": True, "fell_time_s": 5.0}, {"no_fall": bad, "overshoot_pct": ok}),
+        (3, "ours"): ({"fell": False, "overshoot_pct": 40.0, "band_exits": 3},
+                      {"no_fall": ok, "overshoot_pct": bad, "band_exits": bad}),
+        (4, "ours"): ({"fell": True, "fell_time_s": 3.5}, {"no_fall": bad}),
+        (5, "ours"): ({"fell": False, "overshoot_pct": 90.0}, {"no_fall": ok, "overshoot_pct": bad}),
+        (6, "ours"): (None, {}),  # a run that failed to run is not judged, so not among the worst
+    }
+    assert evaluate.worst_cases(results, cases, "ours", 10) == [4, 2, 3, 5]
+    assert evaluate.worst_cases(results, cases, "ours", 2) == [4, 2]
+    assert evaluate.worst_cases(results, cases, "ci", 3) == []
 
 
 def test_a_kept_run_knows_how_it_ended_and_an_unfinished_one_is_none(tmp_path):

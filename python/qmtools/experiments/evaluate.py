@@ -39,9 +39,12 @@ says why). The acceptance is asserted for mode ours only where the scenarios ass
 counted for both modes, per gait and in all, and the exit code is 0 whenever every run ran.
 
 Writes <out>/evaluate.json (cases and every metric) and <out>/evaluate.md (one row per case, the
-pass counts per criterion and mode). Defaults: 20 cases, seed 2024, both modes, about 15 s of wall
-time per standing run on a 2-core machine (about 25 s trotting). Not part of ctest (tests/experiments
-runs a short draw). `./qm sweep --random N --seed S` runs the same.
+pass counts per criterion and mode). With --plot-worst K, also a figure of each mode's K worst
+failing runs, standing and trotting (<out>/worst/caseNN.png: the error along the push of every
+mode, the bands, the trunk's height and tilt), listed at the end of evaluate.md. Defaults: 20
+cases, seed 2024, both modes, about 15 s of wall time per standing run on a 2-core machine (about
+25 s trotting). Not part of ctest (tests/experiments runs a short draw). `./qm sweep --random N
+--seed S` runs the same.
 """
 
 import argparse
@@ -373,6 +376,54 @@ def passed(results, cases, mode, criterion):
     return n, judged
 
 
+def worst_cases(results, cases, mode, k):
+    """The k failing runs of `mode` that failed worst, as case numbers: falls first (the earliest
+    first), then by the number of criteria failed, then by overshoot and band exits."""
+    def badness(c):
+        m, acc = results.get((c["case"], mode), (None, {}))
+        failed = sum(1 for ok, _, _ in acc.values() if not ok)
+        if m is None or not failed:
+            return None
+        fell = m.get("fell_time_s")
+        return (0 if m.get("fell") else 1, fell if fell is not None else 0.0, -failed,
+                -(m.get("overshoot_pct") or 0.0), -(m.get("band_exits") or 0), c["case"])
+    ranked = sorted((b, c["case"]) for c in cases if (b := badness(c)) is not None)
+    return [case for _, case in ranked[:k]]
+
+
+def plot_worst(cases, results, modes, out, k, scenario_of):
+    """--plot-worst: a figure of each of the k worst runs of every mode, with every mode of the
+    same case whose log is in `out` (plots.push_response). Returns the report's section."""
+    from qmtools.experiments import metrics as metrics_mod, plots
+    by_case = {c["case"]: c for c in cases}
+    (out / "worst").mkdir(exist_ok=True)
+    lines = ["", "The worst runs of each mode and gait (`--plot-worst %d`: falls first, then by criteria failed, "
+             "overshoot and band exits):" % k, ""]
+    drawn = {}
+    for mode, gait in [(m, g) for m in modes for g in ("stand", "trot")]:
+        group = [c for c in cases if c.get("gait", "stand") == gait]
+        if not group:
+            continue
+        picked = worst_cases(results, group, mode, k)
+        lines.append("- %s, %s: %s" % ("cI" if mode == "ci" else mode, "standing" if gait == "stand" else "trotting",
+                                       ", ".join("[case %d](worst/case%02d.png)" % (n, n) for n in picked)
+                                       or "none failed"))
+        for n in picked:
+            if n in drawn:
+                continue
+            series = {}
+            for m in modes:
+                log = out / "runs" / ("case%02d_%s" % (n, m)) / "run.lcmlog"
+                if log.is_file() and results.get((n, m), (None,))[0] is not None:
+                    series[m] = metrics_mod.load_series(log)
+            if not series:
+                continue
+            path = out / "worst" / ("case%02d.png" % n)
+            plots.push_response(scenario_of(by_case[n]), series, {m: results[(n, m)][0] for m in series}, path)
+            drawn[n] = path
+    return "\n".join(lines) + "\n", drawn
+
+
 def report(cases, results, modes, seed, wall_s, lockstep_timeouts=None):
     names = ["cI" if m == "ci" else m for m in modes]
     lines = ["Randomized pushes (`./qm evaluate --cases %d --seed %d`): %d runs in %.0f s wall. The stance's "
@@ -462,6 +513,9 @@ def main(argv=None):
     ap.add_argument("--write-scenario", nargs=2, metavar=("CASE", "FILE"),
                     help="write case CASE of the draw as a scenario file (with --sensors, --state and "
                          "--trunk-force-estimate) to FILE and exit; run it with ./qm experiment FILE")
+    ap.add_argument("--plot-worst", type=int, default=0, metavar="K",
+                    help="draw the K worst failing runs of each mode and gait, every mode of the case in one figure, to "
+                         "<out>/worst/caseNN.png and list them in evaluate.md (their logs are kept)")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                     help="with --write-scenario: change a field of the case first (e.g. force_N=0.5, pose=left)")
     ap.add_argument("--trunk-force-estimate", choices=("gravity", "gravity_and_wrist", "stance", "zero"),
@@ -472,6 +526,8 @@ def main(argv=None):
         runner.sensor_profile_path(args.sensors)
     if args.cases < 1:
         ap.error("--cases must be at least 1")
+    if args.plot_worst < 0:
+        ap.error("--plot-worst must not be negative")
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
     for m in modes:
         if m not in ("ours", "ci"):
@@ -543,13 +599,22 @@ def main(argv=None):
                          "metrics": m,
                          "acceptance": {key: {"pass": bool(ok), "value": v, "bound": b}
                                         for key, (ok, v, b) in acc.items()}})
-            if not (args.keep_logs or args.from_logs or args.resume) and m is not None:
+            if not (args.keep_logs or args.from_logs or args.resume or args.plot_worst) and m is not None:
                 shutil.rmtree(run_dir, ignore_errors=True)
             elapsed = time.monotonic() - t_start
             print("[evaluate] %2d/%d case %2d %-5s %-5s %-7s %4.0f N az %5.1f %-4s: %s (%.0f s, ~%.0f s left)" % (
                 k, total, c["case"], c["body"], c["gait"], c["pose"], c["force_N"], c["azimuth_deg"], mode, cell(m, acc, timeouts), r["wall_s"],
                 elapsed / k * (total - k)), flush=True)
     md = report(cases, results, modes, args.seed, time.monotonic() - t_start, lockstep_timeouts)
+    if args.plot_worst:
+        section, drawn = plot_worst(cases, results, modes, out, args.plot_worst,
+                                    lambda c: scenario_for(c, args.trunk_force_estimate, args.sensors, args.state))
+        md += section
+        if not (args.keep_logs or args.from_logs or args.resume):  # only the drawn cases' logs stay
+            for c in cases:
+                for mode in modes:
+                    if c["case"] not in drawn:
+                        shutil.rmtree(out / "runs" / ("case%02d_%s" % (c["case"], mode)), ignore_errors=True)
     if args.trunk_force_estimate:
         md = "The trunk's measured force: `%s` (`--trunk-force-estimate`).\n\n" % args.trunk_force_estimate + md
     if args.sensors or args.state:

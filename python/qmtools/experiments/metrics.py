@@ -250,19 +250,17 @@ def rest_window(t, t_on):
     return (t >= min(1.0, t_on - 1.0)) & (t < t_on)
 
 
-def compute(scn, S, mode, arm_limit=None):
-    """All metrics of one run as a flat-ish dict."""
+def judged_response(scn, S):
+    """The response a run is judged by (module docstring): a dict with t, the error e along the
+    push's direction (or the scenario's axis) in metres, its target, the push window t_on/t_off,
+    the rest jitter and noise floor (sensors), and world, the response as SIM_TRUTH sees it."""
     s = scn["scenario"]
-    mcfg = scn.get("metrics", {})
     axis = int(s.get("axis", 0))
     pushes = scn.get("disturbance") or []
     d0 = pushes[0] if pushes else None
     t_on, t_off = (float(d0["start"]), float(d0["start"]) + float(d0["duration"])) if d0 else (math.inf, math.inf)
     t = S["t"]
     nominal = tomllib.loads((SOURCE / "config" / "robot.toml").read_text())["nominal"]
-    if arm_limit is None:
-        arm_limit = s_limit if (s_limit := scn["scenario"].get("arm_torque_limit")) is not None else \
-            tomllib.loads((SOURCE / "config" / "wbc.toml").read_text())["limits"]["arm_torque_limit"]
     # The response along one world axis, or along a unit direction (scenario.direction: a push
     # from any direction is judged along itself, qmtools.experiments.evaluate).
     direction = np.zeros(3)
@@ -291,12 +289,27 @@ def compute(scn, S, mode, arm_limit=None):
         e = x - target
         jitter = float(np.std(e[rest_window(t, t_on)]))
         noise_floor = 5.0 * jitter
+    return {"t": t, "e": e, "target": target, "t_on": t_on, "t_off": t_off, "pushed": d0 is not None,
+            "jitter": jitter, "noise_floor": noise_floor, "world": world}
+
+
+def compute(scn, S, mode, arm_limit=None):
+    """All metrics of one run as a flat-ish dict."""
+    s = scn["scenario"]
+    mcfg = scn.get("metrics", {})
+    t = S["t"]
+    if arm_limit is None:
+        arm_limit = s_limit if (s_limit := scn["scenario"].get("arm_torque_limit")) is not None else \
+            tomllib.loads((SOURCE / "config" / "wbc.toml").read_text())["limits"]["arm_torque_limit"]
+    r = judged_response(scn, S)
+    e, target, t_on, t_off = r["e"], r["target"], r["t_on"], r["t_off"]
+    noise_floor, jitter, world = r["noise_floor"], r["jitter"], r["world"]
     M = {"mode": mode, "ticks": int(S["n"]), "simulated_s": _f(t[-1] if S["n"] else 0, 4),
          "response": s["response"], "target_m": _f(target), "rest_jitter_m": _f(jitter) if jitter is not None else None}
     M.update(estimator_error(S))
     if S.get("has_estimate") and S["n"]:
         M["world_final_error_m"] = _f(float(world[-1]))
-    if d0:
+    if r["pushed"]:
         M.update(response_metrics(t, e, t_on, t_off, float(mcfg.get("band", 0.02)), noise_floor))
 
     # Fell: trunk height or tilt out of range, or the run stopped early / the HAL went to damping.
@@ -359,7 +372,7 @@ def compute(scn, S, mode, arm_limit=None):
     # first ticks of a run, while the robot settles onto its feet and the WBC takes over, carry a
     # start-up transient (|f_x| / f_z = 0.29 in every run) that has nothing to do with the push.
     mu = float(s["controller_mu"])
-    win = S["t"] >= (t_on - 0.5 if d0 else 1.0)
+    win = S["t"] >= (t_on - 0.5 if r["pushed"] else 1.0)
     for k in ("max_stance_fx_N", "friction_bound_at_peak_N", "max_fx_over_bound", "at_friction_bound_s",
               "max_ground_fx_N", "max_ground_fx_over_fz"):
         M[k] = None  # stays None when the run ended before the push

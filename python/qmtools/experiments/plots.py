@@ -61,6 +61,53 @@ def response(scn, runs, metrics, path):
     plt.close(fig)
 
 
+def push_response(scn, runs, metrics, path):
+    """One push of any direction, as it is judged (qmtools.experiments.metrics.judged_response):
+    top, the error along the push's direction of every mode, with each mode's band, the push
+    window and where a run fell; bottom, the trunk's height and tilt, which say how it fell."""
+    from qmtools.experiments.metrics import judged_response, _tilt_deg
+    plt = _plt()
+    s = scn["scenario"]
+    fig, (ax, low) = plt.subplots(2, 1, figsize=(8, 5.6), sharex=True, gridspec_kw={"height_ratios": [2.2, 1]})
+    tilt_ax = low.twinx()
+    for a in (ax, low):
+        _push(a, scn)
+    ax.axhline(0.0, color="k", lw=0.8, ls="--")
+    for mode, S in runs.items():
+        M = metrics[mode]
+        r = judged_response(scn, S)
+        t, e = r["t"], r["e"]
+        keep = np.ones(len(t), dtype=bool)
+        label = LABELS[mode]
+        t_fell = M.get("fell_time_s")
+        if t_fell is not None:  # drawn until 0.5 s after the fall: what follows would set the scale
+            keep = t <= t_fell + 0.5
+            label = "%s (fell at %.2f s)" % (LABELS[mode], t_fell)
+        else:
+            ov, ex = M.get("overshoot_pct"), M.get("band_exits")
+            label = "%s (overshoot %s, %s band exits)" % (LABELS[mode], "%.1f %%" % ov if ov is not None else "-", ex)
+        ax.plot(t[keep], 1e3 * e[keep], color=COLORS[mode], lw=1.2, label=label)
+        if t_fell is not None and np.any(keep):
+            ax.plot(t[keep][-1:], 1e3 * e[keep][-1:], "x", color=COLORS[mode], ms=9, mew=2)
+        band = M.get("band_m")
+        if band:
+            for v in (band, -band):
+                ax.axhline(1e3 * v, color=COLORS[mode], lw=0.7, ls=":")
+        low.plot(t[keep], S["base_pos"][keep, 2], color=COLORS[mode], lw=1.0)
+        tilt_ax.plot(t[keep], _tilt_deg(S["base_quat"])[keep], color=COLORS[mode], lw=0.8, ls="--")
+    ax.set_ylabel("error along the push [mm]")
+    ax.set_title(s.get("description", ""), fontsize=9)
+    ax.legend(fontsize=8, loc="best")
+    low.set_ylabel("trunk z [m] (solid)")
+    tilt_ax.set_ylabel("tilt [deg] (dashed)")
+    low.set_xlabel("time [s]")
+    for a in (ax, low):
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def arm_joints(scn, runs, metrics, path, joints=(2, 3)):
     """Fig. 5: joints 2 and 3. Row 1: angle of both modes and the proxy of ours. Rows 2, 3: the
     torques of ours and of cI: commanded tau_d (eq. 4), the WBC's output, the applied torque, the
