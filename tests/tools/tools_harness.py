@@ -1,8 +1,8 @@
 """Shared by the tests of the log inspection and replay tools (tests/tools/): synthetic logs
 written with the generated qm types, the tools run as `./qm` runs them, bounded waits.
 
-Ports: these tests use 7950-7999 only (the stack tests and benchmarks use others), one range per
-test file, so that runs side by side never hear each other."""
+Ports: one range per test file, so that runs side by side never hear each other: 7950-7989 for
+the tools' tests, and 7640-7649 for test_faults.py, which runs the stack (tests/tools/CMakeLists.txt)."""
 
 import os
 import subprocess
