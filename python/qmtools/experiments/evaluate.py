@@ -515,7 +515,7 @@ def main(argv=None):
                          "--trunk-force-estimate) to FILE and exit; run it with ./qm experiment FILE")
     ap.add_argument("--plot-worst", type=int, default=0, metavar="K",
                     help="draw the K worst failing runs of each mode and gait, every mode of the case in one figure, to "
-                         "<out>/worst/caseNN.png and list them in evaluate.md (their logs are kept)")
+                         "<out>/worst/caseNN.png and list them in evaluate.md (the drawn cases' logs are kept)")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                     help="with --write-scenario: change a field of the case first (e.g. force_N=0.5, pose=left)")
     ap.add_argument("--trunk-force-estimate", choices=("gravity", "gravity_and_wrist", "stance", "zero"),
