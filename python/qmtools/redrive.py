@@ -81,20 +81,19 @@ def process_args(launch_path, process, build):
     return p.get("name", process), [expand(a, launch_dir, build) for a in p.get("args", [])]
 
 
-# qm_controller's flags (controller/src/controller_main.cpp) as each node's own; the others (its
-# standard flags, --telemetry-url, another node's config) are not the node's.
-COMPOSED_TO_NODE = {
-    "wbc": {"--wbc-config": "--config", "--admittance-config": "--admittance", "--robot": "--robot",
-            "--model": "--model", "--mode": "--mode"},
-    "admittance": {"--admittance-config": "--config", "--robot": "--robot", "--model": "--model"},
-    "estimator": {"--estimator-config": "--config", "--truth": "--truth"},
-}
+# Flags a node takes under its own name in qm_controller (controller/src/controller_main.cpp);
+# the renamed ones (--wbc-config, ...) are runner.COMPOSED_FLAGS, read backwards.
+NODE_FLAGS_KEPT = {"wbc": ("--model", "--mode"), "admittance": ("--model",), "estimator": ("--truth",)}
 FLAGS_WITHOUT_VALUE = {"--truth"}
 
 
 def composed_args(args, process):
-    """The flags `process`'s node takes, from the args of a qm_controller: [--flag value]..."""
-    table, out, i = COMPOSED_TO_NODE[process], [], 0
+    """The flags `process`'s node takes, from the args of a qm_controller: [--flag value]...; the
+    others (its standard flags, --telemetry-url, another node's config) are not the node's."""
+    from qmtools.experiments.runner import COMPOSED_FLAGS
+    table = {composed: own for (proc, own), composed in COMPOSED_FLAGS.items() if proc == process}
+    table.update({f: f for f in NODE_FLAGS_KEPT[process]})
+    out, i = [], 0
     while i < len(args):
         flag, value = args[i], None
         if "=" in flag:
