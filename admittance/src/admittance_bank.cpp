@@ -84,6 +84,11 @@ AdmittanceConfig load_admittance_config(const Config& c) {
     if (a.impedance_stiffness[i] < 0) c.fail("impedance.stiffness", "must not be negative");
     if (a.impedance_damping[i] < 0) c.fail("impedance.damping", "must not be negative");
   }
+  gait::PositionLoop& loop = a.position_loop;
+  loop.gain_per_step = c.get_double("trot.position_gain_per_step", loop.gain_per_step);
+  loop.max_velocity = c.get_double("trot.max_position_velocity", loop.max_velocity);
+  if (!(loop.gain_per_step >= 0 && loop.gain_per_step <= 1)) c.fail("trot.position_gain_per_step", "must be in [0, 1]");
+  if (!(loop.max_velocity >= 0)) c.fail("trot.max_position_velocity", "must not be negative");
   c.reject_unknown_keys();
   return a;
 }

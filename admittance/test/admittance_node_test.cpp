@@ -116,8 +116,12 @@ TEST_F(AdmittanceNodeTest, AVelocityCommandMovesTheTrunkReferenceFromItsUtime) {
   const auto& at = [&](std::size_t seq) { return proxies.messages()[seq]; };
   EXPECT_EQ(at(4).dq0[0], 0.0);  // not yet due
   EXPECT_EQ(at(4).q0[0], pose.base_position[0]);
-  EXPECT_DOUBLE_EQ(at(25).dq0[0], 0.3);
-  EXPECT_NEAR(at(25).q0[0], pose.base_position[0] + 0.3 * 0.020, 1e-12);
+  // Trotting, the proxies' reference is the stepping reference (qm/gait/trunk_reference.hpp): the
+  // measured position (the synthetic robot stands still), moving at the command plus
+  // K (x_ref - x), K = 0.25 / (0.5 s / 2) = 1 1/s, x_ref 0.3 m/s x 20 ms ahead.
+  EXPECT_NEAR(at(25).q0[0], pose.base_position[0], 1e-12);
+  EXPECT_NEAR(at(25).dq0[0], 0.3 + 1.0 * 0.3 * 0.020, 1e-12);
+  EXPECT_EQ(at(25).q0[2], pose.base_position[2]);    // the height stays the command's
   EXPECT_EQ(node.heartbeat().counter("resets"), 2);  // the start, and the switch to trot
 }
 

@@ -24,10 +24,19 @@ Eigen::Vector3d foothold(const FootholdInputs& in, const FootholdGains& g) {
   const double w = std::sqrt(g.gravity / z_c);
   const double wT = w * in.stance_duration;
   const double k = wT > 1e-6 ? 1.0 / (w * std::tanh(wT)) : 1.0 / w;
-  Eigen::Vector2d correction = k * (v - v_cmd);
-  for (int i = 0; i < 2; ++i) correction[i] = std::clamp(correction[i], -g.max_correction, g.max_correction);
+  const Eigen::Vector2d correction = k * (v - v_cmd);
   const Eigen::Vector2d com_offset = (in.com - in.trunk_position).head<2>();
-  const Eigen::Vector2d p = hip_td + com_offset + 0.5 * in.stance_duration * v_hip + correction;
+  // Everything that moves the foot off its nominal point, limited to what the leg can reach, in
+  // the heading frame: along the trunk the leg's horizontal reach; across it the reach outward
+  // and the trunk's midline inward, so that the feet of one end (left and right) cannot cross.
+  const Eigen::Vector2d step = com_offset + 0.5 * in.stance_duration * v_hip + correction;
+  const double c = std::cos(yaw_td), s = std::sin(yaw_td);
+  Eigen::Vector2d step_h(c * step.x() + s * step.y(), -s * step.x() + c * step.y());
+  step_h.x() = std::clamp(step_h.x(), -g.reach, g.reach);
+  const double inward = std::min(g.reach, std::abs(in.nominal_offset.y()));
+  step_h.y() =
+      in.nominal_offset.y() >= 0 ? std::clamp(step_h.y(), -inward, g.reach) : std::clamp(step_h.y(), -g.reach, inward);
+  const Eigen::Vector2d p = hip_td + Eigen::Vector2d(c * step_h.x() - s * step_h.y(), s * step_h.x() + c * step_h.y());
   return Eigen::Vector3d(p.x(), p.y(), in.ground_height);
 }
 

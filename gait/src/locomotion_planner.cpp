@@ -10,9 +10,12 @@ LocomotionPlanner::LocomotionPlanner(const LocomotionConfig& config, double full
 
 const LocomotionOutput& LocomotionPlanner::update(int64_t utime, const MeasuredState& s) {
   out_.gait = plan_.at(utime);
-  out_.trunk = trunk_reference(trunk_cmd_, utime);
+  out_.commanded = trunk_reference(trunk_cmd_, utime);
+  out_.trunk = out_.commanded;
   const double stance_duration = out_.gait.period * out_.gait.duty;
-  const Eigen::Vector3d velocity_target = out_.trunk.velocity + position_correction(s);
+  const Eigen::Vector3d velocity_target =
+      stepping_velocity(out_.trunk, s.trunk_position, out_.gait.period, config_.position_loop);
+  if (out_.gait.gait == GaitType::kTrot) out_.trunk = stepping_reference(out_.trunk, s.trunk_position, velocity_target);
   // A stand keeps the last trot's ramp for the touch-downs that end it.
   if (out_.gait.gait == GaitType::kTrot) ramp_ = (out_.gait.duty - 0.5) * out_.gait.period / 2;
   for (int f = 0; f < kFeet; ++f) {
@@ -44,20 +47,6 @@ const LocomotionOutput& LocomotionPlanner::update(int64_t utime, const MeasuredS
     out_.swing[f] = swing_point(lift_off_[f], out_.touch_down[f], config_.swing_height, ph.duration, ph.time_in);
   }
   return out_;
-}
-
-// The velocity that brings the trunk back to its reference's horizontal position: the step pair
-// of each half period corrects position_gain_per_step of the error. The velocity loop (the
-// foot placement's one-stance gain) follows with a lag of about one step, so the error obeys
-// e[n+1] = e[n] - g e[n-1], g the gain per step; g = 1/4 is its critically damped value.
-Eigen::Vector3d LocomotionPlanner::position_correction(const MeasuredState& s) const {
-  const double step = 0.5 * out_.gait.period;
-  if (!(step > 0)) return Eigen::Vector3d::Zero();
-  Eigen::Vector3d v = Eigen::Vector3d::Zero();
-  v.head<2>() = config_.position_gain_per_step / step * (out_.trunk.position - s.trunk_position).head<2>();
-  const double n = v.norm();
-  if (n > config_.max_position_velocity) v *= config_.max_position_velocity / n;
-  return v;
 }
 
 }  // namespace qm::gait

@@ -45,4 +45,26 @@ TrunkCommand continue_with(const TrunkCommand& previous, int64_t utime, const Ei
   return c;
 }
 
+// Each diagonal pair's step corrects gain_per_step of the error, and the velocity follows the
+// placement about one step later: e[n+1] = e[n] - g e[n-1], critically damped at g = 1/4.
+Eigen::Vector3d stepping_velocity(const TrunkReference& r, const Eigen::Vector3d& measured_position, double period,
+                                  const PositionLoop& loop) {
+  Eigen::Vector3d v = r.velocity;
+  const double step = 0.5 * period;
+  if (!(step > 0)) return v;
+  Eigen::Vector2d correction = loop.gain_per_step / step * (r.position - measured_position).head<2>();
+  const double n = correction.norm();
+  if (n > loop.max_velocity) correction *= loop.max_velocity / n;
+  v.head<2>() += correction;
+  return v;
+}
+
+TrunkReference stepping_reference(TrunkReference r, const Eigen::Vector3d& measured_position,
+                                  const Eigen::Vector3d& stepping_velocity) {
+  r.position.head<2>() = measured_position.head<2>();
+  r.velocity.head<2>() = stepping_velocity.head<2>();
+  r.acceleration.head<2>().setZero();
+  return r;
+}
+
 }  // namespace qm::gait

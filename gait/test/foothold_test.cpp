@@ -51,8 +51,32 @@ TEST(Foothold, CapturePointStepStopsTheErrorWithinOneStance) {
   const double v_liftoff = -step * w * std::sinh(w * T) + 0.2 * std::cosh(w * T);
   EXPECT_NEAR(v_liftoff, 0.0, 1e-12);
   EXPECT_GT(step, 0.2 / w);  // further than the instantaneous capture point: a finite stance
-  in.velocity.x() = 5.0;     // clamped
-  EXPECT_NEAR(foothold(in).x(), 1.24 + 0.14, 1e-12);
+}
+
+// The whole step off the nominal point stays within the leg's reach, and a foot goes inward no
+// further than the trunk's midline, so that a left and a right foot cannot cross.
+TEST(Foothold, TheStepStaysWithinTheLegsReach) {
+  FootholdInputs in = standing_still();  // a right foot: nominal y -0.13
+  in.time_to_touchdown = 0.0;
+  in.velocity = Eigen::Vector3d(5.0, 0, 0);
+  EXPECT_NEAR(foothold(in).x(), 1.24 + 0.28, 1e-12);
+  in.velocity = Eigen::Vector3d(-5.0, 0, 0);
+  EXPECT_NEAR(foothold(in).x(), 1.24 - 0.28, 1e-12);
+  in.velocity = Eigen::Vector3d(0, -5.0, 0);  // outward
+  EXPECT_NEAR(foothold(in).y(), 1.87 - 0.28, 1e-12);
+  in.velocity = Eigen::Vector3d(0, 5.0, 0);  // inward: to the midline, y = 2.0
+  EXPECT_NEAR(foothold(in).y(), 2.0, 1e-12);
+  in.com.y() -= 0.05;  // the centre of mass's share is inside the same limit
+  EXPECT_NEAR(foothold(in).y(), 2.0, 1e-12);
+  // Turned a quarter: the limits are the heading frame's. Trunk x is world y; the right foot's
+  // nominal point is at world (+0.13, +0.24); inward is world -x, to the midline x = 1.0.
+  in = standing_still();
+  in.time_to_touchdown = 0.0;
+  in.trunk_yaw = M_PI / 2;
+  in.velocity = Eigen::Vector3d(-5.0, 5.0, 0);
+  const Eigen::Vector3d p = foothold(in);
+  EXPECT_NEAR(p.x(), 1.0, 1e-12);
+  EXPECT_NEAR(p.y(), 2.24 + 0.28, 1e-12);
 }
 
 TEST(Foothold, AMovingTrunkIsCaughtWhereItWillBeAtTouchDown) {

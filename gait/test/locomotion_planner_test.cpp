@@ -68,8 +68,9 @@ TEST(LocomotionPlanner, TargetFrozenBeforeTouchDown) {
 }
 
 // A trunk off its reference's position is stepped back to it: the placement steps for the
-// velocity K e, K = position_gain_per_step / (period / 2) = 1 1/s here, at most
-// max_position_velocity.
+// velocity K e, K = position_loop.gain_per_step / (period / 2) = 1 1/s here, at most
+// position_loop.max_velocity; and the trunk reference is the stepping reference: the measured
+// position, moving at that velocity.
 TEST(LocomotionPlanner, ATrunkOffItsReferenceIsSteppedBack) {
   for (const double behind : {0.1, 1.0}) {
     LocomotionPlanner p(config(), 300);
@@ -92,7 +93,20 @@ TEST(LocomotionPlanner, ATrunkOffItsReferenceIsSteppedBack) {
     // Stepping for a velocity towards the reference puts the foot behind the centre of mass,
     // which then falls forward over it.
     EXPECT_LT(o.touch_down[1].x(), s.trunk_position.x() + 0.24) << behind;
+    EXPECT_NEAR(o.trunk.position.x(), s.trunk_position.x(), 1e-12) << behind;
+    EXPECT_NEAR(o.trunk.velocity.x(), std::min(1.0 * behind, 0.3), 1e-12) << behind;
+    EXPECT_NEAR(o.commanded.position.x(), 0.0, 1e-12) << behind;  // the command's stays
   }
+}
+
+// Standing, the trunk reference is the command's: the stance holds the position itself.
+TEST(LocomotionPlanner, StandingKeepsTheCommandedReference) {
+  LocomotionPlanner p(config(), 300);
+  MeasuredState s = at_rest();
+  s.trunk_position.x() -= 0.1;
+  const LocomotionOutput& o = p.update(0, s);
+  EXPECT_NEAR(o.trunk.position.x(), 0.0, 1e-12);
+  EXPECT_NEAR(o.trunk.velocity.x(), 0.0, 1e-12);
 }
 
 TEST(LocomotionPlanner, StanceForceCapsHandTheLoadOver) {

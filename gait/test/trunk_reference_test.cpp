@@ -71,5 +71,32 @@ TEST(TrunkReference, ContinueWithIsContinuous) {
   EXPECT_EQ(trunk_reference(next, 9000000).position, b.position);  // stopped
 }
 
+// The position loop: K (x_ref - x), K = gain / (period / 2), its size clamped along the error.
+TEST(TrunkReference, SteppingVelocityCorrectsThePositionWithinItsClamp) {
+  TrunkReference r;
+  r.velocity = Eigen::Vector3d(0.1, 0, 0);
+  const PositionLoop loop;  // 0.25 per step, 0.3 m/s
+  const Eigen::Vector3d v = stepping_velocity(r, Eigen::Vector3d(-0.02, 0.01, 0.37), 0.5, loop);
+  EXPECT_NEAR(v.x(), 0.1 + 0.02, 1e-12);  // K = 0.25 / 0.25 = 1 1/s
+  EXPECT_NEAR(v.y(), -0.01, 1e-12);
+  const Eigen::Vector3d far = stepping_velocity(r, Eigen::Vector3d(-3.0, -4.0, 0.37), 0.5, loop);
+  EXPECT_NEAR(far.x(), 0.1 + 0.3 * 0.6, 1e-12);
+  EXPECT_NEAR(far.y(), 0.3 * 0.8, 1e-12);
+  // Standing (period 0): the reference's own velocity.
+  EXPECT_NEAR(stepping_velocity(r, Eigen::Vector3d(-3.0, -4.0, 0.37), 0.0, loop).x(), 0.1, 1e-12);
+}
+
+TEST(TrunkReference, SteppingReferenceIsTheMeasuredPositionMovingAtTheSteppingVelocity) {
+  TrunkReference r;
+  r.position = Eigen::Vector3d(1.0, 2.0, 0.375);
+  r.rpy = Eigen::Vector3d(0, 0, 0.5);
+  r.acceleration = Eigen::Vector3d(0.1, 0.2, 0.3);
+  const TrunkReference s = stepping_reference(r, Eigen::Vector3d(0.9, 2.1, 0.3), Eigen::Vector3d(0.2, -0.1, 9.0));
+  EXPECT_EQ(s.position, Eigen::Vector3d(0.9, 2.1, 0.375));  // the height stays the reference's
+  EXPECT_EQ(s.velocity, Eigen::Vector3d(0.2, -0.1, 0.0));
+  EXPECT_EQ(s.acceleration, Eigen::Vector3d(0, 0, 0.3));
+  EXPECT_EQ(s.rpy, r.rpy);
+}
+
 }  // namespace
 }  // namespace qm::gait

@@ -248,10 +248,10 @@ void WbcNode::publish_debug(const qm::robot_state_t& s, const WbcOutput& out) {
   dbg_.gait = int8_t(g.gait.gait);
   dbg_.gait_phase = g.gait.cycle_phase;
   for (int i = 0; i < 3; ++i) {
-    dbg_.trunk_reference[i] = g.trunk.position[i];
-    dbg_.trunk_reference[3 + i] = g.trunk.rpy[i];
-    dbg_.trunk_reference_rate[i] = g.trunk.velocity[i];
-    dbg_.trunk_reference_rate[3 + i] = g.trunk.rpy_rate[i];
+    dbg_.trunk_reference[i] = g.commanded.position[i];
+    dbg_.trunk_reference[3 + i] = g.commanded.rpy[i];
+    dbg_.trunk_reference_rate[i] = g.commanded.velocity[i];
+    dbg_.trunk_reference_rate[3 + i] = g.commanded.rpy_rate[i];
   }
   for (int f = 0; f < kNumFeet; ++f) {
     dbg_.normal_force_cap[f] = inputs_.stance[f] ? inputs_.normal_force_cap[f] : 0.0;

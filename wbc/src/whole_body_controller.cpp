@@ -54,16 +54,11 @@ WbcConfig load_wbc_config(const Config& wbc, const Config& adm, const std::array
   g.swing_height = wbc.get_double("gait.swing_height", g.swing_height);
   g.freeze_fraction = wbc.get_double("gait.freeze_fraction", g.freeze_fraction);
   g.ground_height = wbc.get_double("gait.ground_height", g.ground_height);
-  g.foothold.max_correction = wbc.get_double("gait.max_capture_correction", g.foothold.max_correction);
-  g.position_gain_per_step = wbc.get_double("gait.position_gain_per_step", g.position_gain_per_step);
-  g.max_position_velocity = wbc.get_double("gait.max_position_velocity", g.max_position_velocity);
-  if (!(g.position_gain_per_step >= 0 && g.position_gain_per_step <= 1))
-    wbc.fail("gait.position_gain_per_step", "must be in [0, 1]");
-  if (!(g.max_position_velocity >= 0)) wbc.fail("gait.max_position_velocity", "must not be negative");
+  g.foothold.reach = wbc.get_double("gait.step_reach", g.foothold.reach);
   if (!(g.swing_height >= 0 && g.swing_height < 0.3)) wbc.fail("gait.swing_height", "must be in [0, 0.3) m");
   if (!(g.freeze_fraction >= 0 && g.freeze_fraction < 1)) wbc.fail("gait.freeze_fraction", "must be in [0, 1)");
   if (!std::isfinite(g.ground_height)) wbc.fail("gait.ground_height", "must be finite");
-  if (!(g.foothold.max_correction >= 0)) wbc.fail("gait.max_capture_correction", "must not be negative");
+  if (!(g.foothold.reach >= 0)) wbc.fail("gait.step_reach", "must not be negative");
   wbc.reject_unknown_keys();
   // The whole of admittance.toml, checked as qm_admittance checks it (unknown keys too): the WBC
   // takes the tracking gains and the impedance from it.
@@ -75,6 +70,8 @@ WbcConfig load_wbc_config(const Config& wbc, const Config& adm, const std::array
   }
   c.impedance_stiffness = a.impedance_stiffness;
   c.impedance_damping = a.impedance_damping;
+  // The trot's position loop is the admittance's too (both follow the same stepping reference).
+  c.locomotion.position_loop = a.position_loop;
   return c;
 }
 

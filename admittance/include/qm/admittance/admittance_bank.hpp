@@ -13,6 +13,7 @@
 
 #include "qm/admittance/set_valued_admittance.hpp"
 #include "qm/common/config.hpp"
+#include "qm/gait/trunk_reference.hpp"
 
 namespace qm::admittance {
 
@@ -51,6 +52,9 @@ struct AdmittanceConfig {
   std::array<double, 4> trunk_lo{}, trunk_hi{};  // bounds.trunk_z [N], bounds.trunk_rotation [N m] (required)
   TrunkForceEstimate trunk_force_estimate = TrunkForceEstimate::kGravity;
   std::array<double, 6> impedance_stiffness{}, impedance_damping{};  // K_d, D_d (required)
+  // trot.position_gain_per_step, trot.max_position_velocity: the trot's position loop, shared
+  // with the WBC's foot placement (qm/gait/trunk_reference.hpp).
+  gait::PositionLoop position_loop;
 };
 
 // Reads config/admittance.toml; refuses lo > hi, T <= 0, negative masses or gains, naming the

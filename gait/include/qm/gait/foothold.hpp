@@ -8,7 +8,9 @@
 // support line of two diagonal feet passes under it; v_h: the hip's commanded velocity (turning
 // included); v - v_cmd: the trunk's velocity error, and k the step that stops it within one
 // stance of a linear inverted pendulum.
-// The correction is clamped to `max_correction` per axis.
+// The whole step off the nominal point, (c - b) + Raibert + correction, is limited in the heading
+// frame to the leg's horizontal `reach`: along the trunk both ways, across it outward, and inward
+// only to the trunk's midline (|nominal y|), so that a left and a right foot cannot cross.
 #include <Eigen/Core>
 
 namespace qm::gait {
@@ -28,7 +30,7 @@ struct FootholdInputs {
 
 struct FootholdGains {
   double gravity = 9.81;
-  double max_correction = 0.14;  // [m] per axis, on the capture-point term (config/wbc.toml says why)
+  double reach = 0.28;  // [m] the leg's horizontal reach at the nominal height (config/wbc.toml says why)
 };
 
 Eigen::Vector3d foothold(const FootholdInputs& in, const FootholdGains& gains = {});

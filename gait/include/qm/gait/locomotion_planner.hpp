@@ -22,11 +22,9 @@ struct LocomotionConfig {
   // The normal-force hand-over (force_cap) takes half of each double support, (duty - 0.5) *
   // period / 2: the landing pair's ramp up and the lifting pair's ramp down never overlap.
   double ground_height = 0;  // z of a loaded foot's centre on flat ground [m]
-  // The trunk's horizontal position is regulated through the foot placement: the velocity it
-  // steps for is the command plus K (x_ref - x), K = position_gain_per_step / (period / 2), its
-  // size clamped to max_position_velocity [m/s] (docs/gait.md, "Foot placement").
-  double position_gain_per_step = 0.25;
-  double max_position_velocity = 0.3;
+  // The trunk's horizontal position through the foot placement (stepping_velocity); trotting,
+  // the trunk reference is the stepping_reference (docs/gait.md, "Foot placement").
+  PositionLoop position_loop;
   FootholdGains foothold;
   // Each foot's nominal point (under its hip at the nominal pose), trunk heading frame [m].
   std::array<Eigen::Vector2d, kFeet> nominal_offset{};
@@ -42,8 +40,9 @@ struct MeasuredState {
 
 struct LocomotionOutput {
   GaitState gait;
-  TrunkReference trunk;
-  std::array<SwingPoint, kFeet> swing{};            // swing feet only
+  TrunkReference trunk;                   // what the stance and the hand's target follow (trotting: stepping_reference)
+  TrunkReference commanded;               // the commands' own reference (WBC_DEBUG, the walking metrics)
+  std::array<SwingPoint, kFeet> swing{};  // swing feet only
   std::array<Eigen::Vector3d, kFeet> touch_down{};  // swing feet's current target
   std::array<double, kFeet> force_cap{};            // stance feet's normal-force cap [N]
 };
@@ -68,8 +67,6 @@ class LocomotionPlanner {
   const LocomotionConfig& config() const { return config_; }
 
  private:
-  Eigen::Vector3d position_correction(const MeasuredState& s) const;
-
   LocomotionConfig config_;
   double full_force_;
   GaitPlan plan_;

@@ -34,4 +34,23 @@ TrunkReference trunk_reference(const TrunkCommand& cmd, int64_t utime);
 TrunkCommand continue_with(const TrunkCommand& previous, int64_t utime, const Eigen::Vector2d& velocity,
                            double yaw_rate);
 
+// Trotting, the trunk's horizontal position is regulated through where the feet land, not by the
+// stance (docs/gait.md, "The position, through the velocity"): two feet cannot push the trunk
+// across the line between them. The placement steps for the reference's velocity plus
+// K (x_ref - x), K = gain_per_step / (period / 2), its size clamped to max_velocity.
+struct PositionLoop {
+  double gain_per_step = 0.25;  // share of the position error each diagonal pair's step corrects
+  double max_velocity = 0.3;    // [m/s]
+};
+
+// The velocity the foot placement steps for (world; z is the reference's).
+Eigen::Vector3d stepping_velocity(const TrunkReference& r, const Eigen::Vector3d& measured_position, double period,
+                                  const PositionLoop& loop);
+
+// The reference a trot's stance and the hand's target follow: horizontally the measured position,
+// moving at `stepping_velocity`, so that the stance asks for the velocity the feet step for and no
+// position error of its own (every process computes it from the same measured state).
+TrunkReference stepping_reference(TrunkReference r, const Eigen::Vector3d& measured_position,
+                                  const Eigen::Vector3d& stepping_velocity);
+
 }  // namespace qm::gait

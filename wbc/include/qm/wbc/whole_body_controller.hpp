@@ -57,7 +57,7 @@ struct WbcConfig {
   std::array<double, kNumJoints>
       failure_fallback_kd{};  // (required) damping added to the last valid command [N m s/rad]
   // gait.swing_height, gait.freeze_fraction, gait.ground_height,
-  // gait.max_capture_correction (docs/gait.md); the feet's nominal points are the node's, from
+  // gait.step_reach (docs/gait.md); the feet's nominal points are the node's, from
   // the model.
   gait::LocomotionConfig locomotion;
 };
