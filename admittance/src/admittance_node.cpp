@@ -144,11 +144,12 @@ void AdmittanceNode::try_step(int64_t seq) {
   // target with it.
   gait::TrunkReference r = gait::trunk_reference(command_.trunk, state.utime);
   const gait::GaitState gait = plan_.at(state.utime);
-  if (gait.gait == gait::GaitType::kTrot) {
+  const qm::base_state_t& b = joiner_.get<kBase>(seq);
+  const Eigen::Vector3d measured(b.position[0], b.position[1], b.position[2]);
+  if (gait.gait == gait::GaitType::kTrot && measured.allFinite()) {
     // Trotting, the feet regulate the horizontal position; the stance follows the velocity they
-    // step for (the WBC's LocomotionPlanner computes the same reference from the same state).
-    const qm::base_state_t& b = joiner_.get<kBase>(seq);
-    const Eigen::Vector3d measured(b.position[0], b.position[1], b.position[2]);
+    // step for (the WBC's LocomotionPlanner computes the same reference from the same state). A
+    // non-finite measurement keeps the commanded reference: the bank holds its output anyway.
     r = gait::stepping_reference(r, measured, gait::stepping_velocity(r, measured, gait.period, config_.position_loop));
   }
   const gait::WorldTarget t = gait::end_effector_target(command_, r);

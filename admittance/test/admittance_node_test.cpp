@@ -109,7 +109,9 @@ TEST_F(AdmittanceNodeTest, AVelocityCommandMovesTheTrunkReferenceFromItsUtime) {
   bus.publish(channel::kOperatorCommand, m);
   for (int64_t seq = 0; seq <= 25; ++seq) {
     bus.publish(channel::kRobotState, testing::standing_state(pose, seq));
-    bus.publish(channel::kBaseState, testing::standing_base(pose, seq));
+    qm::base_state_t base = testing::standing_base(pose, seq);
+    if (seq == 25) base.position[1] += 0.05;  // measured 5 cm to the left
+    bus.publish(channel::kBaseState, base);
   }
   bus.drain();
   ASSERT_EQ(proxies.size(), 26u);
@@ -121,8 +123,37 @@ TEST_F(AdmittanceNodeTest, AVelocityCommandMovesTheTrunkReferenceFromItsUtime) {
   // K (x_ref - x), K = 0.25 / (0.5 s / 2) = 1 1/s, x_ref 0.3 m/s x 20 ms ahead.
   EXPECT_NEAR(at(25).q0[0], pose.base_position[0], 1e-12);
   EXPECT_NEAR(at(25).dq0[0], 0.3 + 1.0 * 0.3 * 0.020, 1e-12);
-  EXPECT_EQ(at(25).q0[2], pose.base_position[2]);    // the height stays the command's
-  EXPECT_EQ(node.heartbeat().counter("resets"), 2);  // the start, and the switch to trot
+  EXPECT_NEAR(at(25).q0[1], pose.base_position[1] + 0.05, 1e-12);  // the measured position
+  EXPECT_NEAR(at(25).dq0[1], -1.0 * 0.05, 1e-12);                  // stepped back at K e
+  EXPECT_EQ(at(25).q0[2], pose.base_position[2]);                  // the height stays the command's
+  EXPECT_EQ(node.heartbeat().counter("resets"), 2);                // the start, and the switch to trot
+}
+
+// Trotting, a non-finite measured position does not reach the reference: PROXY stays finite.
+TEST_F(AdmittanceNodeTest, ANonFiniteBaseWhileTrottingLeavesTheReferenceFinite) {
+  AdmittanceNode node(shipped(), bus.context());
+  qm::operator_command_t m{};
+  for (int i = 0; i < 3; ++i) m.base_target_position[i] = pose.base_position[i];
+  m.ee_target_orientation_wxyz[0] = 1;
+  m.ee_frame = qm::operator_command_t::EE_FRAME_TRUNK_REFERENCE;
+  m.ee_target_position[0] = 0.33;
+  m.ee_target_position[2] = 0.52;
+  m.gait = qm::operator_command_t::GAIT_TROT;
+  m.gait_period = 0.5;
+  m.gait_duty = 0.6;
+  bus.publish(channel::kOperatorCommand, m);
+  for (int64_t seq = 0; seq <= 3; ++seq) {
+    bus.publish(channel::kRobotState, testing::standing_state(pose, seq));
+    qm::base_state_t base = testing::standing_base(pose, seq);
+    if (seq == 3) base.position[0] = NAN;
+    bus.publish(channel::kBaseState, base);
+  }
+  bus.drain();
+  ASSERT_EQ(proxies.size(), 4u);
+  for (int i = 0; i < kNumCoordinates; ++i) {
+    EXPECT_TRUE(std::isfinite(proxies.last().q0[i])) << i;
+    EXPECT_TRUE(std::isfinite(proxies.last().dq0[i])) << i;
+  }
 }
 
 // "gravity_and_wrist": the trunk rows' measured force is the weight plus the wrist F/T's wrench

@@ -68,6 +68,14 @@ TEST(Foothold, TheStepStaysWithinTheLegsReach) {
   EXPECT_NEAR(foothold(in).y(), 2.0, 1e-12);
   in.com.y() -= 0.05;  // the centre of mass's share is inside the same limit
   EXPECT_NEAR(foothold(in).y(), 2.0, 1e-12);
+  // A left foot: inward is -y, to the midline; outward +y by the reach.
+  in = standing_still();
+  in.time_to_touchdown = 0.0;
+  in.nominal_offset = Eigen::Vector2d(0.24, 0.13);
+  in.velocity = Eigen::Vector3d(0, -5.0, 0);
+  EXPECT_NEAR(foothold(in).y(), 2.0, 1e-12);
+  in.velocity = Eigen::Vector3d(0, 5.0, 0);
+  EXPECT_NEAR(foothold(in).y(), 2.13 + 0.28, 1e-12);
   // Turned a quarter: the limits are the heading frame's. Trunk x is world y; the right foot's
   // nominal point is at world (+0.13, +0.24); inward is world -x, to the midline x = 1.0.
   in = standing_still();

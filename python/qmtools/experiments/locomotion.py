@@ -2,8 +2,9 @@
 
 Definitions (docs/experiments.md, "Trot"):
   trot window       from the first trot command to the next stand command (or the end)
-  reference         the WBC's trunk reference of each tick (WBC_DEBUG trunk_reference: the pose
-                    the velocity commands have carried it to)
+  reference         the commanded trunk reference of each tick (WBC_DEBUG trunk_reference, the
+                    planner's LocomotionOutput::commanded: the pose the velocity commands have
+                    carried it to; not the stepping reference a trot's stance follows)
   xy error          |trunk xy (SIM_TRUTH) - reference xy|, max over the trot window
   lateral drift     the part of the xy error across the reference's heading, max
   height error      |trunk z - reference z|, max over the trot window
