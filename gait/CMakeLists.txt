@@ -1,7 +1,7 @@
 # qm_gait: the gait schedule, trunk reference, foot placement and swing trajectories shared by the
 # WBC, the admittance and the estimator (no LCM, no model: docs/gait.md).
 add_library(qm_gait src/gait_plan.cpp src/trunk_reference.cpp src/swing_trajectory.cpp src/foothold.cpp
-                    src/locomotion_planner.cpp)
+                    src/locomotion_planner.cpp src/stance_reference.cpp)
 target_include_directories(qm_gait PUBLIC include)
 target_link_libraries(qm_gait PUBLIC Eigen3::Eigen)
 
@@ -10,6 +10,7 @@ qm_add_gtest(trunk_reference_test SOURCES test/trunk_reference_test.cpp LIBS qm_
 qm_add_gtest(swing_trajectory_test SOURCES test/swing_trajectory_test.cpp LIBS qm_gait)
 qm_add_gtest(foothold_test SOURCES test/foothold_test.cpp LIBS qm_gait)
 qm_add_gtest(locomotion_planner_test SOURCES test/locomotion_planner_test.cpp LIBS qm_gait)
+qm_add_gtest(stance_reference_test SOURCES test/stance_reference_test.cpp LIBS qm_gait)
 
 # qm_gait_command: OPERATOR_CMD checked and converted once for every node, and the queue that
 # applies commands at their utime (the message type only; no LCM transport).

@@ -29,6 +29,7 @@ AdmittanceNode::AdmittanceNode(const AdmittanceNodeOptions& options, const NodeC
       subscriber_(heartbeat_, "qm_admittance"),
       seq_gate_(heartbeat_, "qm_admittance"),
       nominal_(model::standing_state(load_nominal_pose(Config::load_layers(options.robot_paths)))) {
+  stance_reference_ = gait::StanceReference(config_.position_loop);
   c_held_ = heartbeat_.add_counter("held_ticks");
   c_saturated_ = heartbeat_.add_counter("saturated_ticks");
   c_resets_ = heartbeat_.add_counter("resets");
@@ -142,16 +143,13 @@ void AdmittanceNode::try_step(int64_t seq) {
   apply_due_commands(state.utime);
   // The trunk reference of this tick (moving under velocity commands) and the end-effector
   // target with it.
-  gait::TrunkReference r = gait::trunk_reference(command_.trunk, state.utime);
-  const gait::GaitState gait = plan_.at(state.utime);
+  // Trotting, the feet regulate the horizontal position and the stance follows the velocity
+  // they step for; after a trot the reference blends back to the command's (the WBC's
+  // LocomotionPlanner computes the same reference from the same ticks).
   const qm::base_state_t& b = joiner_.get<kBase>(seq);
   const Eigen::Vector3d measured(b.position[0], b.position[1], b.position[2]);
-  if (gait.gait == gait::GaitType::kTrot && measured.allFinite()) {
-    // Trotting, the feet regulate the horizontal position; the stance follows the velocity they
-    // step for (the WBC's LocomotionPlanner computes the same reference from the same state). A
-    // non-finite measurement keeps the commanded reference: the bank holds its output anyway.
-    r = gait::stepping_reference(r, measured, gait::stepping_velocity(r, measured, gait.period, config_.position_loop));
-  }
+  const gait::TrunkReference r = stance_reference_.update(gait::trunk_reference(command_.trunk, state.utime),
+                                                          plan_.at(state.utime), measured, state.utime);
   const gait::WorldTarget t = gait::end_effector_target(command_, r);
   target_.position = t.position;
   target_.orientation = t.orientation;

@@ -3,7 +3,7 @@
 namespace qm::gait {
 
 LocomotionPlanner::LocomotionPlanner(const LocomotionConfig& config, double full_force)
-    : config_(config), full_force_(full_force) {
+    : config_(config), full_force_(full_force), stance_reference_(config.position_loop) {
   for (auto& p : lift_off_) p.setZero();
   for (auto& p : out_.touch_down) p.setZero();
 }
@@ -15,7 +15,7 @@ const LocomotionOutput& LocomotionPlanner::update(int64_t utime, const MeasuredS
   const double stance_duration = out_.gait.period * out_.gait.duty;
   const Eigen::Vector3d velocity_target =
       stepping_velocity(out_.trunk, s.trunk_position, out_.gait.period, config_.position_loop);
-  if (out_.gait.gait == GaitType::kTrot) out_.trunk = stepping_reference(out_.trunk, s.trunk_position, velocity_target);
+  out_.trunk = stance_reference_.update(out_.commanded, out_.gait, s.trunk_position, utime);
   // A stand keeps the last trot's ramp for the touch-downs that end it.
   if (out_.gait.gait == GaitType::kTrot) ramp_ = (out_.gait.duty - 0.5) * out_.gait.period / 2;
   for (int f = 0; f < kFeet; ++f) {

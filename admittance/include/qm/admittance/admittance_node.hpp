@@ -26,6 +26,7 @@
 #include "qm/common/node.hpp"
 #include "qm/gait/gait_plan.hpp"
 #include "qm/gait/operator_inbox.hpp"
+#include "qm/gait/stance_reference.hpp"
 #include "qm/robot_model/robot_model.hpp"
 
 namespace qm::admittance {
@@ -84,6 +85,7 @@ class AdmittanceNode {
   // re-initialized on the tick the running gait changes).
   gait::OperatorCommand command_;
   gait::GaitPlan plan_;
+  gait::StanceReference stance_reference_;  // from config_.position_loop
   gait::GaitType gait_ = gait::GaitType::kStand;
   // States wait here for the BASE_STATE of the same seq: where nothing downstream paces the HAL
   // on PROXY (the stand loop), the next state can arrive before the estimate of this one.

@@ -11,6 +11,7 @@
 
 #include "qm/gait/foothold.hpp"
 #include "qm/gait/gait_plan.hpp"
+#include "qm/gait/stance_reference.hpp"
 #include "qm/gait/swing_trajectory.hpp"
 #include "qm/gait/trunk_reference.hpp"
 
@@ -40,9 +41,9 @@ struct MeasuredState {
 
 struct LocomotionOutput {
   GaitState gait;
-  TrunkReference trunk;                   // what the stance and the hand's target follow (trotting: stepping_reference)
-  TrunkReference commanded;               // the commands' own reference (WBC_DEBUG, the walking metrics)
-  std::array<SwingPoint, kFeet> swing{};  // swing feet only
+  TrunkReference trunk;                             // what the stance and the hand's target follow (StanceReference)
+  TrunkReference commanded;                         // the commands' own reference (WBC_DEBUG, the walking metrics)
+  std::array<SwingPoint, kFeet> swing{};            // swing feet only
   std::array<Eigen::Vector3d, kFeet> touch_down{};  // swing feet's current target
   std::array<double, kFeet> force_cap{};            // stance feet's normal-force cap [N]
 };
@@ -74,6 +75,7 @@ class LocomotionPlanner {
   LocomotionOutput out_;
   std::array<bool, kFeet> was_stance_{true, true, true, true};
   std::array<Eigen::Vector3d, kFeet> lift_off_{};
+  StanceReference stance_reference_;
   double ramp_ = 0;  // of the last trot (a stand after it ends its hand-over with it)
 };
 
