@@ -59,8 +59,11 @@ def test_reads_lcm_logger_output(logger_log):
     assert events == list(LogReader(logger_log, backend="lcm")), "the two readers agree on a good log"
     assert not reader.truncated and reader.warning is None and reader.skipped_bytes == 0
     assert [e.event_number for e in events] == list(range(len(events)))
+    # The receive times are the LCM library's stamps, written in the order lcm-logger handled the
+    # messages: two messages stamped on different paths may come 1 us out of order (measured once:
+    # RT at ...455 then HEARTBEAT at ...454). A misread timestamp field would be off by far more.
     backwards = [(a.event_number, a.channel, a.timestamp, b.channel, b.timestamp)
-                 for a, b in zip(events, events[1:]) if a.timestamp > b.timestamp]
+                 for a, b in zip(events, events[1:]) if a.timestamp > b.timestamp + 1000]
     assert not backwards, "receive timestamps going back (event, channel, t, next channel, t): %s" % backwards[:5]
     assert seqs_on(logger_log, "RT") == list(range(N))
     dec = Decoder()

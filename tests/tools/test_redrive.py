@@ -4,9 +4,11 @@ a changed gain is reported at the first tick that differs, with the field."""
 
 import json
 import re
+import struct
 
 import pytest
 
+from qmtools.lcmlog import SYNC_WORD
 from qmtools.stack import run_stack
 from tools_harness import run_tool
 
@@ -76,7 +78,12 @@ def test_truncated_log(recorded, tmp_path):
     log, launch = recorded
     data = log.read_bytes()
     cut = tmp_path / "cut.lcmlog"
-    cut.write_bytes(data[:len(data) * 2 // 3 + 3])
+    # Cut in the middle of the body of the first event from two thirds of the log on: a cut at a
+    # fixed byte lands on an event boundary now and then (the log's length varies with the
+    # heartbeats), and then nothing is truncated.
+    at = data.index(struct.pack(">I", SYNC_WORD), len(data) * 2 // 3)
+    _, _, _, clen, dlen = struct.unpack_from(">Iqqii", data, at)
+    cut.write_bytes(data[:at + 28 + (clen + dlen) // 2])
     r = run_tool("redrive", cut, "--launch", launch, "--json", timeout=600)
     out = json.loads(r.stdout)
     assert "truncated" in out["log_warning"] and "at byte" in out["log_warning"]
