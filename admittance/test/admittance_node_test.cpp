@@ -95,17 +95,8 @@ TEST_F(AdmittanceNodeTest, OperatorCommandsWithNonFiniteTargetsAreIgnoredAndCoun
 
 TEST_F(AdmittanceNodeTest, AVelocityCommandMovesTheTrunkReferenceFromItsUtime) {
   AdmittanceNode node(shipped(), bus.context());
-  qm::operator_command_t m{};
-  m.utime = 5000;
-  for (int i = 0; i < 3; ++i) m.base_target_position[i] = pose.base_position[i];
-  m.ee_target_orientation_wxyz[0] = 1;
-  m.ee_frame = qm::operator_command_t::EE_FRAME_TRUNK_REFERENCE;
-  m.ee_target_position[0] = 0.33;
-  m.ee_target_position[2] = 0.52;
+  qm::operator_command_t m = testing::trot_command(pose, 5000);
   m.base_velocity[0] = 0.3;
-  m.gait = qm::operator_command_t::GAIT_TROT;
-  m.gait_period = 0.5;
-  m.gait_duty = 0.6;
   bus.publish(channel::kOperatorCommand, m);
   for (int64_t seq = 0; seq <= 25; ++seq) {
     bus.publish(channel::kRobotState, testing::standing_state(pose, seq));
@@ -132,16 +123,7 @@ TEST_F(AdmittanceNodeTest, AVelocityCommandMovesTheTrunkReferenceFromItsUtime) {
 // Trotting, a non-finite measured position does not reach the reference: PROXY stays finite.
 TEST_F(AdmittanceNodeTest, ANonFiniteBaseWhileTrottingLeavesTheReferenceFinite) {
   AdmittanceNode node(shipped(), bus.context());
-  qm::operator_command_t m{};
-  for (int i = 0; i < 3; ++i) m.base_target_position[i] = pose.base_position[i];
-  m.ee_target_orientation_wxyz[0] = 1;
-  m.ee_frame = qm::operator_command_t::EE_FRAME_TRUNK_REFERENCE;
-  m.ee_target_position[0] = 0.33;
-  m.ee_target_position[2] = 0.52;
-  m.gait = qm::operator_command_t::GAIT_TROT;
-  m.gait_period = 0.5;
-  m.gait_duty = 0.6;
-  bus.publish(channel::kOperatorCommand, m);
+  bus.publish(channel::kOperatorCommand, testing::trot_command(pose, 0));
   for (int64_t seq = 0; seq <= 3; ++seq) {
     bus.publish(channel::kRobotState, testing::standing_state(pose, seq));
     qm::base_state_t base = testing::standing_base(pose, seq);

@@ -146,25 +146,11 @@ TEST_F(WbcNodeTest, OperatorCommandsWithNonFiniteTargetsAreIgnoredAndCounted) {
   EXPECT_EQ(node.heartbeat().counter("rejected_operator_commands"), 1);
 }
 
-qm::operator_command_t trot_at(const NominalPose& pose, int64_t utime) {
-  qm::operator_command_t m{};
-  m.utime = utime;
-  for (int i = 0; i < 3; ++i) m.base_target_position[i] = pose.base_position[i];
-  m.ee_target_orientation_wxyz[0] = 1;
-  m.ee_frame = qm::operator_command_t::EE_FRAME_TRUNK_REFERENCE;
-  m.ee_target_position[0] = 0.33;
-  m.ee_target_position[2] = 0.52;
-  m.gait = qm::operator_command_t::GAIT_TROT;
-  m.gait_period = 0.5;
-  m.gait_duty = 0.6;
-  return m;
-}
-
 TEST_F(WbcNodeTest, ATrotCommandTakesEffectAtItsUtimeNotOnArrival) {
   WbcNode node(shipped("ci"), bus.context());
   testing::Recorder<qm::wbc_debug_t> debug{bus.lcm(), channel::kWbcDebug};
   // Sent at tick 0, due at 10 ms: the trot starts at seq 10, LF and RH lift off 50 ms later.
-  bus.publish(channel::kOperatorCommand, trot_at(pose, 10000));
+  bus.publish(channel::kOperatorCommand, testing::trot_command(pose, 10000));
   for (int64_t seq = 0; seq <= 61; ++seq) publish_tick(seq);
   ASSERT_EQ(debug.size(), 62u);
   const auto& at = [&](int64_t seq) { return debug.messages()[std::size_t(seq)]; };
@@ -185,10 +171,10 @@ TEST_F(WbcNodeTest, ATrotCommandTakesEffectAtItsUtimeNotOnArrival) {
 
 TEST_F(WbcNodeTest, OutOfRangeCommandsAreRefusedOrClampedAndCounted) {
   WbcNode node(shipped("ci"), bus.context());
-  qm::operator_command_t gallop = trot_at(pose, 0);
+  qm::operator_command_t gallop = testing::trot_command(pose, 0);
   gallop.gait = 77;
   bus.publish(channel::kOperatorCommand, gallop);
-  qm::operator_command_t fast = trot_at(pose, 0);
+  qm::operator_command_t fast = testing::trot_command(pose, 0);
   fast.base_velocity[0] = 1e6;
   bus.publish(channel::kOperatorCommand, fast);
   testing::Recorder<qm::wbc_debug_t> debug{bus.lcm(), channel::kWbcDebug};

@@ -5,6 +5,7 @@
 #include <string>
 
 #include <qm/base_state_t.hpp>
+#include <qm/operator_command_t.hpp>
 #include <qm/robot_state_t.hpp>
 
 #include "qm/common/config.hpp"
@@ -34,6 +35,22 @@ inline qm::base_state_t standing_base(const NominalPose& pose, int64_t seq) {
   for (int i = 0; i < 4; ++i) b.orientation_wxyz[i] = pose.base_orientation_wxyz[i];
   for (int f = 0; f < kNumFeet; ++f) b.contact[f] = 1;
   return b;
+}
+
+// A trot in place from `utime` (the operator's default schedule: 0.5 s period, duty 0.6) with
+// the trunk at the nominal pose and the hand's target carried by the trunk reference.
+inline qm::operator_command_t trot_command(const NominalPose& pose, int64_t utime) {
+  qm::operator_command_t m{};
+  m.utime = utime;
+  for (int i = 0; i < 3; ++i) m.base_target_position[i] = pose.base_position[i];
+  m.ee_target_orientation_wxyz[0] = 1;
+  m.ee_frame = qm::operator_command_t::EE_FRAME_TRUNK_REFERENCE;
+  m.ee_target_position[0] = 0.33;
+  m.ee_target_position[2] = 0.52;
+  m.gait = qm::operator_command_t::GAIT_TROT;
+  m.gait_period = 0.5;
+  m.gait_duty = 0.6;
+  return m;
 }
 
 }  // namespace qm::testing
