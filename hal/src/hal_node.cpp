@@ -147,9 +147,27 @@ int HalNode::run() {
     // The backend's counters (named, built on each call) only travel in heartbeats.
     if (heartbeat_.due()) update_backend_counters();
     heartbeat_.maybe_publish();
-    if (duration_ticks_ >= 0 && seq_ >= duration_ticks_) break;
+    if (duration_ticks_ >= 0 && seq_ >= duration_ticks_) {
+      if (config_.mode == LoopMode::kLockstep) wait_for_last_answer();
+      break;
+    }
   }
   return stop(0);
+}
+
+// The last state of a lockstep run gets its answer into the log like every other state (a
+// timeout is counted if it does not come). Without this wait the run ended while the controller
+// was still answering, and whether that answer was logged was a race with the supervisor's stop.
+void HalNode::wait_for_last_answer() {
+  const int64_t give_up = ctx_.clock.now_ns() + int64_t(config_.lockstep_timeout_ms) * 1000000;
+  while (!(arbiter_.have_command() && arbiter_.last_seq() >= seq_) && !ctx_.stop_requested()) {
+    const int64_t left_ms = (give_up - ctx_.clock.now_ns()) / 1000000;
+    if (left_ms < 0) {
+      heartbeat_.add_timeout();
+      return;
+    }
+    handle_lcm_for(ctx_.lcm, int(std::min<int64_t>(left_ms + 1, 20)));
+  }
 }
 
 bool HalNode::answered_for_tick() const {

@@ -93,8 +93,14 @@ TEST(HalNode, LockstepAppliesTheCommandAnsweringEachStateInOrder) {
   RecordingBackend::Log log;
   HalNode node(test_config(LoopMode::kLockstep), std::make_unique<RecordingBackend>(log), {0.05, "", ""},
                bus.context());
+  testing::Recorder<qm::joint_command_t> commands(bus.lcm(), channel::kJointCommand);
   EXPECT_EQ(node.run(), 0);
-  bus.drain();  // the last state, published after the last write
+  // The run ends once the last state (50, published after the last write) is answered, so that
+  // a log holds the answer to every state: no drain needed to see it.
+  ASSERT_FALSE(controller.states.empty());
+  EXPECT_EQ(controller.states.back().seq, 50);
+  ASSERT_GT(commands.size(), 0u);
+  EXPECT_EQ(commands.messages().back().seq, 50);
   EXPECT_TRUE(log.activated);
   EXPECT_TRUE(log.deactivated);
   ASSERT_EQ(log.writes.size(), 50u);
@@ -106,6 +112,18 @@ TEST(HalNode, LockstepAppliesTheCommandAnsweringEachStateInOrder) {
   EXPECT_EQ(controller.states.back().seq, 50);
   EXPECT_EQ(node.heartbeat().timeouts(), 0);
   EXPECT_FALSE(node.watchdog_tripped());
+}
+
+TEST(HalNode, LockstepEndsWithinTheTimeoutWhenTheLastStateIsNotAnswered) {
+  testing::MemqBus bus("hal");
+  ControllerDouble controller(bus.lcm());
+  controller.answer = [](int64_t seq) { return seq < 50; };
+  RecordingBackend::Log log;
+  HalNode node(test_config(LoopMode::kLockstep), std::make_unique<RecordingBackend>(log), {0.05, "", ""},
+               bus.context());
+  EXPECT_EQ(node.run(), 0);
+  EXPECT_EQ(log.writes.size(), 50u);
+  EXPECT_EQ(node.heartbeat().timeouts(), 1);  // the unanswered last state, counted
 }
 
 TEST(HalNode, RealtimeWatchdogLatchesDampingWhenCommandsStop) {

@@ -77,6 +77,7 @@ class HalNode {
   void check_for_fall(int64_t seq);
   bool wait_for_first_command();
   void wait_lockstep();
+  void wait_for_last_answer();  // lockstep, at the end of the duration
   void wait_realtime(int64_t deadline);
   void on_command(const lcm::ReceiveBuffer*, const std::string&, const qm::joint_command_t* m);
   void on_disturbance(const lcm::ReceiveBuffer*, const std::string&, const qm::disturbance_t* m);
