@@ -146,6 +146,12 @@ BankOutputs step(const AdmittanceConfig& c, BankState& s, const BankInputs& in) 
   // which the WBC applied whether or not the bank is reset now (a reset moves p, not the robot).
   if (c.arm_limit_on == ArmLimitOn::kAppliedTorque && s.have_valid)
     shift_arm_bounds_by_rest(in.tau_f, s.last.tau, out.lo, out.hi);
+  if (in.trunk_xy_on_velocity) {
+    for (int i = 0; i < 2; ++i) {
+      s.coordinate[i].p = s.coordinate[i].q_prev;
+      s.coordinate[i].a = 0;
+    }
+  }
   for (int i = 0; i < kNumCoordinates; ++i) {
     Inputs x{in.q[i], in.qd[i], in.tau_d[i], in.tau_f[i], out.lo[i], out.hi[i], in.q0[i], in.dq0[i], in.ddq0[i]};
     Outputs o = admittance::step(s.coordinate[i], x, c.gains[i], c.period);

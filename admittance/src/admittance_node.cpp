@@ -148,8 +148,9 @@ void AdmittanceNode::try_step(int64_t seq) {
   // LocomotionPlanner computes the same reference from the same ticks).
   const qm::base_state_t& b = joiner_.get<kBase>(seq);
   const Eigen::Vector3d measured(b.position[0], b.position[1], b.position[2]);
-  const gait::TrunkReference r = stance_reference_.update(gait::trunk_reference(command_.trunk, state.utime),
-                                                          plan_.at(state.utime), measured, state.utime);
+  const gait::GaitState gait_state = plan_.at(state.utime);
+  const gait::TrunkReference r =
+      stance_reference_.update(gait::trunk_reference(command_.trunk, state.utime), gait_state, measured, state.utime);
   const gait::WorldTarget t = gait::end_effector_target(command_, r);
   target_.position = t.position;
   target_.orientation = t.orientation;
@@ -163,6 +164,8 @@ void AdmittanceNode::try_step(int64_t seq) {
     in.ddq0[i] = r.acceleration[i];
   }
   for (int i = 0; i < 6; ++i) in.q0[kFirstArmCoordinate + i] = arm_reference_[i];
+  // Trotting, the feet hold the horizontal position; the stance's proxies hold its velocity.
+  in.trunk_xy_on_velocity = gait_state.gait == gait::GaitType::kTrot;
   if (have_yaw_) in.q0[5] = in.q[5] + wrap_angle(in.q0[5] - in.q[5]);  // nearest turn
   const bool was_initialized = bank_.initialized;
   const BankOutputs out = step(config_, bank_, in);
@@ -274,6 +277,7 @@ void AdmittanceNode::publish(const qm::robot_state_t& state, const BankInputs& i
     msg_.ddq0[i] = in.ddq0[i];
   }
   msg_.period = config_.period;
+  msg_.trunk_xy_on_velocity = in.trunk_xy_on_velocity ? 1 : 0;
   msg_.status = out.status == BankOutputs::Status::kHeld      ? qm::proxy_state_t::STATUS_HELD
                 : out.status == BankOutputs::Status::kReset   ? qm::proxy_state_t::STATUS_RESET
                 : out.status == BankOutputs::Status::kInvalid ? qm::proxy_state_t::STATUS_INVALID

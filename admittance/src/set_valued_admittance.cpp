@@ -24,7 +24,10 @@ Outputs step(State& s, const Inputs& in, const Gains& g, double T, bool free_pro
   // 2. tracking torque affine in p
   const double K_hat = g.Ks + g.Ds / T + T * g.Ls;
   const double S = K_hat + g.Ms / (T * T);
-  const double phi_b = g.Ds * (s.p - s.q_prev) / T - g.Ls * s.a;
+  // The derivative term is Ds (p' - q'), q' the measured velocity: the one the WBC's tracking law
+  // uses, so that tau is the force that law asks for (a backward difference of q would add every
+  // correction of an estimated position, divided by T).
+  const double phi_b = g.Ds * (s.p - in.q) / T + g.Ds * in.qd - g.Ls * s.a;
   const double phi_a = g.Ms * (in.q - s.p - T * s.u) / (T * T);
   const double q_star = in.q + (phi_b - phi_a) / S;
 

@@ -190,6 +190,44 @@ TEST(AdmittanceBank, InitializesAtTheMeasuredStateAndHoldsOnNonFiniteInput) {
   EXPECT_EQ(step(c, s, in).status, BankOutputs::Status::kOk);
 }
 
+TEST(AdmittanceBank, TrottingTheTrunksHorizontalProxiesRestartAtTheMeasuredPosition) {
+  // trunk_xy_on_velocity: x and y step from p[k-1] = q[k-1] with no integral, so that their
+  // tracking force answers the velocity error alone; every other coordinate steps as without it.
+  AdmittanceConfig c = shipped();
+  BankState s;
+  BankInputs in;
+  for (int i = 0; i < kNumCoordinates; ++i) in.q[i] = in.q0[i] = 0.1 * i;
+  in.fz = 268;
+  step(c, s, in);
+  for (int i = 0; i < kNumCoordinates; ++i) in.tau_d[i] = 3.0;  // the proxies leave the measurement
+  for (int k = 0; k < 20; ++k) step(c, s, in);
+  ASSERT_GT(std::abs(s.coordinate[0].p - s.coordinate[0].q_prev), 1e-6);
+  BankState plain = s, on_velocity = s;
+  for (int i = 0; i < kNumCoordinates; ++i) {
+    in.q[i] += 1e-4;
+    in.qd[i] = 0.1;
+  }
+  const BankOutputs a = step(c, plain, in);
+  BankInputs trot = in;
+  trot.trunk_xy_on_velocity = true;
+  const BankOutputs b = step(c, on_velocity, trot);
+  for (int i = 2; i < kNumCoordinates; ++i) {
+    EXPECT_EQ(a.tau[i], b.tau[i]) << i;
+    EXPECT_EQ(a.p[i], b.p[i]) << i;
+  }
+  for (int i = 0; i < 2; ++i) {
+    State restarted = s.coordinate[i];
+    restarted.p = restarted.q_prev;
+    restarted.a = 0;
+    Inputs x{in.q[i], in.qd[i], in.tau_d[i], in.tau_f[i], b.lo[i], b.hi[i], in.q0[i], in.dq0[i], in.ddq0[i]};
+    const Outputs want = admittance::step(restarted, x, c.gains[i], c.period);
+    EXPECT_EQ(b.tau[i], want.tau) << i;
+    EXPECT_EQ(b.p[i], want.p) << i;
+    EXPECT_EQ(b.u[i], want.u) << i;
+    EXPECT_NE(a.p[i], b.p[i]) << i;
+  }
+}
+
 TEST(AdmittanceBank, AnOverflowingFiniteInputIsHeldWithoutPoisoningTheState) {
   AdmittanceConfig c = shipped();
   BankState s;

@@ -109,6 +109,9 @@ TEST_F(AdmittanceNodeTest, AVelocityCommandMovesTheTrunkReferenceFromItsUtime) {
   const auto& at = [&](std::size_t seq) { return proxies.messages()[seq]; };
   EXPECT_EQ(at(4).dq0[0], 0.0);  // not yet due
   EXPECT_EQ(at(4).q0[0], pose.base_position[0]);
+  // The trunk's horizontal proxies are on velocity exactly while trotting (recorded in PROXY).
+  EXPECT_EQ(at(4).trunk_xy_on_velocity, 0);
+  EXPECT_EQ(at(25).trunk_xy_on_velocity, 1);
   // Trotting, the proxies' reference is the stepping reference (qm/gait/trunk_reference.hpp): the
   // measured position (the synthetic robot stands still), moving at the command plus
   // K (x_ref - x), K = 0.25 / (0.5 s / 2) = 1 1/s, x_ref 0.3 m/s x 20 ms ahead.

@@ -46,6 +46,26 @@ TEST(SetValuedAdmittance, EqualsTheUnboundedLawWhileInsideTheBounds) {
   }
 }
 
+TEST(SetValuedAdmittance, TheDerivativeTermUsesTheMeasuredVelocity) {
+  // Ds (p' - q') with q' the measured velocity, the one the WBC's tracking law uses: a correction
+  // of the measured position (an estimator's, at a touch-down) moves tau by the stiffness terms
+  // alone, not by Ds times the jump over T; a change of the measured velocity moves it by Ds.
+  const Gains g = paper_arm();
+  const double jump = 1e-4, dv = 0.01;
+  State base = initial_state(0.2, 0.05);
+  Inputs in{0.20005, 0.05, 1.0, 0.2, -kInf, kInf, 0.2, 0, 0};
+  State s0 = base, s1 = base, s2 = base;
+  const Outputs ref = step(s0, in, g, kT);
+  Inputs jumped = in;
+  jumped.q += jump;
+  const Outputs a = step(s1, jumped, g, kT);
+  EXPECT_NEAR(ref.tau_free - a.tau_free, (g.Ks + kT * g.Ls) * jump, 1e-9 * g.Ds / kT * jump);
+  Inputs faster = in;
+  faster.qd += dv;
+  const Outputs b = step(s2, faster, g, kT);
+  EXPECT_NEAR(ref.tau_free - b.tau_free, g.Ds * dv, 1e-9 * g.Ds * dv);
+}
+
 TEST(SetValuedAdmittance, TheBoundHoldsEveryTickForRandomAndExtremeInputs) {
   std::mt19937 rng(2);
   std::uniform_real_distribution<double> U(-1, 1);

@@ -6,6 +6,9 @@ step) written here, independent of the C++ library."""
 import math
 import tomllib
 
+import qm
+
+from qmtools.experiments import runner
 from qmtools.stack import SOURCE_DIR, Log, run_stack
 
 CONFIG = tomllib.loads((SOURCE_DIR / "config" / "admittance.toml").read_text())
@@ -22,7 +25,9 @@ def algorithm_step(state, m, i, T):
     g = gains(i)
     Mo, Do, Ko, Ms, Ks, Ds, Ls = (g[n] for n in NAMES)
     p_prev, u_prev, a_prev, q_prev = state["p"], state["u"], state["a"], state["q"]
-    q, tau_d, tau_f = m.q[i], m.tau_d[i], m.tau_f[i]
+    if m.trunk_xy_on_velocity and i < 2:  # trotting: the horizontal proxies restart at the measured position
+        p_prev, a_prev = q_prev, 0.0
+    q, qd, tau_d, tau_f = m.q[i], m.qd[i], m.tau_d[i], m.tau_f[i]
     q0, dq0, ddq0 = m.q0[i], m.dq0[i], m.ddq0[i]
     lo, hi = m.lo[i], m.hi[i]
     # 1. free proxy step
@@ -31,7 +36,7 @@ def algorithm_step(state, m, i, T):
     # 2. the tracking torque is affine in the proxy position
     Khat = Ks + Ds / T + T * Ls
     S = Khat + Ms / T ** 2
-    phi_b = Ds * (p_prev - q_prev) / T - Ls * a_prev
+    phi_b = Ds * (p_prev - q) / T + Ds * qd - Ls * a_prev
     phi_a = Ms * (q - p_prev - T * u_prev) / T ** 2
     q_star = q + (phi_b - phi_a) / S
     # 3. set-valued feedback, realized by projection
@@ -44,6 +49,33 @@ def algorithm_step(state, m, i, T):
     saturated = 1 if tau_star > hi else (-1 if tau_star < lo else 0)
     state.update(p=p, u=u, a=a, q=q)
     return {"p": p, "u": u, "u_dot": u_dot, "tau": tau, "integral": a, "saturated": saturated}
+
+
+def replay(proxies, T):
+    """Recomputes every PROXY tick from its recorded inputs; returns (worst difference, ticks with a
+    coordinate saturated, ticks with the trunk's horizontal proxies on velocity)."""
+    states = [None] * 12
+    worst = 0.0
+    saturated_ticks = on_velocity_ticks = 0
+    for m in proxies:
+        assert m.period == T
+        for i in range(12):
+            assert m.lo[i] <= m.tau[i] <= m.hi[i], "tick %d coordinate %d out of its bounds" % (m.seq, i)
+        if m.status == m.STATUS_HELD:
+            continue  # the state did not move; nothing to recompute
+        if m.status == m.STATUS_RESET:
+            states = [{"p": m.q[i], "u": m.qd[i], "a": 0.0, "q": m.q[i]} for i in range(12)]
+        saturated_ticks += any(m.saturated)
+        on_velocity_ticks += m.trunk_xy_on_velocity
+        for i in range(12):
+            want = algorithm_step(states[i], m, i, T)
+            for key in ("p", "u", "u_dot", "tau", "integral"):
+                got = getattr(m, key)[i]
+                err = abs(got - want[key])
+                worst = max(worst, err)
+                assert err <= 1e-9, "seq %d coordinate %d %s: logged %r, recomputed %r" % (m.seq, i, key, got, want[key])
+            assert m.saturated[i] == want["saturated"]
+    return worst, saturated_ticks, on_velocity_ticks
 
 
 def test_admittance_answers_every_tick_and_replays_from_its_log(tmp_path):
@@ -61,28 +93,26 @@ def test_admittance_answers_every_tick_and_replays_from_its_log(tmp_path):
     assert len(seqs) == len(set(seqs)), "a state got two PROXY answers"
     assert set(range(0, 3000)) <= set(seqs), "ticks without PROXY"
     assert proxies[0].status == proxies[0].STATUS_RESET
-
-    T = CONFIG["admittance"]["period"]
-    states = [None] * 12
-    worst = 0.0
-    saturated_ticks = 0
-    for m in proxies:
-        assert m.period == T
-        for i in range(12):
-            assert m.lo[i] <= m.tau[i] <= m.hi[i], "tick %d coordinate %d out of its bounds" % (m.seq, i)
-        if m.status == m.STATUS_HELD:
-            continue  # the state did not move; nothing to recompute
-        if m.status == m.STATUS_RESET:
-            states = [{"p": m.q[i], "u": m.qd[i], "a": 0.0, "q": m.q[i]} for i in range(12)]
-        saturated_ticks += any(m.saturated)
-        for i in range(12):
-            want = algorithm_step(states[i], m, i, T)
-            for key in ("p", "u", "u_dot", "tau", "integral"):
-                got = getattr(m, key)[i]
-                err = abs(got - want[key])
-                worst = max(worst, err)
-                assert err <= 1e-9, "seq %d coordinate %d %s: logged %r, recomputed %r" % (m.seq, i, key, got, want[key])
-            assert m.saturated[i] == want["saturated"]
+    worst, saturated_ticks, on_velocity_ticks = replay(proxies, CONFIG["admittance"]["period"])
     # The 60 N push on the trunk exceeds the friction bound mu fz = 27 N: the bounds were exercised.
     assert saturated_ticks > 100
+    assert on_velocity_ticks == 0, "standing, the trunk's proxies hold position"
     print("replayed %d ticks, worst difference %.3g" % (len(proxies), worst))
+
+
+def test_a_trot_replays_with_the_horizontal_proxies_on_velocity(tmp_path):
+    # Trotting in place from 0.5 s to 2.5 s (docs/algorithm.md, "Trotting: the trunk's horizontal
+    # proxies on velocity"): the flag is set on exactly the trot's ticks, and they replay too.
+    scenario = {"scenario": {"description": "trot, replayed", "duration": 3.0, "modes": ["ours"],
+                             "floor_friction": 1.0, "controller_mu": 0.3, "state": "estimator", "response": "trunk"},
+                "command": [{"t": 0.5, "gait": "trot", "period": 0.5, "duty": 0.6}, {"t": 2.5, "gait": "stand"}]}
+    r = runner.run(scenario, "ours", tmp_path, 7836)
+    assert r["returncode"] == 0, r["stderr_tail"]
+    log = Log(r["log"])
+    proxies = log.channel("PROXY")
+    trotting = {d.seq for d in log.channel("WBC_DEBUG") if d.gait == qm.operator_command_t.GAIT_TROT}
+    assert trotting, "it never trotted"
+    assert {m.seq for m in proxies if m.trunk_xy_on_velocity} == trotting
+    worst, _, on_velocity_ticks = replay(proxies, CONFIG["admittance"]["period"])
+    assert on_velocity_ticks == len(trotting)
+    print("replayed %d ticks (%d trotting), worst difference %.3g" % (len(proxies), on_velocity_ticks, worst))

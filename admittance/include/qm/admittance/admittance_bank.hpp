@@ -70,6 +70,14 @@ struct BankInputs {
   // J_e^T, when tau_f carries it): the ground delivers tau minus this, so the friction bound on
   // the ground is [-mu fz, mu fz] + push_xy on tau (bounds_on_the_ground).
   std::array<double, 2> push_xy{};
+  // Trotting, the trunk's horizontal position is the feet's to regulate (docs/gait.md, "The
+  // position, through the velocity"), and the reference is the measured position moving at the
+  // velocity they step for. With this set, the trunk x and y proxies regulate that velocity only:
+  // each tick starts from the proxy at the measured position (p[k-1] = q[k-1], no integral), so
+  // the tracking force is the admittance's answer to the velocity error and carries no position
+  // error of a proxy lagging the gait's sway (docs/algorithm.md, "Trotting: the trunk's
+  // horizontal proxies on velocity").
+  bool trunk_xy_on_velocity = false;
 };
 
 struct BankOutputs {

@@ -5,7 +5,8 @@
 //
 // Per tick, with period T:
 //   1. free proxy (admittance Mo(p''-ddq0) + Do(p'-dq0) + Ko(p-q0) = tau_d - tau_f, implicit in p)
-//   2. the PID tracking torque tau(p) = Ms p'' + Ks (p-q) + Ds (p'-q') + Ls a is affine in p:
+//   2. the PID tracking torque tau(p) = Ms p'' + Ks (p-q) + Ds (p'-q') + Ls a, with q' the measured
+//      velocity (the one the WBC's tracking law uses), is affine in p:
 //      tau(p) = S (p - q*)
 //   3. the set-valued feedback as a projection: tau = clamp(S (p* - q*), lo, hi), and the proxy
 //      is dragged to p = q* + tau / S so that tau(p) = tau. This is what stops wind-up.
@@ -23,7 +24,7 @@ struct State {
   double p = 0;       // proxy position p[k-1]
   double u = 0;       // proxy velocity u[k-1]
   double a = 0;       // integral of p - q, a[k-1]
-  double q_prev = 0;  // measured coordinate q[k-1]
+  double q_prev = 0;  // measured coordinate q[k-1] (where a proxy on velocity restarts, admittance_bank.hpp)
   double tau = 0;     // output tau[k-1]
 };
 
