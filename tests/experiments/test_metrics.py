@@ -79,3 +79,26 @@ def test_the_rest_that_judges_the_noise_runs_from_the_first_second_to_the_push()
     assert abs(t[w][0] - 1.0) < 1e-9 and t[w][-1] < 3.0 and np.count_nonzero(w) == 2000
     w = metrics.rest_window(t, 1.5)  # an early push: at least the second before it
     assert abs(t[w][0] - 0.5) < 1e-9 and np.count_nonzero(w) == 1000
+
+
+def test_a_log_whose_messages_do_not_decode_is_refused_naming_the_channel(tmp_path):
+    # A log from a build whose PROXY type differs (another fingerprint) names the problem instead
+    # of failing on a None deep inside.
+    import pytest
+    import qm
+    from qmtools.lcmlog import write_event
+
+    def sim_truth(seq):
+        m = qm.sim_truth_t()
+        m.seq, m.utime = seq, 1000 * seq
+        m.base_orientation_wxyz = [1.0, 0.0, 0.0, 0.0]
+        return m.encode()
+
+    alien = b"\x01\x02\x03\x04\x05\x06\x07\x08" + bytes(64)  # a fingerprint no qm type has
+    log = tmp_path / "alien.lcmlog"
+    with open(log, "wb") as f:
+        for k in range(3):
+            write_event(f, 2 * k, 1000 * k, "SIM_TRUTH", sim_truth(k))
+            write_event(f, 2 * k + 1, 1000 * k, "PROXY", alien)
+    with pytest.raises(ValueError, match="none of its 3 PROXY messages decodes"):
+        metrics.load_series(log)

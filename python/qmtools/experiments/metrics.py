@@ -27,6 +27,7 @@ Time series are indexed by tick (seq); t = seq * 1 ms. Definitions (docs/experim
 """
 
 import math
+import sys
 import tomllib
 
 import numpy as np
@@ -43,26 +44,30 @@ def load_series(log_path):
     from qmtools.lcmlog import Decoder, LogReader
     dec = Decoder()
     truth, cmd, proxy, dbg, hb, base = {}, {}, {}, {}, {}, {}
+    # seq-keyed channels: (table, the first message of a seq is kept)
+    by_seq = {"BASE_STATE": (base, True), "SIM_TRUTH": (truth, False), "JOINT_CMD": (cmd, True),
+              "PROXY": (proxy, True), "WBC_DEBUG": (dbg, True)}
+    undecodable = {}
     for ev in LogReader(log_path):
         ch = ev.channel
-        if ch == "BASE_STATE":
-            m = dec.decode(ev.data)
-            base.setdefault(m.seq, m)
-        elif ch == "SIM_TRUTH":
-            m = dec.decode(ev.data)
-            truth[m.seq] = m
-        elif ch == "JOINT_CMD":
-            m = dec.decode(ev.data)
-            cmd.setdefault(m.seq, m)
-        elif ch == "PROXY":
-            m = dec.decode(ev.data)
-            proxy.setdefault(m.seq, m)
-        elif ch == "WBC_DEBUG":
-            m = dec.decode(ev.data)
-            dbg.setdefault(m.seq, m)
-        elif ch == "HEARTBEAT":
-            m = dec.decode(ev.data)
+        if ch not in by_seq and ch != "HEARTBEAT":
+            continue
+        m = dec.decode(ev.data)
+        if m is None:  # another build's message type (its fingerprint differs), or a corrupt payload
+            undecodable[ch] = undecodable.get(ch, 0) + 1
+            continue
+        if ch == "HEARTBEAT":
             hb[m.process] = m
+        elif by_seq[ch][1]:
+            by_seq[ch][0].setdefault(m.seq, m)
+        else:
+            by_seq[ch][0][m.seq] = m
+    for ch, n in sorted(undecodable.items()):
+        table = hb if ch == "HEARTBEAT" else by_seq[ch][0]
+        if not table:
+            raise ValueError("%s: none of its %d %s messages decodes with this build's message types (a log "
+                             "written by another version of qm's messages?)" % (log_path, n, ch))
+        print("warning: %s: %d %s messages do not decode and are left out" % (log_path, n, ch), file=sys.stderr)
     seqs = sorted(truth)
     # MuJoCo resets the simulation when it becomes unstable (huge accelerations): simulated time
     # starts again from 0 while seq goes on. Everything after such a reset is not the experiment.
