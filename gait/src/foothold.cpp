@@ -27,15 +27,23 @@ Eigen::Vector3d foothold(const FootholdInputs& in, const FootholdGains& g) {
   const Eigen::Vector2d correction = k * (v - v_cmd);
   const Eigen::Vector2d com_offset = (in.com - in.trunk_position).head<2>();
   // Everything that moves the foot off its nominal point, limited to what the leg can reach, in
-  // the heading frame: along the trunk the leg's horizontal reach; across it the reach outward
-  // and the trunk's midline inward, so that the feet of one end (left and right) cannot cross.
+  // the heading frame: the nearest point within the leg's horizontal reach (a disc) that does not
+  // pass the trunk's midline, so that the feet of one end (left and right) cannot cross.
   const Eigen::Vector2d step = com_offset + 0.5 * in.stance_duration * v_hip + correction;
   const double c = std::cos(yaw_td), s = std::sin(yaw_td);
   Eigen::Vector2d step_h(c * step.x() + s * step.y(), -s * step.x() + c * step.y());
-  step_h.x() = std::clamp(step_h.x(), -g.reach, g.reach);
+  // The exact projection onto the disc |step| <= reach cut by the midline: the disc's nearest
+  // point if it is on this side of the midline, else the nearest point of the chord along it.
   const double inward = std::min(g.reach, std::abs(in.nominal_offset.y()));
-  step_h.y() =
-      in.nominal_offset.y() >= 0 ? std::clamp(step_h.y(), -inward, g.reach) : std::clamp(step_h.y(), -g.reach, inward);
+  const double inward_sign = in.nominal_offset.y() >= 0 ? -1.0 : 1.0;  // heading-frame y toward the midline
+  Eigen::Vector2d onto_disc = step_h;
+  if (onto_disc.norm() > g.reach) onto_disc *= g.reach / onto_disc.norm();
+  if (inward_sign * onto_disc.y() <= inward) {
+    step_h = onto_disc;
+  } else {
+    const double along = std::sqrt(g.reach * g.reach - inward * inward);
+    step_h = Eigen::Vector2d(std::clamp(step_h.x(), -along, along), inward_sign * inward);
+  }
   const Eigen::Vector2d p = hip_td + Eigen::Vector2d(c * step_h.x() - s * step_h.y(), s * step_h.x() + c * step_h.y());
   return Eigen::Vector3d(p.x(), p.y(), in.ground_height);
 }

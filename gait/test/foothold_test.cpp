@@ -83,8 +83,36 @@ TEST(Foothold, TheStepStaysWithinTheLegsReach) {
   in.trunk_yaw = M_PI / 2;
   in.velocity = Eigen::Vector3d(-5.0, 5.0, 0);
   const Eigen::Vector3d p = foothold(in);
-  EXPECT_NEAR(p.x(), 1.0, 1e-12);
-  EXPECT_NEAR(p.y(), 2.24 + 0.28, 1e-12);
+  EXPECT_NEAR(p.x(), 1.0, 1e-12);  // on the midline, and along it within the disc
+  EXPECT_NEAR(p.y(), 2.24 + std::sqrt(0.28 * 0.28 - 0.13 * 0.13), 1e-12);
+}
+
+// The reach is a length, not a box: a diagonal step is no longer than a straight one.
+TEST(Foothold, ADiagonalStepIsNoLongerThanTheReach) {
+  FootholdInputs in = standing_still();  // a right foot: nominal point (1.24, 1.87)
+  in.time_to_touchdown = 0.0;
+  in.velocity = Eigen::Vector3d(5.0, -5.0, 0);  // forward and outward
+  const Eigen::Vector3d p = foothold(in);
+  EXPECT_NEAR(std::hypot(p.x() - 1.24, p.y() - 1.87), 0.28, 1e-12);
+  EXPECT_GT(p.x() - 1.24, 0.15);   // in the direction asked for,
+  EXPECT_LT(p.y() - 1.87, -0.15);  // not clamped per axis to (0.28, -0.28)
+  // Inward, the disc's nearest point where it is on this side of the midline (not the chord):
+  // a step mostly forward and a little inward keeps its direction.
+  in.velocity = Eigen::Vector3d(5.0, 1.0, 0);
+  const Eigen::Vector3d r = foothold(in);
+  EXPECT_NEAR(std::hypot(r.x() - 1.24, r.y() - 1.87), 0.28, 1e-12);
+  EXPECT_LT(r.y(), 2.0 - 1e-3);  // short of the midline
+  // A left foot (nominal point (1.24, 2.13)), the mirror: inward is -y.
+  FootholdInputs left = standing_still();
+  left.time_to_touchdown = 0.0;
+  left.nominal_offset = Eigen::Vector2d(0.24, 0.13);
+  left.velocity = Eigen::Vector3d(5.0, -1.0, 0);
+  const Eigen::Vector3d l = foothold(left);
+  EXPECT_NEAR(std::hypot(l.x() - 1.24, l.y() - 2.13), 0.28, 1e-12);
+  EXPECT_NEAR(l.y() - 2.13, -(r.y() - 1.87), 1e-12);
+  in.velocity = Eigen::Vector3d(0.1, -0.1, 0);  // a short step stays short
+  const Eigen::Vector3d q = foothold(in);
+  EXPECT_LT(std::hypot(q.x() - 1.24, q.y() - 1.87), 0.28);
 }
 
 TEST(Foothold, AMovingTrunkIsCaughtWhereItWillBeAtTouchDown) {

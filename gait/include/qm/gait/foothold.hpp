@@ -9,8 +9,9 @@
 // included); v - v_cmd: the trunk's velocity error, and k the step that stops it within one
 // stance of a linear inverted pendulum.
 // The whole step off the nominal point, (c - b) + Raibert + correction, is limited in the heading
-// frame to the leg's horizontal `reach`: along the trunk both ways, across it outward, and inward
-// only to the trunk's midline (|nominal y|), so that a left and a right foot cannot cross.
+// frame to the nearest point within the leg's horizontal `reach` (a disc: the step's length, in
+// any direction) that goes inward only to the trunk's midline (|nominal y|), so that a left and a
+// right foot cannot cross.
 #include <Eigen/Core>
 
 namespace qm::gait {
