@@ -102,3 +102,15 @@ def test_a_log_whose_messages_do_not_decode_is_refused_naming_the_channel(tmp_pa
             write_event(f, 2 * k + 1, 1000 * k, "PROXY", alien)
     with pytest.raises(ValueError, match="none of its 3 PROXY messages decodes"):
         metrics.load_series(log)
+
+
+def test_a_trot_push_must_end_back_where_it_rested_where_the_scenario_bounds_it():
+    # max_final_error_m (trunk_push_trot's [acceptance]): a run that walked away and did not come
+    # back fails it; a bound is applied only where the scenario states one.
+    M = {"fell": False, "arm_within_limits": True, "arm_joints": [{"max_applied_Nm": 5.0, "limit_Nm": 20.0}],
+         "overshoot_pct": 0.0, "band_exits": 0, "settling_time_s": None, "final_error_m": 3.53}
+    scn = {"acceptance": {"max_overshoot_pct": 5.0, "max_band_exits": 1, "max_final_error_m": 0.05}}
+    assert metrics.acceptance(scn, M)["final_error_m"] == (False, 3.53, 0.05)
+    M["final_error_m"] = -0.02
+    assert metrics.acceptance(scn, M)["final_error_m"][0]
+    assert "final_error_m" not in metrics.acceptance({"acceptance": {}}, M)

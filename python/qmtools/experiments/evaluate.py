@@ -158,7 +158,8 @@ def pose_check(pose):
     return problems, torques
 
 
-CRITERIA = ("no_fall", "arm_torques_within_limits", "overshoot_pct", "band_exits", "settling_time_s")
+CRITERIA = ("no_fall", "arm_torques_within_limits", "overshoot_pct", "band_exits", "settling_time_s",
+            "final_error_m")
 
 
 def centre_of_pressure(force, point, stance):

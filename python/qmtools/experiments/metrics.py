@@ -424,4 +424,7 @@ def acceptance(scn, M):
     }
     if "max_settling_s" in a:  # a bound only where the scenario states one
         out["settling_time_s"] = (st is not None and st <= a["max_settling_s"], st, a["max_settling_s"])
+    if "max_final_error_m" in a:  # returned: the run ends back where it rested, within the bound
+        fe = M.get("final_error_m")
+        out["final_error_m"] = (fe is not None and abs(fe) <= a["max_final_error_m"], fe, a["max_final_error_m"])
     return out
