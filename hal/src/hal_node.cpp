@@ -167,6 +167,7 @@ void HalNode::wait_for_last_answer() {
       return;
     }
     handle_lcm_for(ctx_.lcm, int(std::min<int64_t>(left_ms + 1, 20)));
+    heartbeat_.maybe_publish();
   }
 }
 

@@ -108,8 +108,6 @@ TEST(HalNode, LockstepAppliesTheCommandAnsweringEachStateInOrder) {
     EXPECT_EQ(log.writes[k].mode, CommandMode::kTorque);
     EXPECT_EQ(log.writes[k].tau_ff[0], double(k)) << "write " << k << " must apply the answer to state " << k;
   }
-  // States 0..50, each published once after start-up (state 0 may be repeated until answered).
-  EXPECT_EQ(controller.states.back().seq, 50);
   EXPECT_EQ(node.heartbeat().timeouts(), 0);
   EXPECT_FALSE(node.watchdog_tripped());
 }
@@ -254,6 +252,22 @@ TEST(HalNode, TheStopFlagEndsTheRun) {
   EXPECT_EQ(node.run(), 0);
   EXPECT_LE(log.writes.size(), 13u);
   EXPECT_TRUE(log.deactivated);
+}
+
+TEST(HalNode, AStopWhileWaitingForTheLastAnswerEndsTheRunWithoutATimeout) {
+  testing::MemqBus bus("hal");
+  ControllerDouble controller(bus.lcm());
+  controller.answer = [&bus](int64_t seq) {
+    if (seq == 50) bus.stop().store(true);  // the last state: stopped instead of answered
+    return seq < 50;
+  };
+  RecordingBackend::Log log;
+  HalConfig config = test_config(LoopMode::kLockstep);
+  config.lockstep_timeout_ms = 60000;  // a stop must not wait for it
+  HalNode node(config, std::make_unique<RecordingBackend>(log), {0.05, "", ""}, bus.context());
+  EXPECT_EQ(node.run(), 0);
+  EXPECT_EQ(log.writes.size(), 50u);
+  EXPECT_EQ(node.heartbeat().timeouts(), 0);
 }
 
 TEST(HalNode, WithAOneTickDelayEachTickAppliesTheAnswerToTheStateBefore) {

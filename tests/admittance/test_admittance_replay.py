@@ -61,12 +61,13 @@ def replay(proxies, T):
         assert m.period == T
         for i in range(12):
             assert m.lo[i] <= m.tau[i] <= m.hi[i], "tick %d coordinate %d out of its bounds" % (m.seq, i)
+        on_velocity_ticks += m.trunk_xy_on_velocity  # the node sets it on held ticks too
+        assert m.status != m.STATUS_INVALID, "tick %d: no valid output (the WBC must not use it)" % m.seq
         if m.status == m.STATUS_HELD:
             continue  # the state did not move; nothing to recompute
         if m.status == m.STATUS_RESET:
             states = [{"p": m.q[i], "u": m.qd[i], "a": 0.0, "q": m.q[i]} for i in range(12)]
         saturated_ticks += any(m.saturated)
-        on_velocity_ticks += m.trunk_xy_on_velocity
         for i in range(12):
             want = algorithm_step(states[i], m, i, T)
             for key in ("p", "u", "u_dot", "tau", "integral"):
