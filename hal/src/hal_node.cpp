@@ -133,7 +133,7 @@ int HalNode::run() {
   heartbeat_.set_state(qm::heartbeat_t::STATE_RUNNING, "ok");
   while (!ctx_.stop_requested()) {
     if (config_.mode == LoopMode::kLockstep) {
-      wait_lockstep();
+      wait_lockstep(applied_seq());
     } else {
       wait_realtime(deadline);
     }
@@ -148,27 +148,14 @@ int HalNode::run() {
     if (heartbeat_.due()) update_backend_counters();
     heartbeat_.maybe_publish();
     if (duration_ticks_ >= 0 && seq_ >= duration_ticks_) {
-      if (config_.mode == LoopMode::kLockstep) wait_for_last_answer();
+      // The last state gets its answer into the log like every other (a timeout is counted if
+      // it does not come). Without this wait the run ended while the controller was still
+      // answering, and whether that answer was logged was a race with the supervisor's stop.
+      if (config_.mode == LoopMode::kLockstep) wait_lockstep(seq_);
       break;
     }
   }
   return stop(0);
-}
-
-// The last state of a lockstep run gets its answer into the log like every other state (a
-// timeout is counted if it does not come). Without this wait the run ended while the controller
-// was still answering, and whether that answer was logged was a race with the supervisor's stop.
-void HalNode::wait_for_last_answer() {
-  const int64_t give_up = ctx_.clock.now_ns() + int64_t(config_.lockstep_timeout_ms) * 1000000;
-  while (!(arbiter_.have_command() && arbiter_.last_seq() >= seq_) && !ctx_.stop_requested()) {
-    const int64_t left_ms = (give_up - ctx_.clock.now_ns()) / 1000000;
-    if (left_ms < 0) {
-      heartbeat_.add_timeout();
-      return;
-    }
-    handle_lcm_for(ctx_.lcm, int(std::min<int64_t>(left_ms + 1, 20)));
-    heartbeat_.maybe_publish();
-  }
 }
 
 bool HalNode::answered_for_tick() const {
@@ -304,9 +291,9 @@ bool HalNode::wait_for_first_command() {
   return true;
 }
 
-void HalNode::wait_lockstep() {
+void HalNode::wait_lockstep(int64_t seq) {
   const int64_t give_up = ctx_.clock.now_ns() + int64_t(config_.lockstep_timeout_ms) * 1000000;
-  while (!answered_for_tick() && !ctx_.stop_requested()) {
+  while (!(arbiter_.have_command() && arbiter_.last_seq() >= seq) && !ctx_.stop_requested()) {
     const int64_t left_ms = (give_up - ctx_.clock.now_ns()) / 1000000;
     if (left_ms < 0) {
       heartbeat_.add_timeout();

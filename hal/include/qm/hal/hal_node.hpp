@@ -76,8 +76,9 @@ class HalNode {
   void publish_state(int64_t seq);
   void check_for_fall(int64_t seq);
   bool wait_for_first_command();
-  void wait_lockstep();
-  void wait_for_last_answer();  // lockstep, at the end of the duration
+  // Lockstep: handles LCM until the answer to state `seq` is in, a stop, or the lockstep timeout
+  // (counted).
+  void wait_lockstep(int64_t seq);
   void wait_realtime(int64_t deadline);
   void on_command(const lcm::ReceiveBuffer*, const std::string&, const qm::joint_command_t* m);
   void on_disturbance(const lcm::ReceiveBuffer*, const std::string&, const qm::disturbance_t* m);
