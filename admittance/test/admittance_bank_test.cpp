@@ -32,6 +32,14 @@ std::string refusal(const std::string& from, const std::string& to) {
   return "";
 }
 
+// Every coordinate at rest at 0.1 i, its reference there too, the stance carrying fz.
+BankInputs at_rest(double fz = 268) {
+  BankInputs in;
+  for (int i = 0; i < kNumCoordinates; ++i) in.q[i] = in.q0[i] = 0.1 * i;
+  in.fz = fz;
+  return in;
+}
+
 TEST(AdmittanceBank, ShippedConfigLoads) {
   AdmittanceConfig c = shipped();
   EXPECT_DOUBLE_EQ(c.period, 0.001);
@@ -137,9 +145,7 @@ TEST(AdmittanceBank, BoundsFollowTheStanceForce) {
 TEST(AdmittanceBank, TheTrunkFrictionBoundIsOnTheGroundForceWithTheMeasuredPush) {
   AdmittanceConfig c = shipped();
   BankState s;
-  BankInputs in;
-  for (int i = 0; i < kNumCoordinates; ++i) in.q[i] = in.q0[i] = 0.1 * i;
-  in.fz = 268.5;
+  BankInputs in = at_rest(268.5);
   step(c, s, in);
   // 50 N forward and 10 N to the right on the trunk's rows, the proxy driven by them as tau_f
   // carries them (tau_d - tau_f = push).
@@ -164,12 +170,7 @@ TEST(AdmittanceBank, TheTrunkFrictionBoundIsOnTheGroundForceWithTheMeasuredPush)
 TEST(AdmittanceBank, InitializesAtTheMeasuredStateAndHoldsOnNonFiniteInput) {
   AdmittanceConfig c = shipped();
   BankState s;
-  BankInputs in;
-  for (int i = 0; i < kNumCoordinates; ++i) {
-    in.q[i] = in.q0[i] = 0.1 * i;
-    in.qd[i] = 0;
-  }
-  in.fz = 268;
+  BankInputs in = at_rest();  // qd = 0
   BankOutputs first = step(c, s, in);
   EXPECT_EQ(first.status, BankOutputs::Status::kReset);
   for (int i = 0; i < kNumCoordinates; ++i) EXPECT_NEAR(first.p[i], in.q[i], 1e-12);
@@ -195,9 +196,7 @@ TEST(AdmittanceBank, TrottingTheTrunksHorizontalProxiesRestartAtTheMeasuredPosit
   // tracking force answers the velocity error alone; every other coordinate steps as without it.
   AdmittanceConfig c = shipped();
   BankState s;
-  BankInputs in;
-  for (int i = 0; i < kNumCoordinates; ++i) in.q[i] = in.q0[i] = 0.1 * i;
-  in.fz = 268;
+  BankInputs in = at_rest();
   step(c, s, in);
   for (int i = 0; i < kNumCoordinates; ++i) in.tau_d[i] = 3.0;  // the proxies leave the measurement
   for (int k = 0; k < 20; ++k) step(c, s, in);
@@ -231,9 +230,7 @@ TEST(AdmittanceBank, TrottingTheTrunksHorizontalProxiesRestartAtTheMeasuredPosit
 TEST(AdmittanceBank, AnOverflowingFiniteInputIsHeldWithoutPoisoningTheState) {
   AdmittanceConfig c = shipped();
   BankState s;
-  BankInputs in;
-  for (int i = 0; i < kNumCoordinates; ++i) in.q[i] = in.q0[i] = 0.1 * i;
-  in.fz = 268;
+  BankInputs in = at_rest();
   BankInputs bad = in;
   bad.q[3] = std::nan("");
   EXPECT_EQ(step(c, s, bad).status, BankOutputs::Status::kInvalid);  // nothing valid to repeat yet

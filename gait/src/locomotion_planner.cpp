@@ -11,11 +11,12 @@ LocomotionPlanner::LocomotionPlanner(const LocomotionConfig& config, double full
 const LocomotionOutput& LocomotionPlanner::update(int64_t utime, const MeasuredState& s) {
   out_.gait = plan_.at(utime);
   out_.commanded = trunk_reference(trunk_cmd_, utime);
-  out_.trunk = out_.commanded;
-  const double stance_duration = out_.gait.period * out_.gait.duty;
-  const Eigen::Vector3d velocity_target =
-      stepping_velocity(out_.trunk, s.trunk_position, out_.gait.period, config_.position_loop);
   out_.trunk = stance_reference_.update(out_.commanded, out_.gait, s.trunk_position, utime);
+  const double stance_duration = out_.gait.period * out_.gait.duty;
+  // The velocity the placement steps for; trotting, out_.trunk moves at it too (StanceReference
+  // computes it the same way, and keeps the command's reference for a non-finite measurement).
+  const Eigen::Vector3d velocity_target =
+      stepping_velocity(out_.commanded, s.trunk_position, out_.gait.period, config_.position_loop);
   // A stand keeps the last trot's ramp for the touch-downs that end it.
   if (out_.gait.gait == GaitType::kTrot) ramp_ = (out_.gait.duty - 0.5) * out_.gait.period / 2;
   for (int f = 0; f < kFeet; ++f) {
