@@ -15,12 +15,14 @@ as one table with the targets of docs/performance.md:
   separate   the same with estimator, admittance and WBC as three processes (one run), for comparison
   breakdown  where a realtime tick's time goes (qmtools.looptrace on a traced run)
   wbc        the WBC alone on the states of a recorded run, both modes (qm_bench_wbc)
+  ee_push    the scenario in realtime (--repeat runs) against its lockstep run: overshoot within
+             1 percentage point, peak deviation within 5 %, no fall
   spy        what `qm spy` costs on the lockstep full stack: its CPU (process time / wall time)
              and that per HAL tick (six channels decoded per tick); target 25 % of one core
   floor      before and after the runs: how late a 1 kHz SCHED_FIFO sleep wakes on this machine
              now (qm_bench_tick); a loop cannot be more punctual than its machine
 
-Usage: ./qm bench [--stack-seconds 60] [--repeat 3] [--quick] [--json FILE] [--trot | --identification | --spy]
+Usage: ./qm bench [--stack-seconds 60] [--repeat 3] [--quick] [--json FILE] [--trot | --identification | --spy | --ee-push]
 Figures are medians over the repeats unless the row says otherwise. The machine is what it is:
 rerun the floor (build/bin/qm_bench_tick, docs/performance.md) beside a benchmark when it seems slow.
 """
@@ -192,6 +194,54 @@ def spy_row(f):
             "%.1f %% (%.3f ms)" % (100 * f["cpu_fraction"], f["cpu_ms_per_hal_tick"]), "< 25 %")
 
 
+def ee_push_figures(build_dir, tmp, repeat, port=7913):
+    """ee_push (mode ours) once in lockstep and `repeat` times in realtime (the deployed layout,
+    one-tick delay): each realtime run against the lockstep one, as `qm experiment ee_push
+    --realtime` reports it, with the host's steal meanwhile."""
+    from qmtools.experiments import experiment, locomotion, metrics, runner
+    _, scn = runner.load_scenario("ee_push")
+
+    def measured(name, realtime):
+        r, steal = with_host_steal(lambda: runner.run(scn, "ours", Path(tmp) / name, port, realtime=realtime))
+        S = metrics.load_series(r["log"])
+        m = locomotion.compute(scn, S, metrics.compute(scn, S, "ours"))
+        st = r["hal_stats"]
+        m["timing"] = {"missed_ticks": st.get("missed_ticks"), "watchdog_tripped": st.get("watchdog_tripped")}
+        Path(r["log"]).unlink()
+        return m, steal
+
+    lock, _ = measured("ee_push_lock", False)
+    runs = []
+    for i in range(repeat):
+        rt, steal = measured("ee_push_rt%d" % i, True)
+        c = experiment.realtime_comparison({"ours": lock, "ours realtime": rt}, ["ours"])["ours"]
+        c["host_steal_ms"] = steal
+        runs.append(c)
+    return {"lockstep": {"overshoot_pct": lock.get("overshoot_pct"), "peak_deviation_m": lock.get("peak_deviation_m")},
+            "realtime": runs}
+
+
+def ee_push_rows(f):
+    """The issue's ee_push targets: overshoot within 1 percentage point and peak deviation within
+    5 % of the lockstep run, no fall (median of the runs, and the worst)."""
+    runs = f["realtime"]
+    n = len(runs)
+    bad = float("inf")
+    dpp = [abs(r["overshoot_difference_pp"]) if r["overshoot_difference_pp"] is not None else bad for r in runs]
+    ratio = [abs(r["peak_deviation_ratio"] - 1.0) if r["peak_deviation_ratio"] is not None else bad for r in runs]
+    return [
+        ("ee_push realtime x%d: |overshoot - lockstep's| median / worst" % n,
+         "%.2f / %.2f pp" % (statistics.median(dpp), max(dpp)), "<= 1 pp"),
+        ("ee_push realtime: |peak deviation / lockstep's - 1| median / worst",
+         "%.1f / %.1f %%" % (100 * statistics.median(ratio), 100 * max(ratio)), "<= 5 %"),
+        ("ee_push realtime: runs fallen / watchdog tripped / missed ticks (median)",
+         "%d / %d / %.0f" % (sum(1 for r in runs if r["fell"]), sum(1 for r in runs if r["watchdog_tripped"]),
+                              statistics.median(r["missed_ticks"] or 0 for r in runs)), "0 falls"),
+        ("ee_push realtime: host steal per run, CPU 0 / CPU 1 (* fell)", ", ".join(
+            steal_text(r["host_steal_ms"]) + ("*" if r["fell"] else "") for r in runs), ""),
+    ]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--build-dir", default=str(SOURCE / "build"))
@@ -204,7 +254,19 @@ def main(argv=None):
     ap.add_argument("--trot", action="store_true",
                     help="only the trot figures: the WBC's solve time trotting against standing, the trot in realtime")
     ap.add_argument("--spy", action="store_true", help="only the cost of qm spy on the lockstep full stack")
+    ap.add_argument("--ee-push", action="store_true",
+                    help="only ee_push in realtime against lockstep (--repeat realtime runs)")
     args = ap.parse_args(argv)
+    if args.ee_push:
+        from qmtools.paths import use_build_dir
+        use_build_dir(args.build_dir)
+        with tempfile.TemporaryDirectory() as tmp:
+            f = ee_push_figures(args.build_dir, tmp, args.repeat)
+        for what, fig, target in ee_push_rows(f):
+            print("%s  %s  target %s" % (what, fig, target))
+        if args.json:
+            Path(args.json).write_text(json.dumps(f, indent=2) + "\n")
+        return
     if args.spy:
         from qmtools.paths import use_build_dir
         use_build_dir(args.build_dir)
@@ -331,6 +393,10 @@ def main(argv=None):
         rows.append(("trot in place, realtime: fell / overruns / latency p50, p99",
                      "%s / %.2f %% / %.0f, %.0f us" % ("FELL" if rt_["fell"] else "no", rt_["overrun_pct"],
                                                        rt_["latency_p50_us"], rt_["latency_p99_us"]), "no fall"))
+
+        say("ee_push: lockstep, then realtime x%d ..." % args.repeat)
+        out["ee_push"] = ee_push_figures(args.build_dir, tmp, args.repeat)
+        rows += ee_push_rows(out["ee_push"])
 
         floor("after")
         # The WBC alone, on the states of a lockstep run.

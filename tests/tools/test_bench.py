@@ -1,11 +1,11 @@
 """qmtools.bench's reading of the host's steal time (/proc/stat), the one counter that names a
-stall of the whole guest (docs/performance.md)."""
+stall of the whole guest (docs/performance.md), and its ee_push rows against issue 14's targets."""
 
 import os
 
 from pathlib import Path
 
-from qmtools.bench import host_steal_ms, steal_between, steal_text, with_host_steal
+from qmtools.bench import ee_push_rows, host_steal_ms, steal_between, steal_text, with_host_steal
 
 TICK_MS = 1000.0 / os.sysconf("SC_CLK_TCK")
 
@@ -45,3 +45,25 @@ def test_this_linux_machine_counts_steal_for_cpu_0():
         return
     r = host_steal_ms()
     assert r is not None and 0 in r and all(v >= 0 for v in r.values())
+
+
+def _rt_run(dpp, ratio, fell=False, tripped=False, missed=10):
+    return {"overshoot_difference_pp": dpp, "peak_deviation_ratio": ratio, "fell": fell,
+            "watchdog_tripped": tripped, "missed_ticks": missed, "host_steal_ms": [10.0, 20.0]}
+
+
+def test_ee_push_rows_give_the_median_and_the_worst_run_against_lockstep():
+    rows = ee_push_rows({"realtime": [_rt_run(0.2, 1.01), _rt_run(-1.5, 0.97), _rt_run(0.0, 1.0)]})
+    figures = {what.split(":")[1].strip(): fig for what, fig, _ in rows}
+    assert rows[0][0].startswith("ee_push realtime x3")
+    assert figures["|overshoot - lockstep's| median / worst"] == "0.20 / 1.50 pp"
+    assert figures["|peak deviation / lockstep's - 1| median / worst"] == "1.0 / 3.0 %"
+    assert figures["runs fallen / watchdog tripped / missed ticks (median)"] == "0 / 0 / 10"
+
+
+def test_a_fallen_run_and_a_run_without_a_figure_count_as_failures():
+    rows = ee_push_rows({"realtime": [_rt_run(None, None, fell=True, tripped=True, missed=400), _rt_run(0.0, 1.0)]})
+    figures = {what.split(":")[1].strip(): fig for what, fig, _ in rows}
+    assert figures["|overshoot - lockstep's| median / worst"] == "inf / inf pp"
+    assert figures["runs fallen / watchdog tripped / missed ticks (median)"] == "1 / 1 / 205"
+    assert rows[-1][1] == "10 / 20 ms*, 10 / 20 ms"
