@@ -412,6 +412,9 @@ def feed_log(monitor, path):
     return reader
 
 
+_KEY_POLL_S = 0.02  # how often a live view looks at the keyboard [s]
+
+
 class LiveBus:
     """An LCM subscription to every channel; pump() handles what is queued for up to timeout s."""
 
@@ -439,24 +442,28 @@ class LiveBus:
         self.fd = self.lc.fileno()
 
     def pump(self, timeout, extra_fds=()):
-        """Handles messages until `timeout` s have passed; returns the extra fds that became readable."""
-        deadline = time.monotonic() + timeout
-        handle = self.lc.handle
-        fds = [self.fd, *extra_fds]
-        ready_extra = []
+        """Handles messages until `timeout` s have passed; returns the extra fds that became readable
+        (looked at every _KEY_POLL_S at most)."""
+        # One call into LCM per message: handle_timeout waits and dispatches in C. A Python-level
+        # select before each handle() doubled the main thread's calls and syscalls per message
+        # (spy's CPU was at its 25 % target on the lockstep stack: docs/tools.md).
+        clock = time.monotonic
+        handle_timeout = self.lc.handle_timeout
+        deadline = clock() + timeout
+        next_key_poll = 0.0
         while True:
-            left = deadline - time.monotonic()
+            now = clock()
+            left = deadline - now
             if left <= 0:
-                return ready_extra
-            r, _, _ = select.select(fds, [], [], left)
-            if self.fd in r:
-                handle()
-                # Whatever else is queued, without another full select per message.
-                while select.select([self.fd], [], [], 0)[0]:
-                    handle()
-            extra = [f for f in r if f != self.fd]
-            if extra:
-                return extra
+                return []
+            if extra_fds:
+                if now >= next_key_poll:
+                    ready = select.select(extra_fds, [], [], 0)[0]
+                    if ready:
+                        return ready
+                    next_key_poll = now + _KEY_POLL_S
+                left = min(left, _KEY_POLL_S)
+            handle_timeout(max(1, int(left * 1000)))
 
 
 def now_us_live():

@@ -197,3 +197,29 @@ def test_curses_view_draws_and_navigates(tmp_path):
         except (ProcessLookupError, ChildProcessError):
             pass
         os.close(fd)
+
+
+def test_live_bus_pump_handles_messages_and_returns_a_ready_key_at_once():
+    """LiveBus.pump over in-process LCM: what is published is handled, a readable extra fd (the
+    keyboard of the live view) ends the pump within its poll period, and without one the pump
+    returns empty after its timeout."""
+    import os
+    from qmtools.lcmlog import Decoder
+    from qmtools.spy import _KEY_POLL_S, LiveBus, Monitor
+    m = Monitor(Decoder())
+    bus = LiveBus("memq://", m)
+    for k in range(3):
+        bus.lc.publish("ROBOT_STATE", robot_state(k, k * 1000).encode())
+    r, w = os.pipe()
+    try:
+        t0 = time.monotonic()
+        assert bus.pump(0.1, extra_fds=[r]) == []
+        assert time.monotonic() - t0 >= 0.1
+        assert m.channels["ROBOT_STATE"].count == 3 and m.channels["ROBOT_STATE"].seq_last == 2
+        os.write(w, b"q")
+        t0 = time.monotonic()
+        assert bus.pump(10.0, extra_fds=[r]) == [r]
+        assert time.monotonic() - t0 < 10 * _KEY_POLL_S
+    finally:
+        os.close(r)
+        os.close(w)
