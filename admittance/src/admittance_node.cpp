@@ -23,7 +23,8 @@ void add_node_options(CLI::App& app, AdmittanceNodeOptions& o) {
 AdmittanceNode::AdmittanceNode(const AdmittanceNodeOptions& options, const NodeContext& ctx)
     : ctx_(ctx),
       config_(load_admittance_config(Config::load_layers(options.config_paths))),
-      model_(options.model_path),
+      own_model_(options.shared_model ? nullptr : std::make_unique<model::RobotModel>(options.model_path)),
+      model_(options.shared_model ? *options.shared_model : *own_model_),
       heartbeat_(ctx.lcm, ctx.name),
       commands_(heartbeat_, "qm_admittance"),
       subscriber_(heartbeat_, "qm_admittance"),

@@ -33,6 +33,7 @@ ControllerNode::ControllerNode(const ControllerNodeOptions& options, const NodeC
   if (!inside_.good()) throw std::runtime_error("cannot open the in-process LCM (memq://)");
   c_forwarded_commands_ = heartbeat_.add_counter("joint_commands");
   c_skipped_states_ = heartbeat_.add_counter("skipped_states");
+  c_shared_model_ = heartbeat_.add_counter("model_updates_shared");
   // The bridge subscribes first, so it sees each message before the nodes react to it.
   ctx.lcm.subscribe(channel::kRobotState, &ControllerNode::on_inbound, this);
   ctx.lcm.subscribe(channel::kOperatorCommand, &ControllerNode::on_inbound, this);
@@ -45,10 +46,17 @@ ControllerNode::ControllerNode(const ControllerNodeOptions& options, const NodeC
   inside_.subscribe(channel::kHeartbeat, &ControllerNode::on_outbound, this);
   inside_.subscribe(channel::kHeartbeat, &ControllerNode::on_node_heartbeat, this);
   estimator_ = std::make_unique<estimator::EstimatorNode>(options.estimator, estimator_ctx_);
-  admittance_ = std::make_unique<admittance::AdmittanceNode>(options.admittance, admittance_ctx_);
+  admittance::AdmittanceNodeOptions admittance_options = options.admittance;
   wbc::WbcNodeOptions wbc_options = options.wbc;
+  // One model update per tick instead of two (36 us each here, docs/performance.md).
+  if (!options.admittance.model_path.empty() && options.admittance.model_path == options.wbc.model_path) {
+    shared_model_ = std::make_unique<model::RobotModel>(options.admittance.model_path);
+    admittance_options.shared_model = wbc_options.shared_model = shared_model_.get();
+  }
+  admittance_ = std::make_unique<admittance::AdmittanceNode>(admittance_options, admittance_ctx_);
   wbc_options.command_source = ctx.name;  // what the HAL sees: this process commands the robot
   wbc_ = std::make_unique<wbc::WbcNode>(wbc_options, wbc_ctx_);
+  if (shared_model_) heartbeat_.set_counter(c_shared_model_, shared_model_->reused_updates());
   for (const NodeContext* c : {&estimator_ctx_, &admittance_ctx_, &wbc_ctx_})
     nodes_.push_back(NodeState{c->name, qm::heartbeat_t::STATE_STARTING, ""});
   outgoing_.resize(16);
@@ -176,6 +184,7 @@ void ControllerNode::publish_heartbeats() {
   admittance_->heartbeat().maybe_publish();
   wbc_->heartbeat().maybe_publish();
   drain_inside();
+  if (shared_model_) heartbeat_.set_counter(c_shared_model_, shared_model_->reused_updates());
   heartbeat_.maybe_publish();
 }
 

@@ -76,6 +76,7 @@ TEST_F(ControllerNodeTest, AnswersLikeTheSeparateNodesBitForBit) {
   wbc::WbcNode wbc(o.wbc, wctx);
 
   const int kTicks = 40;
+  const int64_t shared_before = node.heartbeat().counter("model_updates_shared");
   for (int64_t seq = 0; seq < kTicks; ++seq) {
     tick(node, seq);
     separate.publish(channel::kRobotState, moving_state(pose, seq));
@@ -100,6 +101,9 @@ TEST_F(ControllerNodeTest, AnswersLikeTheSeparateNodesBitForBit) {
   EXPECT_EQ(base_on_control.size(), 0u);
   EXPECT_EQ(proxy_on_control.size(), 0u);
   EXPECT_EQ(node.heartbeat().ticks(), kTicks);
+  // The admittance and the WBC share one model: the WBC's update at the tick's state is the
+  // admittance's, once per tick (and the torques above are still the separate nodes').
+  EXPECT_EQ(node.heartbeat().counter("model_updates_shared") - shared_before, kTicks);
 }
 
 TEST_F(ControllerNodeTest, ARepeatedStateIsAnsweredOnce) {

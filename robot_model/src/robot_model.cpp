@@ -133,21 +133,42 @@ void RobotModel::load_state(const GeneralizedState& s) {
   v_ = s.velocity();
 }
 
+// Exact equality of every field (a NaN is never equal: such a state is always recomputed).
+bool RobotModel::is_last_state(const GeneralizedState& s) const {
+  return s.base_position == last_.base_position && s.base_orientation.coeffs() == last_.base_orientation.coeffs() &&
+         s.base_linear_velocity == last_.base_linear_velocity &&
+         s.base_angular_velocity == last_.base_angular_velocity && s.q == last_.q && s.qd == last_.qd;
+}
+
 void RobotModel::update(const GeneralizedState& s) {
-  load_state(s);
-  mj_kinematics(m_, d_);
-  mj_comPos(m_, d_);
-  mj_comVel(m_, d_);
-  compute_kinematics();
+  if (computed_ == Computed::kAll && is_last_state(s)) {
+    ++reused_updates_;
+    return;
+  }
+  if (!(computed_ == Computed::kKinematics && is_last_state(s))) {
+    load_state(s);
+    mj_kinematics(m_, d_);
+    mj_comPos(m_, d_);
+    mj_comVel(m_, d_);
+    compute_kinematics();
+  }
   compute_dynamics();
+  last_ = s;
+  computed_ = Computed::kAll;
 }
 
 void RobotModel::update_kinematics(const GeneralizedState& s) {
+  if (computed_ != Computed::kNothing && is_last_state(s)) {
+    ++reused_updates_;
+    return;
+  }
   load_state(s);
   mj_kinematics(m_, d_);
   mj_comPos(m_, d_);
   mj_comVel(m_, d_);
   compute_kinematics();
+  last_ = s;
+  computed_ = Computed::kKinematics;
 }
 
 // Classical acceleration of the point `point` (world) fixed to `body`, at qacc = 0 and without

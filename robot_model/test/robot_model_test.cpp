@@ -381,3 +381,69 @@ TEST_F(Fixture, EulerConventionIsZyx) {
 }
 
 }  // namespace
+
+namespace {
+
+// Every output the stack reads, for a bit-for-bit comparison of two updates.
+std::vector<double> outputs(const RobotModel& r) {
+  std::vector<double> o;
+  auto add = [&o](const auto& x) { o.insert(o.end(), x.data(), x.data() + x.size()); };
+  add(r.mass_matrix());
+  add(r.bias());
+  add(r.gravity());
+  add(r.ee_lambda());
+  add(r.ee_coriolis());
+  add(r.ee_jacobian());
+  add(r.ee_jdot_v());
+  add(r.ee_position());
+  add(r.trunk_jacobian());
+  add(r.com());
+  add(r.admittance_position());
+  add(r.admittance_jacobian());
+  add(r.admittance_bias());
+  for (int f = 0; f < qm::kNumFeet; ++f) {
+    add(r.foot_jacobian(f));
+    add(r.foot_position(f));
+  }
+  return o;
+}
+
+}  // namespace
+
+TEST_F(Fixture, AnUpdateAtTheLastStateIsSkippedAndGivesTheSameOutputsAsAFreshModel) {
+  const GeneralizedState s1 = random_state(), s2 = random_state();
+  RobotModel fresh(kScene);
+  model.update(s1);
+  const std::vector<double> at_s1 = outputs(model);
+  EXPECT_EQ(model.reused_updates(), 0);
+  model.update(s1);
+  model.update_kinematics(s1);  // the kinematics are part of a full update
+  EXPECT_EQ(model.reused_updates(), 2);
+  EXPECT_EQ(outputs(model), at_s1);
+
+  // Kinematics at s2, then the full update at s2: the dynamics are computed, not reused.
+  model.update_kinematics(s2);
+  EXPECT_EQ(model.reused_updates(), 2);
+  EXPECT_NE(model.foot_position(0), fresh.foot_position(0));
+  model.update(s2);
+  EXPECT_EQ(model.reused_updates(), 2);
+  fresh.update(s2);
+  EXPECT_EQ(outputs(model), outputs(fresh));
+
+  // Back to s1: recomputed, to the bit.
+  model.update(s1);
+  EXPECT_EQ(model.reused_updates(), 2);
+  EXPECT_EQ(outputs(model), at_s1);
+
+  // One joint velocity differs in its last bit: not the same state.
+  GeneralizedState s1b = s1;
+  s1b.qd[17] = std::nextafter(s1b.qd[17], 10.0);
+  model.update(s1b);
+  EXPECT_EQ(model.reused_updates(), 2);
+  // A NaN never equals itself: such a state is never taken for the last one.
+  GeneralizedState bad = s1;
+  bad.qd[0] = std::nan("");
+  model.update(bad);
+  model.update(bad);
+  EXPECT_EQ(model.reused_updates(), 2);
+}

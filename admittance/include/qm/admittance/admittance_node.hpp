@@ -10,6 +10,7 @@
 // k+1 always sees the solution of tick k.
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -35,6 +36,10 @@ struct AdmittanceNodeOptions {
   std::vector<std::string> config_paths;  // config/admittance.toml, then overlays
   std::vector<std::string> robot_paths;   // config/robot.toml (nominal pose: default targets)
   std::string model_path;                 // robots/scene.xml
+  // A process that composes nodes (qm_controller) may pass one model for the admittance and the
+  // WBC: both update it at the same state each tick, and RobotModel computes that state once.
+  // Not owned; it must outlive the node. nullptr: the node loads its own from model_path.
+  model::RobotModel* shared_model = nullptr;
 };
 
 // qm_admittance's options (--config, --robot, --model), for every program that runs this node.
@@ -71,7 +76,8 @@ class AdmittanceNode {
 
   const NodeContext& ctx_;
   AdmittanceConfig config_;
-  model::RobotModel model_;
+  std::unique_ptr<model::RobotModel> own_model_;  // unless options.shared_model
+  model::RobotModel& model_;
   HeartbeatPublisher heartbeat_;
   gait::OperatorInbox commands_;   // after heartbeat_, which it counts in
   DecodingSubscriber subscriber_;  // after heartbeat_ too

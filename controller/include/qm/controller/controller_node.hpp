@@ -15,6 +15,8 @@
 //     them within the tick).
 // The controller's own HEARTBEAT (its name, on the control bus) reports the worst state of the
 // three nodes, so a supervisor that watches one process sees a fault in any of them.
+// The admittance and the WBC share one RobotModel (when they load the same file): both update
+// it at the tick's state, and the second update is skipped (counter model_updates_shared).
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -74,6 +76,7 @@ class ControllerNode {
   lcm::LCM& telemetry_;
   lcm::LCM inside_;
   NodeContext estimator_ctx_, admittance_ctx_, wbc_ctx_;
+  std::unique_ptr<model::RobotModel> shared_model_;  // before the nodes that use it: outlives them
   std::unique_ptr<estimator::EstimatorNode> estimator_;
   std::unique_ptr<admittance::AdmittanceNode> admittance_;
   std::unique_ptr<wbc::WbcNode> wbc_;
@@ -90,7 +93,7 @@ class ControllerNode {
   };
   std::vector<NodeState> nodes_;
   int64_t state_in_ns_ = 0;
-  int c_forwarded_commands_, c_skipped_states_;
+  int c_forwarded_commands_, c_skipped_states_, c_shared_model_;
 };
 
 }  // namespace qm::controller

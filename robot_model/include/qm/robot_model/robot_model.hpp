@@ -119,10 +119,16 @@ class RobotModel {
   RobotModel& operator=(const RobotModel&) = delete;
 
   // Full update: kinematics + dynamics + operational space. The quaternion is normalized here.
+  // A call with the state of the last full update (bit for bit) does nothing: every output is a
+  // function of the state alone, so nodes that share one model in a process (the admittance
+  // and the WBC in qm_controller) pay for one update per tick.
   void update(const GeneralizedState& s);
   // Kinematics only: poses, Jacobians, Jdot*v, CoM, admittance coordinates, and g. The other
-  // dynamic quantities (M, n, Lambda, ee_coriolis) keep their previous values.
+  // dynamic quantities (M, n, Lambda, ee_coriolis) keep their previous values. Also skipped
+  // when the state is the last update's.
   void update_kinematics(const GeneralizedState& s);
+  // Updates skipped because the state was the last one's (for tests and a process's counters).
+  int64_t reused_updates() const { return reused_updates_; }
 
   // --- dynamics (valid after update) ---
   const MatrixNv& mass_matrix() const { return M_; }
@@ -187,9 +193,16 @@ class RobotModel {
   void compute_dynamics();
   void point_jdot_v(int body, const double* point, double* lin, double* ang) const;
 
+  // Whether the outputs belong to last_: nothing yet, kinematics only, or everything.
+  enum class Computed { kNothing, kKinematics, kAll };
+  bool is_last_state(const GeneralizedState& s) const;
+
   mjModel_* m_ = nullptr;
   mjData_* d_ = nullptr;
   std::string path_;
+  GeneralizedState last_;
+  Computed computed_ = Computed::kNothing;
+  int64_t reused_updates_ = 0;
 
   // Canonical index i (v order) -> MuJoCo dof / qpos address.
   std::array<int, kNv> dof_of_{};

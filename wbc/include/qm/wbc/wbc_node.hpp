@@ -8,6 +8,7 @@
 // utime; the gait (gait/locomotion_planner.hpp) sets the stance set and the swing feet.
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -40,6 +41,9 @@ struct WbcNodeOptions {
   // JOINT_CMD.source, the name the HAL takes commands from ("": the node's own name). The
   // composed controller sets its process name, under which the launch names it to the HAL.
   std::string command_source;
+  // One model shared with the admittance in a composed process (see AdmittanceNodeOptions);
+  // not owned. nullptr: the node loads its own from model_path.
+  model::RobotModel* shared_model = nullptr;
 };
 
 // qm_wbc's options (--config, --admittance, --robot, --model, --mode, --inject-qp-failures), for
@@ -89,7 +93,8 @@ class WbcNode {
 
   const NodeContext& ctx_;
   int64_t inject_from_, inject_count_;
-  model::RobotModel model_;
+  std::unique_ptr<model::RobotModel> own_model_;  // unless options.shared_model
+  model::RobotModel& model_;
   WbcConfig config_;
   WholeBodyController wbc_;
   int64_t last_solved_seq_ = -1;
