@@ -226,17 +226,22 @@ def ee_push_rows(f):
     5 % of the lockstep run, no fall (median of the runs, and the worst)."""
     runs = f["realtime"]
     n = len(runs)
-    bad = float("inf")
-    dpp = [abs(r["overshoot_difference_pp"]) if r["overshoot_difference_pp"] is not None else bad for r in runs]
-    ratio = [abs(r["peak_deviation_ratio"] - 1.0) if r["peak_deviation_ratio"] is not None else bad for r in runs]
+    bad = float("inf")  # a run that fell or has no figure: its overshoot is of its own (fallen) peak
+
+    def off(r, key, ref):
+        return bad if r["fell"] or r[key] is None else abs(r[key] - ref)
+
+    dpp = [off(r, "overshoot_difference_pp", 0.0) for r in runs]
+    ratio = [off(r, "peak_deviation_ratio", 1.0) for r in runs]
+    missed = [r["missed_ticks"] for r in runs if r["missed_ticks"] is not None]
     return [
         ("ee_push realtime x%d: |overshoot - lockstep's| median / worst" % n,
          "%.2f / %.2f pp" % (statistics.median(dpp), max(dpp)), "<= 1 pp"),
         ("ee_push realtime: |peak deviation / lockstep's - 1| median / worst",
          "%.1f / %.1f %%" % (100 * statistics.median(ratio), 100 * max(ratio)), "<= 5 %"),
         ("ee_push realtime: runs fallen / watchdog tripped / missed ticks (median)",
-         "%d / %d / %.0f" % (sum(1 for r in runs if r["fell"]), sum(1 for r in runs if r["watchdog_tripped"]),
-                              statistics.median(r["missed_ticks"] or 0 for r in runs)), "0 falls"),
+         "%d / %d / %s" % (sum(1 for r in runs if r["fell"]), sum(1 for r in runs if r["watchdog_tripped"]),
+                             "%.0f" % statistics.median(missed) if missed else "n/a"), "0 falls"),
         ("ee_push realtime: host steal per run, CPU 0 / CPU 1 (* fell)", ", ".join(
             steal_text(r["host_steal_ms"]) + ("*" if r["fell"] else "") for r in runs), ""),
     ]

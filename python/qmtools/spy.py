@@ -413,6 +413,7 @@ def feed_log(monitor, path):
 
 
 _KEY_POLL_S = 0.02  # how often a live view looks at the keyboard [s]
+_MAX_LCM_FAILURES = 100  # handle_timeout errors in a row before spy gives up on the bus
 
 
 class LiveBus:
@@ -451,6 +452,7 @@ class LiveBus:
         handle_timeout = self.lc.handle_timeout
         deadline = clock() + timeout
         next_key_poll = 0.0
+        failures = 0
         while True:
             now = clock()
             left = deadline - now
@@ -463,7 +465,18 @@ class LiveBus:
                         return ready
                     next_key_poll = now + _KEY_POLL_S
                 left = min(left, _KEY_POLL_S)
-            handle_timeout(max(1, int(left * 1000)))
+            try:
+                handle_timeout(max(1, int(left * 1000)))
+                failures = 0
+            except OSError as e:
+                # LCM returns -1 when a signal interrupts its wait. Ctrl-C: Python raises
+                # KeyboardInterrupt at its next check, which the sleep makes here. A resized
+                # terminal (SIGWINCH under curses): the wait goes on. Failing on every call is
+                # the bus's error.
+                time.sleep(0)
+                failures += 1
+                if failures >= _MAX_LCM_FAILURES:
+                    raise SpyError("LCM failed %d times in a row: %s" % (failures, e)) from None
 
 
 def now_us_live():

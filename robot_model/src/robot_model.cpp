@@ -1,5 +1,6 @@
 #include "qm/robot_model/robot_model.hpp"
 
+#include <cstring>
 #include <algorithm>
 #include <cmath>
 
@@ -133,11 +134,16 @@ void RobotModel::load_state(const GeneralizedState& s) {
   v_ = s.velocity();
 }
 
-// Exact equality of every field (a NaN is never equal: such a state is always recomputed).
+// The same bits in every field: the same input, so the same outputs. (Not ==: -0.0 == +0.0, and
+// atan2, say, tells them apart.)
 bool RobotModel::is_last_state(const GeneralizedState& s) const {
-  return s.base_position == last_.base_position && s.base_orientation.coeffs() == last_.base_orientation.coeffs() &&
-         s.base_linear_velocity == last_.base_linear_velocity &&
-         s.base_angular_velocity == last_.base_angular_velocity && s.q == last_.q && s.qd == last_.qd;
+  auto same = [](const auto& a, const auto& b) {
+    return std::memcmp(a.data(), b.data(), sizeof(double) * a.size()) == 0;
+  };
+  return same(s.base_position, last_.base_position) &&
+         same(s.base_orientation.coeffs(), last_.base_orientation.coeffs()) &&
+         same(s.base_linear_velocity, last_.base_linear_velocity) &&
+         same(s.base_angular_velocity, last_.base_angular_velocity) && same(s.q, last_.q) && same(s.qd, last_.qd);
 }
 
 void RobotModel::update(const GeneralizedState& s) {

@@ -384,10 +384,12 @@ TEST_F(Fixture, EulerConventionIsZyx) {
 
 namespace {
 
-// Every output the stack reads, for a bit-for-bit comparison of two updates.
+// The model's outputs (every accessor but the MuJoCo model), for a bit-for-bit comparison of two
+// updates.
 std::vector<double> outputs(const RobotModel& r) {
   std::vector<double> o;
   auto add = [&o](const auto& x) { o.insert(o.end(), x.data(), x.data() + x.size()); };
+  add(r.velocity());
   add(r.mass_matrix());
   add(r.bias());
   add(r.gravity());
@@ -396,16 +398,35 @@ std::vector<double> outputs(const RobotModel& r) {
   add(r.ee_jacobian());
   add(r.ee_jdot_v());
   add(r.ee_position());
+  add(r.ee_rotation());
   add(r.trunk_jacobian());
+  add(r.trunk_jdot_v());
   add(r.com());
   add(r.admittance_position());
+  add(r.admittance_velocity());
   add(r.admittance_jacobian());
   add(r.admittance_bias());
   for (int f = 0; f < qm::kNumFeet; ++f) {
     add(r.foot_jacobian(f));
+    add(r.foot_jdot_v(f));
     add(r.foot_position(f));
   }
   return o;
+}
+
+// Pointers to every scalar of a state, so that a test can change each in turn.
+std::vector<double*> scalars(GeneralizedState& s) {
+  std::vector<double*> p;
+  auto add = [&p](auto& x) {
+    for (int i = 0; i < int(x.size()); ++i) p.push_back(x.data() + i);
+  };
+  add(s.base_position);
+  add(s.base_orientation.coeffs());
+  add(s.base_linear_velocity);
+  add(s.base_angular_velocity);
+  add(s.q);
+  add(s.qd);
+  return p;
 }
 
 }  // namespace
@@ -415,35 +436,46 @@ TEST_F(Fixture, AnUpdateAtTheLastStateIsSkippedAndGivesTheSameOutputsAsAFreshMod
   RobotModel fresh(kScene);
   model.update(s1);
   const std::vector<double> at_s1 = outputs(model);
+  const Eigen::Vector3d foot_at_s1 = model.foot_position(0);
   EXPECT_EQ(model.reused_updates(), 0);
   model.update(s1);
   model.update_kinematics(s1);  // the kinematics are part of a full update
   EXPECT_EQ(model.reused_updates(), 2);
   EXPECT_EQ(outputs(model), at_s1);
 
-  // Kinematics at s2, then the full update at s2: the dynamics are computed, not reused.
+  // Kinematics at s2 (as the arm's IK does between ticks), then the full update at s2: the
+  // dynamics are computed, not reused.
   model.update_kinematics(s2);
   EXPECT_EQ(model.reused_updates(), 2);
-  EXPECT_NE(model.foot_position(0), fresh.foot_position(0));
+  EXPECT_NE(model.foot_position(0), foot_at_s1);
   model.update(s2);
   EXPECT_EQ(model.reused_updates(), 2);
   fresh.update(s2);
   EXPECT_EQ(outputs(model), outputs(fresh));
 
-  // Back to s1: recomputed, to the bit.
+  // Kinematics at s2, then the full update back at s1: all of s1 again, to the bit.
+  model.update_kinematics(s2);
   model.update(s1);
-  EXPECT_EQ(model.reused_updates(), 2);
+  EXPECT_EQ(model.reused_updates(), 3);  // the update_kinematics(s2) right after update(s2)
   EXPECT_EQ(outputs(model), at_s1);
 
-  // One joint velocity differs in its last bit: not the same state.
-  GeneralizedState s1b = s1;
-  s1b.qd[17] = std::nextafter(s1b.qd[17], 10.0);
-  model.update(s1b);
-  EXPECT_EQ(model.reused_updates(), 2);
-  // A NaN never equals itself: such a state is never taken for the last one.
-  GeneralizedState bad = s1;
-  bad.qd[0] = std::nan("");
-  model.update(bad);
-  model.update(bad);
-  EXPECT_EQ(model.reused_updates(), 2);
+  // Every scalar of the state counts: each one changed in its last bit is a new state.
+  GeneralizedState changed = s1;
+  for (double* x : scalars(changed)) {
+    const double keep = *x;
+    *x = std::nextafter(keep, keep + 1.0);
+    model.update(changed);
+    *x = keep;
+    model.update(s1);
+  }
+  EXPECT_EQ(model.reused_updates(), 3);
+  // Bits, not ==: +0.0 and -0.0 are two states.
+  GeneralizedState zero = s1, negative_zero = s1;
+  zero.qd[0] = 0.0;
+  negative_zero.qd[0] = -0.0;
+  model.update(zero);
+  model.update(negative_zero);
+  EXPECT_EQ(model.reused_updates(), 3);
+  model.update(negative_zero);
+  EXPECT_EQ(model.reused_updates(), 4);
 }

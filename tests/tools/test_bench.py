@@ -62,8 +62,14 @@ def test_ee_push_rows_give_the_median_and_the_worst_run_against_lockstep():
 
 
 def test_a_fallen_run_and_a_run_without_a_figure_count_as_failures():
-    rows = ee_push_rows({"realtime": [_rt_run(None, None, fell=True, tripped=True, missed=400), _rt_run(0.0, 1.0)]})
+    # A fallen run's overshoot is of its own peak and may read 0: it must still count as a failure.
+    rows = ee_push_rows({"realtime": [_rt_run(0.0, 1.0, fell=True, tripped=True, missed=400), _rt_run(0.0, 1.0)]})
     figures = {what.split(":")[1].strip(): fig for what, fig, _ in rows}
     assert figures["|overshoot - lockstep's| median / worst"] == "inf / inf pp"
+    assert figures["|peak deviation / lockstep's - 1| median / worst"] == "inf / inf %"
     assert figures["runs fallen / watchdog tripped / missed ticks (median)"] == "1 / 1 / 205"
     assert rows[-1][1] == "10 / 20 ms*, 10 / 20 ms"
+    rows = ee_push_rows({"realtime": [_rt_run(None, None, missed=None), _rt_run(0.3, 1.02, missed=None)]})
+    figures = {what.split(":")[1].strip(): fig for what, fig, _ in rows}
+    assert figures["|overshoot - lockstep's| median / worst"] == "inf / inf pp"
+    assert figures["runs fallen / watchdog tripped / missed ticks (median)"] == "0 / 0 / n/a"

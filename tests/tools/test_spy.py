@@ -199,7 +199,7 @@ def test_curses_view_draws_and_navigates(tmp_path):
         os.close(fd)
 
 
-def test_live_bus_pump_handles_messages_and_returns_a_ready_key_at_once():
+def test_live_bus_pump_handles_messages_and_returns_a_ready_key_promptly():
     """LiveBus.pump over in-process LCM: what is published is handled, a readable extra fd (the
     keyboard of the live view) ends the pump within its poll period, and without one the pump
     returns empty after its timeout."""
@@ -216,10 +216,35 @@ def test_live_bus_pump_handles_messages_and_returns_a_ready_key_at_once():
         assert bus.pump(0.1, extra_fds=[r]) == []
         assert time.monotonic() - t0 >= 0.1
         assert m.channels["ROBOT_STATE"].count == 3 and m.channels["ROBOT_STATE"].seq_last == 2
-        os.write(w, b"q")
+        # A key pressed while the pump waits ends it within about one poll period.
+        import threading
+        press = threading.Timer(0.2, os.write, (w, b"q"))
         t0 = time.monotonic()
+        press.start()
         assert bus.pump(10.0, extra_fds=[r]) == [r]
-        assert time.monotonic() - t0 < 10 * _KEY_POLL_S
+        press.join()
+        waited = time.monotonic() - t0
+        assert 0.2 <= waited < 0.2 + 10 * _KEY_POLL_S, waited
     finally:
         os.close(r)
         os.close(w)
+
+
+def test_ctrl_c_while_the_pump_waits_is_a_keyboard_interrupt(tmp_path):
+    """LCM's wait returns an error when a signal interrupts it; Ctrl-C must still end spy as an
+    interrupt (exit code 130 in main), not as a traceback."""
+    script = tmp_path / "sigint.py"
+    script.write_text(
+        "import os, signal, threading\n"
+        "from qmtools.paths import use_build_dir\n"
+        "use_build_dir(%r)\n"
+        "from qmtools.lcmlog import Decoder\n"
+        "from qmtools.spy import LiveBus, Monitor\n"
+        "bus = LiveBus('memq://', Monitor(Decoder()))\n"
+        "threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT)).start()\n"
+        "try:\n"
+        "    bus.pump(30.0)\n"
+        "except KeyboardInterrupt:\n"
+        "    print('interrupted')\n" % str(BUILD_DIR))
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and r.stdout.strip() == "interrupted", r.stdout + r.stderr
