@@ -198,15 +198,12 @@ def ee_push_figures(build_dir, tmp, repeat, port=7913):
     """ee_push (mode ours) once in lockstep and `repeat` times in realtime (the deployed layout,
     one-tick delay): each realtime run against the lockstep one, as `qm experiment ee_push
     --realtime` reports it, with the host's steal meanwhile."""
-    from qmtools.experiments import experiment, locomotion, metrics, runner
+    from qmtools.experiments import experiment, runner
     _, scn = runner.load_scenario("ee_push")
 
     def measured(name, realtime):
-        r, steal = with_host_steal(lambda: runner.run(scn, "ours", Path(tmp) / name, port, realtime=realtime))
-        S = metrics.load_series(r["log"])
-        m = locomotion.compute(scn, S, metrics.compute(scn, S, "ours"))
-        st = r["hal_stats"]
-        m["timing"] = {"missed_ticks": st.get("missed_ticks"), "watchdog_tripped": st.get("watchdog_tripped")}
+        (r, _, m), steal = with_host_steal(
+            lambda: experiment.measure_run(scn, "ours", Path(tmp) / name, port, realtime=realtime))
         Path(r["log"]).unlink()
         return m, steal
 

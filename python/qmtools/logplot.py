@@ -1,7 +1,9 @@
-"""qm log plot: time series of message fields from an LCM log, to a PNG or a window.
+"""qm log plot: time series of message fields from an LCM log, to a PNG or a window; and qm log
+stats: the same series' count, mean, RMS, min and max over a window, as a table.
 
     ./qm log plot run.lcmlog ROBOT_STATE.q[12] JOINT_CMD.tau_ff[12] --out arm.png
     ./qm log plot run.lcmlog "SIM_TRUTH.ee_position[0],PROXY.p[0]" "PROXY.tau[0:6]" --start 2.5 --end 6
+    ./qm log stats run.lcmlog PROXY.tau[0] WBC_DEBUG.stance_wrench[0] --start 3.0 --end 3.5
 
 Each positional argument is one axis (subplot); specs joined by commas share that axis. A spec is
 CHANNEL.field, then any number of [i] (one element) or [a:b] (a range, one line per element);
@@ -198,6 +200,55 @@ def plot(path, axes, out=None, clock="utime", start=None, end=None, title=None):
     return n_points, reader
 
 
+def stats(path, specs, clock="utime", start=None, end=None):
+    """[(label, n, mean, rms, min, max)] of each series in the window (NaNs left out), and the reader."""
+    series, reader = collect(path, [specs], clock, start, end)
+    rows = []
+    for s in specs:
+        for label, _, values in series.get(s.text, [[], []])[1]:
+            x = [v for v in values if math.isfinite(v)]
+            if not x:
+                rows.append((label, 0, math.nan, math.nan, math.nan, math.nan))
+                continue
+            rows.append((label, len(x), sum(x) / len(x), math.sqrt(sum(v * v for v in x) / len(x)), min(x), max(x)))
+    return rows, reader
+
+
+def add_stats_arguments(p):
+    p.add_argument("file", help="LCM log file")
+    p.add_argument("fields", nargs="+", metavar="CHANNEL.field[i]", help="the series to summarize")
+    p.add_argument("--start", type=float, metavar="S", help="window start [s] on the chosen clock")
+    p.add_argument("--end", type=float, metavar="S", help="window end [s] on the chosen clock")
+    p.add_argument("--clock", choices=("utime", "receive"), default="utime",
+                   help="utime: the robot clock (default); receive: the log's receive timestamps")
+
+
+def check_window(args):
+    if args.start is not None and args.end is not None and args.end <= args.start:
+        raise PlotError("--end (%g) must be after --start (%g)" % (args.end, args.start))
+    for v, name in ((args.start, "--start"), (args.end, "--end")):
+        if v is not None and not math.isfinite(v):
+            raise PlotError("%s must be a finite number" % name)
+
+
+def run_stats(args):
+    """`qm log stats` (args from add_stats_arguments); returns the exit code."""
+    try:
+        check_window(args)
+        specs = [Spec(t) for g in args.fields for t in g.split(",") if t.strip()]
+        rows, reader = stats(args.file, specs, args.clock, args.start, args.end)
+    except PlotError as e:
+        print("qm log stats: error: %s" % e, file=sys.stderr)
+        return 2
+    w = max(len(r[0]) for r in rows)
+    print("%-*s %7s %12s %12s %12s %12s" % (w, "series", "n", "mean", "rms", "min", "max"))
+    for label, n, mean, rms, lo, hi in rows:
+        print("%-*s %7d %12.6g %12.6g %12.6g %12.6g" % (w, label, n, mean, rms, lo, hi))
+    if reader.warning:
+        print("WARNING: %s (read up to there)" % reader.warning, file=sys.stderr)
+    return 0
+
+
 def add_arguments(p):
     p.add_argument("file", help="LCM log file")
     p.add_argument("fields", nargs="+", metavar="CHANNEL.field[i]",
@@ -213,11 +264,7 @@ def add_arguments(p):
 def run(args):
     """`qm log plot` (args from add_arguments); returns the exit code."""
     try:
-        if args.start is not None and args.end is not None and args.end <= args.start:
-            raise PlotError("--end (%g) must be after --start (%g)" % (args.end, args.start))
-        for v, name in ((args.start, "--start"), (args.end, "--end")):
-            if v is not None and not math.isfinite(v):
-                raise PlotError("%s must be a finite number" % name)
+        check_window(args)
         axes = parse_axes(args.fields)
         if not any(axes):
             raise PlotError("no field given")

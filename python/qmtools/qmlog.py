@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """qm log: inspect LCM logs (`./qm log summary <file>`, `./qm log dump <file> ...`,
-`./qm log plot <file> CHANNEL.field[i] ... --out x.png`: qmtools.logplot).
+`./qm log plot <file> CHANNEL.field[i] ... --out x.png`, `./qm log stats <file> CHANNEL.field[i] ...`:
+qmtools.logplot).
 
 Invoked as: python -m qmtools.qmlog --build-dir <build> <subcommand> ...
 The messages are decoded with the generated qm.* Python types from <build>/python.
@@ -140,6 +141,10 @@ def main(argv=None):
                         description=logplot.__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     logplot.add_arguments(pl)
     pl.set_defaults(func=logplot.run)
+    st = sub.add_parser("stats", help="count, mean, RMS, min, max of message fields over a window",
+                        description="The series of `qm log plot`'s field specs, summarized over --start/--end.")
+    logplot.add_stats_arguments(st)
+    st.set_defaults(func=logplot.run_stats)
     args = p.parse_args(argv)
     if not args.command:
         p.print_help()

@@ -440,7 +440,6 @@ class LiveBus:
         # LCM's default queue of 30 messages per subscription drops whatever arrives while the
         # handler is 30 behind (a few ms at 6 kHz): room for seconds of traffic instead.
         self.sub.set_queue_capacity(100000)
-        self.fd = self.lc.fileno()
 
     def pump(self, timeout, extra_fds=()):
         """Handles messages until `timeout` s have passed; returns the extra fds that became readable

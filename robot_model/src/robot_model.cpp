@@ -146,20 +146,24 @@ bool RobotModel::is_last_state(const GeneralizedState& s) const {
          same(s.base_angular_velocity, last_.base_angular_velocity) && same(s.q, last_.q) && same(s.qd, last_.qd);
 }
 
+void RobotModel::kinematics_at(const GeneralizedState& s) {
+  load_state(s);
+  mj_kinematics(m_, d_);
+  mj_comPos(m_, d_);
+  mj_comVel(m_, d_);
+  compute_kinematics();
+  last_ = s;
+  computed_ = Computed::kKinematics;
+}
+
 void RobotModel::update(const GeneralizedState& s) {
-  if (computed_ == Computed::kAll && is_last_state(s)) {
+  const bool same = computed_ != Computed::kNothing && is_last_state(s);
+  if (same && computed_ == Computed::kAll) {
     ++reused_updates_;
     return;
   }
-  if (!(computed_ == Computed::kKinematics && is_last_state(s))) {
-    load_state(s);
-    mj_kinematics(m_, d_);
-    mj_comPos(m_, d_);
-    mj_comVel(m_, d_);
-    compute_kinematics();
-  }
+  if (!same) kinematics_at(s);  // else the kinematics of this state are in already
   compute_dynamics();
-  last_ = s;
   computed_ = Computed::kAll;
 }
 
@@ -168,13 +172,7 @@ void RobotModel::update_kinematics(const GeneralizedState& s) {
     ++reused_updates_;
     return;
   }
-  load_state(s);
-  mj_kinematics(m_, d_);
-  mj_comPos(m_, d_);
-  mj_comVel(m_, d_);
-  compute_kinematics();
-  last_ = s;
-  computed_ = Computed::kKinematics;
+  kinematics_at(s);
 }
 
 // Classical acceleration of the point `point` (world) fixed to `body`, at qacc = 0 and without

@@ -279,12 +279,30 @@ def comparison_table(comp):
     return "\n".join(out) + "\n"
 
 
+def measure_run(scn, mode, run_dir, port, observer=True, realtime=False):
+    """One run of a scenario in one mode: (the runner's result, the log's series, its metrics with
+    a "timing" entry: the HAL's loop figures and how the run ended)."""
+    from qmtools.experiments import locomotion
+    from qmtools.experiments import metrics as metrics_mod
+    r = runner.run(scn, mode, run_dir, port, observer=observer, realtime=realtime)
+    st = r["hal_stats"]
+    timing = {"wall_s": round(r["wall_s"], 2), "returncode": r["returncode"],
+              "hal_wall_s": st.get("wall_time_s"), "ticks": st.get("ticks"),
+              "real_time_factor": (st["ticks"] / st["wall_time_s"] / 1000.0) if st.get("wall_time_s") else None,
+              "lockstep_timeouts": st.get("timeouts"), "missed_ticks": st.get("missed_ticks"),
+              "command_delay_ticks": st.get("command_delay_ticks"),
+              "watchdog_tripped": st.get("watchdog_tripped"),
+              "outcome": run_outcome(r["returncode"], r["stderr_tail"])}
+    S = metrics_mod.load_series(r["log"])
+    M = locomotion.compute(scn, S, metrics_mod.compute(scn, S, mode))
+    M["timing"] = timing
+    return r, S, M
+
+
 def run_experiment(name_or_path, out_dir=None, build_dir=None, port=7870, modes=None, render=True, observer=True,
                    quiet=False, scn_override=None, realtime=False):
     build_dir = Path(build_dir or SOURCE / "build")
     runner.setup_paths(build_dir)
-    from qmtools.experiments import locomotion
-    from qmtools.experiments import metrics as metrics_mod
     from qmtools.experiments import plots
     name, scn = runner.load_scenario(name_or_path)
     if scn_override:
@@ -299,22 +317,12 @@ def run_experiment(name_or_path, out_dir=None, build_dir=None, port=7870, modes=
         if not quiet:
             print("[experiment] %s: mode %s, %.1f s simulated, %s ..." % (
                 name, mode, scn["scenario"]["duration"], "realtime" if rt else "lockstep"), flush=True)
-        r = runner.run(scn, mode, out / key.replace(" ", "_"), port + i, observer=observer, realtime=rt)
-        st = r["hal_stats"]
-        timings[key] = {"wall_s": round(r["wall_s"], 2), "returncode": r["returncode"],
-                        "hal_wall_s": st.get("wall_time_s"), "ticks": st.get("ticks"),
-                        "real_time_factor": (st["ticks"] / st["wall_time_s"] / 1000.0) if st.get("wall_time_s") else None,
-                        "lockstep_timeouts": st.get("timeouts"), "missed_ticks": st.get("missed_ticks"),
-                        "command_delay_ticks": st.get("command_delay_ticks"),
-                        "watchdog_tripped": st.get("watchdog_tripped")}
-        timings[key]["outcome"] = run_outcome(r["returncode"], r["stderr_tail"])
+        r, S, metrics[key] = measure_run(scn, mode, out / key.replace(" ", "_"), port + i, observer, rt)
+        timings[key] = metrics[key]["timing"]
         if timings[key]["outcome"] == "failed" and not quiet:
             print("[experiment] %s: mode %s: the supervisor exited %d:\n%s" % (name, key, r["returncode"], r["stderr_tail"]), file=sys.stderr)
-        S = metrics_mod.load_series(r["log"])
         if not rt:
             series[mode] = S  # the figures show the lockstep runs
-        metrics[key] = locomotion.compute(scn, S, metrics_mod.compute(scn, S, mode))
-        metrics[key]["timing"] = timings[key]
     acc = acceptance(scn, metrics["ours"]) if "ours" in metrics else None
     gains = gains_used(out / modes[0])
     result = {"scenario": name, "settings": scn, "gains": gains, "metrics": metrics,

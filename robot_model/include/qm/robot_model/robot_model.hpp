@@ -183,7 +183,8 @@ class RobotModel {
 
  private:
   void load_state(const GeneralizedState& s);
-  void compute_kinematics();  // the steps below, in this order
+  void kinematics_at(const GeneralizedState& s);  // loads s, the kinematic steps; computed_ = kKinematics
+  void compute_kinematics();                      // the steps below, in this order
   void compute_body_accelerations();
   void compute_end_effector();
   void compute_feet();
