@@ -12,6 +12,7 @@ add_library(qm_process src/process.cpp src/node.cpp src/loop_trace.cpp)
 target_link_libraries(qm_process PUBLIC qm_common qm_lcmtypes CLI11::CLI11)
 
 qm_add_gtest(common_test SOURCES test/config_test.cpp test/window_stats_test.cpp test/lcm_url_test.cpp
+                         test/joint_velocity_filter_test.cpp
                          test/fitted_params_test.cpp LIBS qm_common)
 
 # For node tests only: an in-process memq:// bus and a channel recorder (qm/testing/memq_bus.hpp).

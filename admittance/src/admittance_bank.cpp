@@ -36,6 +36,9 @@ AdmittanceConfig load_admittance_config(const Config& c) {
   if (!(a.period > 0)) c.fail("admittance.period", "must be positive");
   a.mu = c.get_double("admittance.mu");
   if (a.mu < 0) c.fail("admittance.mu", "must not be negative");
+  a.joint_velocity_cutoff_hz = c.get_double("admittance.joint_velocity_cutoff_hz", a.joint_velocity_cutoff_hz);
+  if (!(a.joint_velocity_cutoff_hz >= 0 && a.joint_velocity_cutoff_hz < 0.5 / a.period))
+    c.fail("admittance.joint_velocity_cutoff_hz", "must be in [0, the Nyquist frequency 1 / (2 period))");
   if (c.has("admittance.trunk_force_estimate")) {
     std::string est = c.get_string("admittance.trunk_force_estimate");
     if (est == "zero")

@@ -75,10 +75,23 @@ TEST(AdmittanceBank, TrackingInertiaIsTheModelsAndTheTrackingLoopIsCriticallyDam
   EXPECT_EQ(c.trunk_force_estimate, TrunkForceEstimate::kGravityAndWrist);
 }
 
+TEST(AdmittanceBank, TheJointVelocityFilterLagsTheFastestTrackingLoopByAtMostElevenDegrees) {
+  // config/admittance.toml's rule: cutoff = 5 wn / (2 pi), wn = sqrt(Ks/Ms) of the fastest
+  // coordinate, so that the filter's phase lag at wn is atan(1/5).
+  AdmittanceConfig c = shipped();
+  double wn = 0;
+  for (const Gains& g : c.gains) wn = std::max(wn, std::sqrt(g.Ks / g.Ms));
+  EXPECT_NEAR(c.joint_velocity_cutoff_hz, 5.0 * wn / (2.0 * M_PI), 0.05);
+  EXPECT_NEAR(std::atan(wn / (2.0 * M_PI * c.joint_velocity_cutoff_hz)) * 180.0 / M_PI, 11.3, 0.1);
+}
+
 TEST(AdmittanceBank, BadConfigurationIsRefusedNamingTheValue) {
   EXPECT_EQ(refusal("trunk_z = [-400.0, 400.0]", "trunk_z = [900.0, 800.0]"),
             "admittance.toml: bounds.trunk_z: lower bound above upper bound");
   EXPECT_EQ(refusal("period = 0.001", "period = 0.0"), "admittance.toml: admittance.period: must be positive");
+  EXPECT_EQ(
+      refusal("joint_velocity_cutoff_hz = 50.3", "joint_velocity_cutoff_hz = 500.0"),
+      "admittance.toml: admittance.joint_velocity_cutoff_hz: must be in [0, the Nyquist frequency 1 / (2 period))");
   EXPECT_EQ(
       refusal("Mo = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]\nDo = [41.0", "Mo = [1.0, -1.0, 1.0, 1.0, 1.0, 1.0]\nDo = [41.0"),
       "admittance.toml: gains.arm.Mo: must not be negative, got -1.000000");

@@ -36,6 +36,7 @@ bool copy_proxy(const qm::proxy_state_t& p, WbcInputs& in) {
     in.u[i] = p.u[i];
     in.u_dot[i] = p.u_dot[i];
     in.tau[i] = p.tau[i];
+    in.saturated[i] = p.saturated[i];
     finite = finite && std::isfinite(p.p[i]) && std::isfinite(p.u[i]) && std::isfinite(p.u_dot[i]) &&
              std::isfinite(p.tau[i]);
   }

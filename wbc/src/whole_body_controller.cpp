@@ -70,6 +70,10 @@ WbcConfig load_wbc_config(const Config& wbc, const Config& adm, const std::array
   }
   c.impedance_stiffness = a.impedance_stiffness;
   c.impedance_damping = a.impedance_damping;
+  c.saturated_arm_applies_bound = a.arm_limit_on == admittance::ArmLimitOn::kAppliedTorque;
+  c.arm_bound = a.arm_torque_limit;
+  c.joint_velocity_cutoff_hz = a.joint_velocity_cutoff_hz;
+  c.velocity_filter_period = a.period;
   // The trot's position loop is the admittance's too (both follow the same stepping reference).
   c.locomotion.position_loop = a.position_loop;
   return c;
@@ -152,10 +156,10 @@ WbcOutput WholeBodyController::compute(const model::RobotModel& m, const WbcInpu
   find_contacts(m, in, c);
   std::vector<Level>& levels = level_sets_[int(config_.mode)][c.nc];
   levels_ = &levels;
-  fill_dynamics(m, c, levels);     // level 1a
-  fill_limits(m, in, c, levels);   // level 1b
-  fill_tracking(m, in, levels);    // level 2
-  fill_swing_feet(m, in, levels);  // level 2
+  fill_dynamics(m, c, levels);      // level 1a
+  fill_limits(m, in, c, levels);    // level 1b
+  fill_tracking(m, in, c, levels);  // level 2
+  fill_swing_feet(m, in, levels);   // level 2
   WbcOutput out;
   fill_force_tracking(m, in, c, levels, out);  // levels 3a, 3b
   fill_regularization(levels);                 // level 4
@@ -230,7 +234,8 @@ void WholeBodyController::fill_limits(const model::RobotModel& m, const WbcInput
 
 // Level 2: compliant tracking with the position: ours, the 12 admittance coordinates follow the
 // proxy (eq. 11); cI, the trunk follows its reference by PD with the same gains.
-void WholeBodyController::fill_tracking(const model::RobotModel& m, const WbcInputs& in, std::vector<Level>& levels) {
+void WholeBodyController::fill_tracking(const model::RobotModel& m, const WbcInputs& in, const Contacts& c,
+                                        std::vector<Level>& levels) {
   const model::MatrixAdmNv& T = m.admittance_jacobian();
   const model::VectorAdm& y = m.admittance_position();
   const model::VectorAdm& ydot = m.admittance_velocity();
@@ -251,6 +256,32 @@ void WholeBodyController::fill_tracking(const model::RobotModel& m, const WbcInp
       a = in.q0_acceleration[i] + g.Ks / g.Ms * e + g.Ds / g.Ms * (in.q0_velocity[i] - ydot[i]);
     }
     track.b[i] = a - Tdv[i];
+  }
+  if (config_.mode == Mode::kOurs && config_.saturated_arm_applies_bound) apply_saturated_arm_bounds(m, in, c, track);
+}
+
+// ours, bounds.arm_limit_on = "applied_torque": the admittance saturates an arm proxy when the
+// joint's applied torque would pass its bound, and the paper's tau[k] is then the bound itself
+// (the applied torque at the edge of F). The bank's bound rests on a one-tick-old estimate of the
+// rest of the joint's torque (docs/algorithm.md, "What the arm's bound limits"), so tracking the
+// saturated proxy applied up to 6 % less than the bound while the rest changed (ee_push_arm_limit,
+// after the release: 9.40-9.90 of 10 N m on 19 flagged ticks, measured). A saturated joint's
+// tracking row therefore asks for the bound as its applied torque (eq. 17's row of that joint),
+// divided by the coordinate's Ms to keep the row in the tracking rows' units (accelerations).
+void WholeBodyController::apply_saturated_arm_bounds(const model::RobotModel& m, const WbcInputs& in, const Contacts& c,
+                                                     Task& track) const {
+  const model::MatrixNv& M = m.mass_matrix();
+  const model::VectorNv& nle = m.bias();
+  for (int i = 0; i < 6; ++i) {
+    const int side = in.saturated[kFirstArmCoordinate + i];
+    if (side == 0) continue;
+    const int v = kNv - 6 + i;  // arm joint i's velocity index; no stance foot moves with it
+    const double bound =
+        (side > 0 ? 1.0 : -1.0) * std::min(config_.arm_bound[i], config_.torque_limit[kFirstArmJoint + i]);
+    const double ms = config_.tracking[kFirstArmCoordinate + i].Ms;
+    track.A.row(kFirstArmCoordinate + i).setZero();
+    track.A.row(kFirstArmCoordinate + i).head<kNv>() = M.row(v) / ms;
+    track.b[kFirstArmCoordinate + i] = (bound - nle[v] + c.JeFe[v]) / ms;
   }
 }
 

@@ -156,6 +156,41 @@ TEST(WholeBodyController, TracksTheProxyExactlyWhenNoLimitIsActive) {
   EXPECT_NEAR(yddot[8], 0.3, 1e-8);
 }
 
+TEST(WholeBodyController, AnArmProxySaturatedOnTheAppliedTorqueMakesItsJointApplyTheBound) {
+  // The proxy on the robot at rest: tracking alone applies the holding torque, well inside the
+  // limit. With the flag (either side) the joint applies the bound exactly, and the other joints
+  // keep their tracking; with arm_limit_on = "tracking_force" the flag asks nothing of the WBC.
+  RobotModel m(kSource + "/robots/scene.xml");
+  GeneralizedState s = model::standing_state(load_nominal_pose(Config::load(kSource + "/config/robot.toml")));
+  m.update(s);
+  WbcInputs in;
+  for (int i = 0; i < admittance::kNumCoordinates; ++i) in.p[i] = m.admittance_position()[i];
+  const int joint = kFirstArmJoint + 1, coordinate = admittance::kFirstArmCoordinate + 1;
+  WbcConfig shipped = config(Mode::kOurs);
+  WholeBodyController free_wbc(shipped);
+  const WbcOutput free = free_wbc.compute(m, in);
+  ASSERT_TRUE(free.ok);
+  ASSERT_LT(std::abs(free.tau[joint]), 0.9 * free_wbc.config().arm_bound[1]);
+  // A bound 1 N m beyond the holding torque: the arm's reaction stays within what the legs give.
+  const double limit = std::abs(free.tau[joint]) + 1.0;
+  shipped.arm_bound[1] = limit;
+  for (int side : {-1, 1}) {
+    WholeBodyController wbc(shipped);
+    in.saturated[coordinate] = int8_t(side);
+    const WbcOutput out = wbc.compute(m, in);
+    ASSERT_TRUE(out.ok);
+    EXPECT_NEAR(out.tau[joint], side * limit, 1e-6) << "side " << side;
+    const model::VectorAdm yddot = m.admittance_jacobian() * out.vdot + m.admittance_bias();
+    EXPECT_NEAR(yddot[0], 0.0, 1e-4);  // the trunk still tracks its proxy (0.1-1 m/s^2 when it cannot)
+    WbcConfig literal = shipped;
+    literal.saturated_arm_applies_bound = false;
+    WholeBodyController literal_wbc(literal);
+    const WbcOutput unchanged = literal_wbc.compute(m, in);
+    ASSERT_TRUE(unchanged.ok);
+    EXPECT_NEAR(unchanged.tau[joint], free.tau[joint], 1e-9);
+  }
+}
+
 TEST(WholeBodyController, ConfigRefusesBadValuesByName) {
   std::array<double, kNumJoints> effort;
   effort.fill(40);

@@ -49,6 +49,9 @@ struct AdmittanceConfig {
   std::array<double, 6> arm_torque_limit{};  // bounds.arm_torque_limit: tau_max per arm joint [N m] (required)
   ArmLimitOn arm_limit_on = ArmLimitOn::kAppliedTorque;  // bounds.arm_limit_on: "applied_torque", "tracking_force"
   double mu = 0.1;  // admittance.mu (required): friction coefficient the controller assumes
+  // admittance.joint_velocity_cutoff_hz [Hz]: the low-pass of the measured joint velocities that
+  // qm_admittance and qm_wbc feed back (qm/common/joint_velocity_filter.hpp); 0: unfiltered.
+  double joint_velocity_cutoff_hz = 0;
   std::array<double, 4> trunk_lo{}, trunk_hi{};  // bounds.trunk_z [N], bounds.trunk_rotation [N m] (required)
   TrunkForceEstimate trunk_force_estimate = TrunkForceEstimate::kGravity;
   std::array<double, 6> impedance_stiffness{}, impedance_damping{};  // K_d, D_d (required)

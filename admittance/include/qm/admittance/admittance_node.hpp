@@ -24,6 +24,7 @@
 
 #include "qm/admittance/admittance_bank.hpp"
 #include "qm/admittance/commanded_force.hpp"
+#include "qm/common/joint_velocity_filter.hpp"
 #include "qm/common/node.hpp"
 #include "qm/gait/gait_plan.hpp"
 #include "qm/gait/operator_inbox.hpp"
@@ -78,6 +79,7 @@ class AdmittanceNode {
   AdmittanceConfig config_;
   std::unique_ptr<model::RobotModel> own_model_;  // unless options.shared_model
   model::RobotModel& model_;
+  JointVelocityFilter<kNumJoints> velocity_filter_;  // config_.joint_velocity_cutoff_hz
   HeartbeatPublisher heartbeat_;
   gait::OperatorInbox commands_;   // after heartbeat_, which it counts in
   DecodingSubscriber subscriber_;  // after heartbeat_ too

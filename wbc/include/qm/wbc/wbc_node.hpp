@@ -20,6 +20,7 @@
 #include <qm/robot_state_t.hpp>
 #include <qm/wbc_debug_t.hpp>
 
+#include "qm/common/joint_velocity_filter.hpp"
 #include "qm/common/node.hpp"
 #include "qm/common/window_stats.hpp"
 #include "qm/gait/locomotion_planner.hpp"
@@ -96,6 +97,7 @@ class WbcNode {
   std::unique_ptr<model::RobotModel> own_model_;  // unless options.shared_model
   model::RobotModel& model_;
   WbcConfig config_;
+  JointVelocityFilter<kNumJoints> velocity_filter_;  // config_.joint_velocity_cutoff_hz
   WholeBodyController wbc_;
   int64_t last_solved_seq_ = -1;
   HeartbeatPublisher heartbeat_;

@@ -13,6 +13,7 @@
 //             yddot = u' + Ms^-1 Ds (u - ydot) + Ms^-1 Ks (p - y),  yddot = T vdot + Tdot v
 //      cI:   the trunk tracks its reference q0 (moving under velocity commands) by PD with the
 //            same Ms, Ks, Ds (no proxy)
+//            an arm proxy the admittance saturated on the applied torque: its joint applies the bound
 //      both: swing feet track their trajectory with kP, kD (eq. 16)
 //   3a force, arm: the arm's joint-space dynamics give the arm part of tau (eq. 12b)
 //   3b force, trunk: the stance wrench on the trunk equals the trunk part of tau (eq. 12a)
@@ -51,9 +52,16 @@ struct WbcConfig {
   std::array<admittance::Gains, admittance::kNumCoordinates>
       tracking;                                                      // admittance.toml [gains.*]: Ms, Ks, Ds used here
   std::array<double, 6> impedance_stiffness{}, impedance_damping{};  // admittance.toml: cI's impedance command
-  double swing_kp = 350, swing_kd = 37;                              // swing.kp [1/s^2], swing.kd [1/s] (eq. 16)
-  double regularization_weight = 1e-6;                               // wbc.regularization_weight: level 4
-  int failure_max_in_a_row = 5;                                      // QP failures in a row, then damping
+  // admittance.toml bounds: with arm_limit_on = "applied_torque" an arm proxy saturated by the
+  // admittance makes its joint apply that bound, arm_bound (ours; fill_tracking says why).
+  bool saturated_arm_applies_bound = true;
+  std::array<double, 6> arm_bound{};  // bounds.arm_torque_limit [N m]
+  // admittance.joint_velocity_cutoff_hz and admittance.period: the joint velocities qm_wbc feeds
+  // back pass the same low-pass as qm_admittance's (qm/common/joint_velocity_filter.hpp).
+  double joint_velocity_cutoff_hz = 0, velocity_filter_period = 0.001;
+  double swing_kp = 350, swing_kd = 37;  // swing.kp [1/s^2], swing.kd [1/s] (eq. 16)
+  double regularization_weight = 1e-6;   // wbc.regularization_weight: level 4
+  int failure_max_in_a_row = 5;          // QP failures in a row, then damping
   std::array<double, kNumJoints>
       failure_fallback_kd{};  // (required) damping added to the last valid command [N m s/rad]
   // gait.swing_height, gait.freeze_fraction, gait.ground_height,
@@ -76,6 +84,7 @@ struct WbcInputs {
   model::Vector6 ee_wrench_world = model::Vector6::Zero();  // F_e at the end-effector point, world
   // ours: the PROXY outputs
   admittance::Vector12 p{}, u{}, u_dot{}, tau{};
+  std::array<int8_t, admittance::kNumCoordinates> saturated{};  // PROXY's: -1 at lo, +1 at hi, 0 inside
   // cI: references
   admittance::Vector12 q0{};                              // trunk reference (first 6 used)
   admittance::Vector12 q0_velocity{}, q0_acceleration{};  // its rates (rpy rates for the angles)
@@ -119,7 +128,9 @@ class WholeBodyController {
   static void find_contacts(const model::RobotModel& m, const WbcInputs& in, Contacts& c);
   void fill_dynamics(const model::RobotModel& m, const Contacts& c, std::vector<Level>& levels);
   void fill_limits(const model::RobotModel& m, const WbcInputs& in, const Contacts& c, std::vector<Level>& levels);
-  void fill_tracking(const model::RobotModel& m, const WbcInputs& in, std::vector<Level>& levels);
+  void fill_tracking(const model::RobotModel& m, const WbcInputs& in, const Contacts& c, std::vector<Level>& levels);
+  void apply_saturated_arm_bounds(const model::RobotModel& m, const WbcInputs& in, const Contacts& c,
+                                  Task& track) const;
   void fill_swing_feet(const model::RobotModel& m, const WbcInputs& in, std::vector<Level>& levels);
   void fill_force_tracking(const model::RobotModel& m, const WbcInputs& in, const Contacts& c,
                            std::vector<Level>& levels, WbcOutput& out);
