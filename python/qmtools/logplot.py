@@ -201,16 +201,20 @@ def plot(path, axes, out=None, clock="utime", start=None, end=None, title=None):
 
 
 def stats(path, specs, clock="utime", start=None, end=None):
-    """[(label, n, mean, rms, min, max)] of each series in the window (NaNs left out), and the reader."""
+    """[(label, n, mean, rms, std, min, max)] of each series in the window (NaNs left out), and the reader.
+
+    std is about the mean (population): the noise of a series that rests on an offset."""
     series, reader = collect(path, [specs], clock, start, end)
     rows = []
     for s in specs:
         for label, _, values in series.get(s.text, [[], []])[1]:
             x = [v for v in values if math.isfinite(v)]
             if not x:
-                rows.append((label, 0, math.nan, math.nan, math.nan, math.nan))
+                rows.append((label, 0, math.nan, math.nan, math.nan, math.nan, math.nan))
                 continue
-            rows.append((label, len(x), sum(x) / len(x), math.sqrt(sum(v * v for v in x) / len(x)), min(x), max(x)))
+            mean = sum(x) / len(x)
+            rows.append((label, len(x), mean, math.sqrt(sum(v * v for v in x) / len(x)),
+                         math.sqrt(sum((v - mean) ** 2 for v in x) / len(x)), min(x), max(x)))
     return rows, reader
 
 
@@ -241,9 +245,9 @@ def run_stats(args):
         print("qm log stats: error: %s" % e, file=sys.stderr)
         return 2
     w = max(len(r[0]) for r in rows)
-    print("%-*s %7s %12s %12s %12s %12s" % (w, "series", "n", "mean", "rms", "min", "max"))
-    for label, n, mean, rms, lo, hi in rows:
-        print("%-*s %7d %12.6g %12.6g %12.6g %12.6g" % (w, label, n, mean, rms, lo, hi))
+    print("%-*s %7s %12s %12s %12s %12s %12s" % (w, "series", "n", "mean", "rms", "std", "min", "max"))
+    for label, n, mean, rms, std, lo, hi in rows:
+        print("%-*s %7d %12.6g %12.6g %12.6g %12.6g %12.6g" % (w, label, n, mean, rms, std, lo, hi))
     if reader.warning:
         print("WARNING: %s (read up to there)" % reader.warning, file=sys.stderr)
     return 0

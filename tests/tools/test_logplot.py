@@ -1,6 +1,8 @@
 """qm log plot (python/qmtools/logplot.py): field specs, the robot clock, the window, a PNG, a
 truncated log, and errors that name the problem."""
 
+import statistics
+
 import pytest
 
 from qmtools import logplot
@@ -73,13 +75,14 @@ def test_stats_summarize_the_same_series_over_the_window(log):
     # stack_like_log: ROBOT_STATE.q[2] = 0.01 seq + 2 at t = seq ms.
     specs = [logplot.Spec("ROBOT_STATE.q[2]"), logplot.Spec("JOINT_CMD.tau_ff[0:2]")]
     rows, reader = logplot.stats(log, specs, "utime", start=0.1, end=0.2)
-    label, n, mean, rms, lo, hi = rows[0]
+    label, n, mean, rms, std, lo, hi = rows[0]
     assert label == "ROBOT_STATE.q[2]" and n == 101
     assert lo == pytest.approx(3.0) and hi == pytest.approx(4.0) and mean == pytest.approx(3.5)
     assert rms == pytest.approx(((sum((0.01 * k + 2) ** 2 for k in range(100, 201))) / 101) ** 0.5)
+    assert std == pytest.approx(statistics.pstdev([0.01 * k + 2 for k in range(100, 201)]))
     assert [r[0] for r in rows[1:]] == ["JOINT_CMD.tau_ff[0]", "JOINT_CMD.tau_ff[1]"]
     r = run_tool("qmlog", "stats", log, "ROBOT_STATE.q[2]", "--start", "0.1", "--end", "0.2")
     assert r.returncode == 0, r.stderr
-    assert r.stdout.split("\n")[1].split() == ["ROBOT_STATE.q[2]", "101", "3.5", "%.6g" % rms, "3", "4"]
+    assert r.stdout.split("\n")[1].split() == ["ROBOT_STATE.q[2]", "101", "3.5", "%.6g" % rms, "%.6g" % std, "3", "4"]
     r = run_tool("qmlog", "stats", log, "ROBOT_STATE.nope")
     assert r.returncode == 2 and "has no field 'nope'" in r.stderr and "Traceback" not in r.stderr
