@@ -25,7 +25,7 @@ AdmittanceNode::AdmittanceNode(const AdmittanceNodeOptions& options, const NodeC
       config_(load_admittance_config(Config::load_layers(options.config_paths))),
       own_model_(options.shared_model ? nullptr : std::make_unique<model::RobotModel>(options.model_path)),
       model_(options.shared_model ? *options.shared_model : *own_model_),
-      velocity_filter_(config_.joint_velocity_cutoff_hz, config_.period),
+      arm_velocity_filter_(config_.joint_velocity_cutoff_hz, config_.period),
       heartbeat_(ctx.lcm, ctx.name),
       commands_(heartbeat_, "qm_admittance"),
       subscriber_(heartbeat_, "qm_admittance"),
@@ -193,7 +193,7 @@ BankInputs AdmittanceNode::make_inputs(const qm::robot_state_t& state, const qm:
     s.q[i] = state.q[i];
     s.qd[i] = state.qd[i];
   }
-  velocity_filter_.apply(s.qd);  // as qm_wbc filters them (WbcNode::solve)
+  arm_velocity_filter_.apply(s.qd, kFirstArmJoint);  // as qm_wbc filters them (WbcNode::solve)
   BankInputs in;
   const bool finite = s.base_position.allFinite() && s.base_orientation.coeffs().allFinite() &&
                       s.base_orientation.norm() > 0.5 && s.base_linear_velocity.allFinite() &&

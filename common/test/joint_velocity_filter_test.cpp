@@ -58,6 +58,18 @@ TEST(JointVelocityFilter, ANonFiniteSamplePassesAndLeavesTheStateAlone) {
   EXPECT_EQ(v[0], 1.0);  // the filter still holds 1.0, not NaN
 }
 
+TEST(JointVelocityFilter, FiltersOnlyItsNJointsFromFirst) {
+  JointVelocityFilter<2> f(50.0, 0.001);
+  std::array<double, 4> v{1.0, 1.0, 1.0, 1.0};
+  f.apply(v, 1);
+  v = {2.0, 2.0, 2.0, 2.0};
+  f.apply(v, 1);
+  EXPECT_EQ(v[0], 2.0);
+  EXPECT_NEAR(v[1], 1.0 + f.gain(), 1e-15);
+  EXPECT_NEAR(v[2], 1.0 + f.gain(), 1e-15);
+  EXPECT_EQ(v[3], 2.0);
+}
+
 TEST(JointVelocityFilter, CutoffZeroPassesEverySampleUnchanged) {
   JointVelocityFilter<1> f(0.0, 0.001);
   for (double x : {0.0, 3.0, -2.0}) {

@@ -99,7 +99,7 @@ WbcNode::WbcNode(const WbcNodeOptions& options, const NodeContext& ctx)
       own_model_(options.shared_model ? nullptr : std::make_unique<model::RobotModel>(options.model_path)),
       model_(options.shared_model ? *options.shared_model : *own_model_),
       config_(load_config(options, model_)),
-      velocity_filter_(config_.joint_velocity_cutoff_hz, config_.velocity_filter_period),
+      arm_velocity_filter_(config_.joint_velocity_cutoff_hz, config_.velocity_filter_period),
       wbc_(config_),
       heartbeat_(ctx.lcm, ctx.name),
       commands_(heartbeat_, "qm_wbc"),
@@ -214,7 +214,7 @@ void WbcNode::try_step(int64_t seq) {
 WbcOutput WbcNode::solve(const qm::robot_state_t& s, const qm::base_state_t& b, const qm::proxy_state_t& p) {
   GeneralizedState g;
   bool finite = to_generalized_state(s, b, g);
-  velocity_filter_.apply(g.qd);  // as qm_admittance filters them (AdmittanceNode::make_inputs)
+  arm_velocity_filter_.apply(g.qd, kFirstArmJoint);  // as qm_admittance filters them (AdmittanceNode::make_inputs)
   if (config_.mode == Mode::kOurs) finite = copy_proxy(p, inputs_) && finite;
   WbcOutput out;
   if (!finite) {

@@ -79,7 +79,7 @@ class AdmittanceNode {
   AdmittanceConfig config_;
   std::unique_ptr<model::RobotModel> own_model_;  // unless options.shared_model
   model::RobotModel& model_;
-  JointVelocityFilter<kNumJoints> velocity_filter_;  // config_.joint_velocity_cutoff_hz
+  JointVelocityFilter<kNumArmJoints> arm_velocity_filter_;  // config_.joint_velocity_cutoff_hz
   HeartbeatPublisher heartbeat_;
   gait::OperatorInbox commands_;   // after heartbeat_, which it counts in
   DecodingSubscriber subscriber_;  // after heartbeat_ too

@@ -1,7 +1,7 @@
 #pragma once
-// A first-order low-pass of the measured joint velocities, one per joint, for the controllers that
-// feed velocity back (qm_admittance and qm_wbc; the rule for its cutoff is in
-// config/admittance.toml, admittance.joint_velocity_cutoff_hz):
+// A first-order low-pass of N measured joint velocities, one per joint: qm_admittance and qm_wbc
+// filter the arm's (the rule for its cutoff, and why only the arm's, are in config/admittance.toml,
+// admittance.joint_velocity_cutoff_hz):
 //     y[k] = y[k-1] + a (x[k] - y[k-1]),   a = 1 - exp(-2 pi fc T)
 // the exact discretisation of 1 / (1 + s / (2 pi fc)) for a sample held over the period T.
 // A velocity that is not finite passes through unchanged (the caller's check refuses it) and
@@ -22,15 +22,15 @@ class JointVelocityFilter {
   double gain() const { return gain_; }  // a
   void reset() { started_.fill(false); }
 
-  // Filters qd[0 .. N) in place.
+  // Filters qd[first .. first + N) in place.
   template <class Vector>
-  void apply(Vector& qd) {
+  void apply(Vector& qd, std::size_t first = 0) {
     for (std::size_t i = 0; i < N; ++i) {
-      const double x = qd[i];
+      const double x = qd[first + i];
       if (!std::isfinite(x)) continue;
       y_[i] = started_[i] ? y_[i] + gain_ * (x - y_[i]) : x;
       started_[i] = true;
-      qd[i] = y_[i];
+      qd[first + i] = y_[i];
     }
   }
 

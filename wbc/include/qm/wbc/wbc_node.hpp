@@ -97,7 +97,7 @@ class WbcNode {
   std::unique_ptr<model::RobotModel> own_model_;  // unless options.shared_model
   model::RobotModel& model_;
   WbcConfig config_;
-  JointVelocityFilter<kNumJoints> velocity_filter_;  // config_.joint_velocity_cutoff_hz
+  JointVelocityFilter<kNumArmJoints> arm_velocity_filter_;  // config_.joint_velocity_cutoff_hz
   WholeBodyController wbc_;
   int64_t last_solved_seq_ = -1;
   HeartbeatPublisher heartbeat_;
