@@ -110,9 +110,10 @@ void bounds(const AdmittanceConfig& c, double fz, Vector12& lo, Vector12& hi) {
   }
 }
 
-void shift_arm_bounds_by_rest(const Vector12& tau_f, const Vector12& last_tau, Vector12& lo, Vector12& hi) {
+void shift_arm_bounds_by_rest(const Vector12& tau_f, const std::array<double, 6>& tracking, Vector12& lo,
+                              Vector12& hi) {
   for (int i = kFirstArmCoordinate; i < kNumCoordinates; ++i) {
-    const double rest = tau_f[i] - last_tau[i];
+    const double rest = tau_f[i] - tracking[i - kFirstArmCoordinate];
     lo[i] -= rest;
     hi[i] -= rest;
   }
@@ -145,10 +146,17 @@ BankOutputs step(const AdmittanceConfig& c, BankState& s, const BankInputs& in) 
     out.lo[i] += in.push_xy[i];
     out.hi[i] += in.push_xy[i];
   }
-  // The rest needs the tracking force behind this tick's measured torque: the last valid output,
-  // which the WBC applied whether or not the bank is reset now (a reset moves p, not the robot).
-  if (c.arm_limit_on == ArmLimitOn::kAppliedTorque && s.have_valid)
-    shift_arm_bounds_by_rest(in.tau_f, s.last.tau, out.lo, out.hi);
+  // The rest needs the tracking force behind this tick's measured torque: the one the WBC realized,
+  // else the last valid output, which the WBC tracked whether or not the bank is reset now (a
+  // reset moves p, not the robot). While a joint is saturated the WBC applies its bound instead of
+  // tracking it (WholeBodyController::apply_saturated_arm_bounds), and the measured torque less
+  // the last output would then be the last rest again, frozen for as long as the joint stays there.
+  if (c.arm_limit_on == ArmLimitOn::kAppliedTorque && (s.have_valid || in.has_arm_tracking_applied)) {
+    std::array<double, 6> tracking;
+    for (int i = 0; i < 6; ++i)
+      tracking[i] = in.has_arm_tracking_applied ? in.arm_tracking_applied[i] : s.last.tau[kFirstArmCoordinate + i];
+    shift_arm_bounds_by_rest(in.tau_f, tracking, out.lo, out.hi);
+  }
   if (in.trunk_xy_on_velocity) {
     for (int i = 0; i < 2; ++i) {
       s.coordinate[i].p = s.coordinate[i].q_prev;

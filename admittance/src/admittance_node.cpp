@@ -118,6 +118,11 @@ void AdmittanceNode::on_wbc(const lcm::ReceiveBuffer*, const std::string&, const
   stance_fz_ = m->stance_fz;
   for (int i = 0; i < 6; ++i) stance_wrench_[i] = m->stance_wrench[i];
   have_wbc_ = true;
+  bool tracking_finite = true;
+  for (double f : m->arm_tracking_force) tracking_finite = tracking_finite && std::isfinite(f);
+  arm_tracking_seq_ = tracking_finite ? m->seq : -1;  // a failed solve realized nothing
+  if (tracking_finite)
+    for (int i = 0; i < 6; ++i) arm_tracking_force_[i] = m->arm_tracking_force[i];
 }
 
 // The arm reference q0: the joint angles that reach the end-effector target with the trunk at
@@ -245,6 +250,9 @@ void AdmittanceNode::fill_measured_force(const qm::robot_state_t& state, BankInp
   }
   for (int i = 0; i < 6; ++i) in.tau_f[i] = trunk[i];
   in.fz = have_wbc_ ? stance_fz_ : model_.total_mass() * 9.81;
+  // The measured torque of this state is what the command answering the previous seq applied.
+  in.has_arm_tracking_applied = arm_tracking_seq_ >= 0 && arm_tracking_seq_ == state.seq - 1;
+  in.arm_tracking_applied = arm_tracking_force_;
 }
 
 void AdmittanceNode::count(const BankOutputs& out, int64_t seq) {

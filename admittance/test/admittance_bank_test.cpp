@@ -77,12 +77,12 @@ TEST(AdmittanceBank, TrackingInertiaIsTheModelsAndTheTrackingLoopIsCriticallyDam
 
 TEST(AdmittanceBank, TheJointVelocityFilterLagsTheFastestTrackingLoopByAtMostElevenDegrees) {
   // config/admittance.toml's rule: cutoff = 5 wn / (2 pi), wn = sqrt(Ks/Ms) of the fastest
-  // coordinate, so that the filter's phase lag at wn is atan(1/5).
+  // coordinate it filters (the arm's), so that the filter's phase lag at wn is atan(1/5).
   AdmittanceConfig c = shipped();
   double wn = 0;
-  for (const Gains& g : c.gains) wn = std::max(wn, std::sqrt(g.Ks / g.Ms));
+  for (int i = kFirstArmCoordinate; i < kNumCoordinates; ++i)
+    wn = std::max(wn, std::sqrt(c.gains[i].Ks / c.gains[i].Ms));
   EXPECT_NEAR(c.joint_velocity_cutoff_hz, 5.0 * wn / (2.0 * M_PI), 0.05);
-  EXPECT_NEAR(std::atan(wn / (2.0 * M_PI * c.joint_velocity_cutoff_hz)) * 180.0 / M_PI, 11.3, 0.1);
 }
 
 TEST(AdmittanceBank, BadConfigurationIsRefusedNamingTheValue) {
@@ -137,6 +137,40 @@ TEST(AdmittanceBank, TheArmBoundIsOnTheAppliedTorqueWhenAskedTo) {
   EXPECT_EQ(tracking.saturated[j], 0);
   EXPECT_LT(tracking.tau[j], 20.0);
   EXPECT_GT(tracking.tau[j] + 15.0, 20.0);  // ... while the robot would apply more than the limit
+}
+
+TEST(AdmittanceBank, WhileTheWbcHoldsASaturatedJointAtItsBoundTheRestFollowsTheRealizedTrackingForce) {
+  // The closed loop of the WBC's part (WholeBodyController::apply_saturated_arm_bounds): while the
+  // flag is set the joint applies exactly the limit, and the tracking force it realizes is the
+  // limit less the rest. The rest (gravity, the push) changes under it. With the realized
+  // tracking force the bound follows the rest; with the bank's own last output it would freeze
+  // at the value it had when the joint saturated.
+  const int j = kFirstArmCoordinate + 1;
+  auto run = [&](bool use_realized) {
+    AdmittanceConfig c = shipped();
+    BankState s;
+    BankInputs in;
+    in.fz = 268;
+    BankOutputs out = step(c, s, in);
+    double applied = 0, realized = 0;
+    for (int k = 0; k < 300; ++k) {
+      const double rest = 15.0 - 0.02 * k;  // drifting from 15 to 9 N m
+      in.tau_d[j] = 40.0;                   // asks for more than the limit throughout
+      in.tau_f[j] = applied;                // what the last command applied
+      in.has_arm_tracking_applied = use_realized && k > 0;
+      in.arm_tracking_applied[1] = realized;
+      out = step(c, s, in);
+      // The WBC: a saturated joint applies the bound; otherwise it tracks out.tau.
+      applied = out.saturated[j] != 0 ? out.saturated[j] * 20.0 : out.tau[j] + rest;
+      realized = applied - rest;
+    }
+    return std::make_pair(out, 15.0 - 0.02 * 299);
+  };
+  const auto [followed, rest_now] = run(true);
+  EXPECT_EQ(followed.saturated[j], 1);
+  EXPECT_NEAR(followed.hi[j], 20.0 - (rest_now + 0.02), 1e-9);  // the rest one tick old
+  const auto [frozen, unused] = run(false);
+  EXPECT_LT(frozen.hi[j] - (20.0 - rest_now), -5.0);  // still near 20 - 15: stale by the 6 N m drift
 }
 
 TEST(AdmittanceBank, BoundsFollowTheStanceForce) {

@@ -53,9 +53,9 @@ TEST(JointVelocityFilter, ANonFiniteSamplePassesAndLeavesTheStateAlone) {
   v = {NAN};
   f.apply(v);
   EXPECT_TRUE(std::isnan(v[0]));  // the caller's finiteness check must see it
-  v = {1.0};
+  v = {2.0};
   f.apply(v);
-  EXPECT_EQ(v[0], 1.0);  // the filter still holds 1.0, not NaN
+  EXPECT_NEAR(v[0], 1.0 + f.gain(), 1e-15);  // it went on from 1.0: neither NaN nor a restart
 }
 
 TEST(JointVelocityFilter, FiltersOnlyItsNJointsFromFirst) {
@@ -72,7 +72,7 @@ TEST(JointVelocityFilter, FiltersOnlyItsNJointsFromFirst) {
 
 TEST(JointVelocityFilter, CutoffZeroPassesEverySampleUnchanged) {
   JointVelocityFilter<1> f(0.0, 0.001);
-  for (double x : {0.0, 3.0, -2.0}) {
+  for (double x : {0.1, 0.7, 0.3, -2.0 / 3.0, 1e-300}) {
     std::array<double, 1> v{x};
     f.apply(v);
     EXPECT_EQ(v[0], x);

@@ -36,7 +36,9 @@ bool copy_proxy(const qm::proxy_state_t& p, WbcInputs& in) {
     in.u[i] = p.u[i];
     in.u_dot[i] = p.u_dot[i];
     in.tau[i] = p.tau[i];
-    in.saturated[i] = p.saturated[i];
+    // A held output's flags are of an older tick: they would pin a joint at its bound now.
+    const bool fresh = p.status == qm::proxy_state_t::STATUS_OK || p.status == qm::proxy_state_t::STATUS_RESET;
+    in.saturated[i] = fresh ? p.saturated[i] : 0;
     finite = finite && std::isfinite(p.p[i]) && std::isfinite(p.u[i]) && std::isfinite(p.u_dot[i]) &&
              std::isfinite(p.tau[i]);
   }

@@ -271,6 +271,7 @@ void WbcNode::publish_debug(const qm::robot_state_t& s, const WbcOutput& out) {
     for (int i = 0; i < 6; ++i) dbg_.stance_wrench[i] = out.stance_wrench[i];
     dbg_.stance_fz = out.stance_wrench[2];
   }
+  for (int i = 0; i < 6; ++i) dbg_.arm_tracking_force[i] = out.ok ? out.arm_tracking_force[i] : NAN;
   consecutive_failures_ = out.ok ? 0 : consecutive_failures_ + 1;
   dbg_.consecutive_failures = consecutive_failures_;
   ctx_.lcm.publish(channel::kWbcDebug, &dbg_);

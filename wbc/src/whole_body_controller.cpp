@@ -72,6 +72,14 @@ WbcConfig load_wbc_config(const Config& wbc, const Config& adm, const std::array
   c.impedance_damping = a.impedance_damping;
   c.saturated_arm_applies_bound = a.arm_limit_on == admittance::ArmLimitOn::kAppliedTorque;
   c.arm_bound = a.arm_torque_limit;
+  for (int i = 0; i < 6 && c.saturated_arm_applies_bound; ++i) {
+    if (c.arm_bound[i] > c.torque_limit[kFirstArmJoint + i] + 1e-9)
+      adm.fail("bounds.arm_torque_limit",
+               "arm joint " + std::to_string(i + 1) + "'s bound " + std::to_string(c.arm_bound[i]) +
+                   " N m is above the WBC's limit " + std::to_string(c.torque_limit[kFirstArmJoint + i]) +
+                   " N m (limits.arm_torque_limit, the actuator's range): with arm_limit_on = \"applied_torque\" "
+                   "the admittance would saturate at a torque the WBC cannot apply");
+  }
   c.joint_velocity_cutoff_hz = a.joint_velocity_cutoff_hz;
   c.velocity_filter_period = a.period;
   // The trot's position loop is the admittance's too (both follow the same stepping reference).
@@ -166,7 +174,12 @@ WbcOutput WholeBodyController::compute(const model::RobotModel& m, const WbcInpu
   Eigen::VectorXd& xi = xi_[c.nc];
   solution_ = &xi;
   out.ok = hqp_.solve(levels, c.n, xi);
-  if (out.ok) read_solution(m, c, xi, out);
+  if (out.ok) {
+    read_solution(m, c, xi, out);
+    const model::VectorAdm yddot = m.admittance_jacobian() * out.vdot + m.admittance_bias();
+    for (int i = 0; i < 6; ++i)
+      out.arm_tracking_force[i] = config_.tracking[kFirstArmCoordinate + i].Ms * yddot[kFirstArmCoordinate + i];
+  }
   out.solve_time_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
   return out;
 }

@@ -81,6 +81,11 @@ struct BankInputs {
   // error of a proxy lagging the gait's sway (docs/algorithm.md, "Trotting: the trunk's
   // horizontal proxies on velocity").
   bool trunk_xy_on_velocity = false;
+  // With ArmLimitOn::kAppliedTorque: the tracking force the WBC realized on each arm joint in the
+  // previous tick (WBC_DEBUG arm_tracking_force of seq - 1), when it has one. The rest of the
+  // applied torque is the measured torque less this; without it, less the bank's last output.
+  bool has_arm_tracking_applied = false;
+  std::array<double, 6> arm_tracking_applied{};
 };
 
 struct BankOutputs {
@@ -104,10 +109,11 @@ struct BankState {
 void bounds(const AdmittanceConfig& c, double fz, Vector12& lo, Vector12& hi);
 
 // With ArmLimitOn::kAppliedTorque: the arm bounds shifted by the rest of the applied torque,
-// r = tau_f - last_tau per arm coordinate (ArmLimitOn). The width stays 2 tau_max; a rest beyond
-// the limit (gravity and the push alone ask more than tau_max) leaves a set without 0: the
-// tracking force must then pull back.
-void shift_arm_bounds_by_rest(const Vector12& tau_f, const Vector12& last_tau, Vector12& lo, Vector12& hi);
+// r = tau_f - tracking per arm coordinate (ArmLimitOn), `tracking` the tracking force behind the
+// measured torque (per arm joint). The width stays 2 tau_max; a rest beyond the limit (gravity
+// and the push alone ask more than tau_max) leaves a set without 0: the tracking force must then
+// pull back.
+void shift_arm_bounds_by_rest(const Vector12& tau_f, const std::array<double, 6>& tracking, Vector12& lo, Vector12& hi);
 
 // Re-initializes to p = q, u = qd, a = 0 (start, or a mode change).
 void reset(BankState& s, const Vector12& q, const Vector12& qd);

@@ -102,6 +102,10 @@ class AdmittanceNode {
   double yaw_ = 0;  // the last measured yaw, unwrapped
   double stance_fz_ = 0;
   std::array<double, 6> stance_wrench_{};
+  // WBC_DEBUG's arm_tracking_force and its seq (-1: none finite yet): the rest of the arm's
+  // applied torque (BankInputs::arm_tracking_applied) uses it for the state of the next seq.
+  std::array<double, 6> arm_tracking_force_{};
+  int64_t arm_tracking_seq_ = -1;
   Eigen::Isometry3d ft_in_ee_ = Eigen::Isometry3d::Identity();  // the wrist F/T sensor in the EE frame
   qm::proxy_state_t msg_{};
   int64_t t_in_ = 0;

@@ -17,7 +17,7 @@ class JointVelocityFilter {
  public:
   // cutoff_hz = 0: no filter (every sample passes unchanged).
   JointVelocityFilter(double cutoff_hz, double period)
-      : gain_(cutoff_hz > 0 ? 1.0 - std::exp(-2.0 * M_PI * cutoff_hz * period) : 1.0) {}
+      : enabled_(cutoff_hz > 0), gain_(enabled_ ? 1.0 - std::exp(-2.0 * M_PI * cutoff_hz * period) : 1.0) {}
 
   double gain() const { return gain_; }  // a
   void reset() { started_.fill(false); }
@@ -25,6 +25,7 @@ class JointVelocityFilter {
   // Filters qd[first .. first + N) in place.
   template <class Vector>
   void apply(Vector& qd, std::size_t first = 0) {
+    if (!enabled_) return;  // y + (x - y) is not always x in floating point
     for (std::size_t i = 0; i < N; ++i) {
       const double x = qd[first + i];
       if (!std::isfinite(x)) continue;
@@ -35,6 +36,7 @@ class JointVelocityFilter {
   }
 
  private:
+  bool enabled_;
   double gain_;
   std::array<double, N> y_{};
   std::array<bool, N> started_{};

@@ -11,9 +11,10 @@
 //      force >= 0 and <= the gait's cap (the load hand-over, docs/gait.md)
 //   2  ours: the 12 admittance coordinates track the proxy (eq. 11):
 //             yddot = u' + Ms^-1 Ds (u - ydot) + Ms^-1 Ks (p - y),  yddot = T vdot + Tdot v
+//            except an arm proxy the admittance saturated on the applied torque: its joint
+//            applies the bound
 //      cI:   the trunk tracks its reference q0 (moving under velocity commands) by PD with the
 //            same Ms, Ks, Ds (no proxy)
-//            an arm proxy the admittance saturated on the applied torque: its joint applies the bound
 //      both: swing feet track their trajectory with kP, kD (eq. 16)
 //   3a force, arm: the arm's joint-space dynamics give the arm part of tau (eq. 12b)
 //   3b force, trunk: the stance wrench on the trunk equals the trunk part of tau (eq. 12a)
@@ -104,6 +105,8 @@ struct WbcOutput {
   model::VectorNv vdot = model::VectorNv::Zero();
   std::array<Eigen::Vector3d, kNumFeet> foot_force = WbcInputs::zeros();  // world [N], zero for swing feet
   model::Vector6 stance_wrench = model::Vector6::Zero();                  // J_st,b^T F_st
+  // Ms_j (T v' + Tdot v)_j of each arm coordinate: the tracking force the solution realizes [N m]
+  std::array<double, 6> arm_tracking_force{};
   admittance::Vector12 tau_d{};  // cI: the impedance command used (ours: unused)
   double solve_time_us = 0;
 };
