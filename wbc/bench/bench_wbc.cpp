@@ -17,6 +17,7 @@
 #include "qm/common/lcm_decode.hpp"
 #include "qm/common/log_reader.hpp"
 #include "qm/common/allocation_counter.hpp"
+#include "qm/common/joint_velocity_filter.hpp"
 #include "qm/common/robot_config.hpp"
 #include "qm/wbc/message_inputs.hpp"
 
@@ -117,9 +118,13 @@ int main(int argc, char** argv) {
       std::vector<std::vector<double>> level_us;  // per level, per tick
       std::vector<int> level_qp_ticks;            // ticks on which the level needed a QP
       const std::size_t first_record = dumped.size() / kRecord;
+      // The arm's velocities as qm_wbc filters them (WbcNode::solve), every tick in log order.
+      JointVelocityFilter<kNumArmJoints> arm_velocity_filter(c.joint_velocity_cutoff_hz, c.velocity_filter_period);
       for (const Tick* t : usable) {
         model::GeneralizedState g;
-        if (!wbc::to_generalized_state(t->state, t->base, g)) continue;
+        const bool finite = wbc::to_generalized_state(t->state, t->base, g);
+        arm_velocity_filter.apply(g.qd, kFirstArmJoint);
+        if (!finite) continue;
         wbc::copy_proxy(t->proxy, in);
         m.update(g);
         in.ee_wrench_world = wbc::end_effector_wrench(m, ft, t->state);
