@@ -123,7 +123,7 @@ int main(int argc, char** argv) {
       for (const Tick* t : usable) {
         model::GeneralizedState g;
         const bool finite = wbc::to_generalized_state(t->state, t->base, g);
-        arm_velocity_filter.apply(g.qd, kFirstArmJoint);
+        if (mode == wbc::Mode::kOurs) arm_velocity_filter.apply(g.qd, kFirstArmJoint);
         if (!finite) continue;
         wbc::copy_proxy(t->proxy, in);
         m.update(g);
