@@ -119,11 +119,11 @@ int main(int argc, char** argv) {
       std::vector<int> level_qp_ticks;            // ticks on which the level needed a QP
       const std::size_t first_record = dumped.size() / kRecord;
       // The arm's velocities as qm_wbc filters them (WbcNode::solve), every tick in log order.
-      JointVelocityFilter<kNumArmJoints> arm_velocity_filter(c.joint_velocity_cutoff_hz, c.velocity_filter_period);
+      JointVelocityFilter<kNumArmJoints> arm_velocity_filter(c.arm_velocity_cutoff_hz(), c.velocity_filter_period);
       for (const Tick* t : usable) {
         model::GeneralizedState g;
         const bool finite = wbc::to_generalized_state(t->state, t->base, g);
-        if (mode == wbc::Mode::kOurs) arm_velocity_filter.apply(g.qd, kFirstArmJoint);
+        arm_velocity_filter.apply(g.qd, kFirstArmJoint);
         if (!finite) continue;
         wbc::copy_proxy(t->proxy, in);
         m.update(g);

@@ -99,7 +99,7 @@ WbcNode::WbcNode(const WbcNodeOptions& options, const NodeContext& ctx)
       own_model_(options.shared_model ? nullptr : std::make_unique<model::RobotModel>(options.model_path)),
       model_(options.shared_model ? *options.shared_model : *own_model_),
       config_(load_config(options, model_)),
-      arm_velocity_filter_(config_.joint_velocity_cutoff_hz, config_.velocity_filter_period),
+      arm_velocity_filter_(config_.arm_velocity_cutoff_hz(), config_.velocity_filter_period),
       wbc_(config_),
       heartbeat_(ctx.lcm, ctx.name),
       commands_(heartbeat_, "qm_wbc"),
@@ -214,11 +214,12 @@ void WbcNode::try_step(int64_t seq) {
 WbcOutput WbcNode::solve(const qm::robot_state_t& s, const qm::base_state_t& b, const qm::proxy_state_t& p) {
   GeneralizedState g;
   bool finite = to_generalized_state(s, b, g);
-  // Mode ours: as qm_admittance filters them (AdmittanceNode::make_inputs). Not in mode cI: its
-  // impedance acts on the wrist as torque, a loop of D_d / I = 0.5 / 0.0006 = 833 rad/s on joint
-  // 6 that no filter can lag by less than 11 deg below the Nyquist frequency; filtered, cI passed
-  // 29 of the randomized set's 100 pushes instead of 63, falling in 20 (measured).
-  if (config_.mode == Mode::kOurs) arm_velocity_filter_.apply(g.qd, kFirstArmJoint);
+  // Mode ours: as qm_admittance filters them (AdmittanceNode::make_inputs). Not in mode cI
+  // (WbcConfig::arm_velocity_cutoff_hz is 0 there): its impedance acts on the wrist as torque, a
+  // loop of D_d / I = 0.5 / 0.0006 = 833 rad/s on joint 6 that no filter can lag by less than
+  // 11 deg below the Nyquist frequency; filtered, cI passed 29 of the randomized set's 100 pushes
+  // instead of 63, falling in 20 (measured at 7c3b9d0).
+  arm_velocity_filter_.apply(g.qd, kFirstArmJoint);
   if (config_.mode == Mode::kOurs) finite = copy_proxy(p, inputs_) && finite;
   WbcOutput out;
   if (!finite) {

@@ -176,9 +176,9 @@ WbcOutput WholeBodyController::compute(const model::RobotModel& m, const WbcInpu
   out.ok = hqp_.solve(levels, c.n, xi);
   if (out.ok) {
     read_solution(m, c, xi, out);
-    const model::VectorAdm yddot = m.admittance_jacobian() * out.vdot + m.admittance_bias();
-    for (int i = 0; i < 6; ++i)
-      out.arm_tracking_force[i] = config_.tracking[kFirstArmCoordinate + i].Ms * yddot[kFirstArmCoordinate + i];
+    const Eigen::Matrix<double, 6, 1> arm_yddot =
+        m.admittance_jacobian().bottomRows<6>() * out.vdot + m.admittance_bias().tail<6>();
+    for (int i = 0; i < 6; ++i) out.arm_tracking_force[i] = config_.tracking[kFirstArmCoordinate + i].Ms * arm_yddot[i];
   }
   out.solve_time_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
   return out;

@@ -165,6 +165,7 @@ TEST(WholeBodyController, AnArmProxySaturatedOnTheAppliedTorqueMakesItsJointAppl
   m.update(s);
   WbcInputs in;
   for (int i = 0; i < admittance::kNumCoordinates; ++i) in.p[i] = m.admittance_position()[i];
+  in.ee_wrench_world << 8.0, 0.0, -6.0, 0.0, 0.0, 0.0;  // a push on the hand: the row's J_e^T F_e term counts
   const int joint = kFirstArmJoint + 1, coordinate = admittance::kFirstArmCoordinate + 1;
   WbcConfig shipped = config(Mode::kOurs);
   WholeBodyController free_wbc(shipped);

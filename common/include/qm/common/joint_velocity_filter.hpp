@@ -20,7 +20,6 @@ class JointVelocityFilter {
       : enabled_(cutoff_hz > 0), gain_(enabled_ ? 1.0 - std::exp(-2.0 * M_PI * cutoff_hz * period) : 1.0) {}
 
   double gain() const { return gain_; }  // a
-  void reset() { started_.fill(false); }
 
   // Filters qd[first .. first + N) in place.
   template <class Vector>

@@ -60,6 +60,9 @@ struct WbcConfig {
   // admittance.joint_velocity_cutoff_hz and admittance.period: the joint velocities qm_wbc feeds
   // back pass the same low-pass as qm_admittance's (qm/common/joint_velocity_filter.hpp).
   double joint_velocity_cutoff_hz = 0, velocity_filter_period = 0.001;
+  // The cutoff of the mode: the one above in ours, none in cI (its impedance acts on the wrist as
+  // torque, a loop the filter's lag destabilizes: wbc_node.cpp's comment has the figures).
+  double arm_velocity_cutoff_hz() const { return mode == Mode::kOurs ? joint_velocity_cutoff_hz : 0.0; }
   double swing_kp = 350, swing_kd = 37;  // swing.kp [1/s^2], swing.kd [1/s] (eq. 16)
   double regularization_weight = 1e-6;   // wbc.regularization_weight: level 4
   int failure_max_in_a_row = 5;          // QP failures in a row, then damping
